@@ -1,0 +1,48 @@
+"""The kinodyn error family.
+
+Every error raised for bad input derives from :class:`KinodynError`, so a user can catch the
+whole family at once. Messages say what was received, what was expected and, where it helps,
+what to do.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+class KinodynError(Exception):
+    """Base class of every error raised by kinodyn."""
+
+
+class InvalidInputError(KinodynError, ValueError):
+    """An argument has the wrong shape, type or value (NaN, inf, out of range)."""
+
+
+class FrameNotFoundError(InvalidInputError, KeyError):
+    """A frame name is not in the model; the message lists the valid names."""
+
+    def __init__(self, name: str, valid: Iterable[str]) -> None:
+        self.name = name
+        self.valid = sorted(valid)
+        super().__init__(
+            f"frame {name!r} is not in the model; valid frames are: {', '.join(self.valid)}"
+        )
+
+    def __str__(self) -> str:  # KeyError would quote the message otherwise
+        return str(self.args[0])
+
+
+class URDFNotFoundError(KinodynError, FileNotFoundError):
+    """A robot description file does not exist or cannot be read."""
+
+
+class ConfigError(InvalidInputError):
+    """An experiment configuration is malformed: unknown key, wrong type or bad value."""
+
+
+class SimulationError(KinodynError, RuntimeError):
+    """The closed loop could not continue (non-finite state or torque)."""
+
+
+class BackendError(KinodynError, RuntimeError):
+    """A robotics backend (Pinocchio or PyBullet) failed or is unsupported for a model."""

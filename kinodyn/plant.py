@@ -1,0 +1,352 @@
+"""The simulated Panda: PyBullet in torque mode. The only module that imports pybullet.
+
+The plant loads the *same* URDF file as :class:`~kinodyn.robot.RobotModel` (with the URDF's
+inertias, ``URDF_USE_INERTIA_FROM_FILE``) so that model and plant describe one robot. All of
+PyBullet's hidden damping is removed; the only dissipation is an explicit viscous joint damping
+``b`` [N·m·s/rad]:
+
+    τ_motor   = clip(τ_cmd, −τ_max, τ_max)        (URDF effort limits)
+    τ_applied = τ_motor − b·q̇                      (what the joints receive)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from ._validation import check_array, check_scalar
+from .errors import BackendError, FrameNotFoundError, InvalidInputError
+from .robot import PANDA_ARM_JOINTS, find_share_dir, resolve_urdf
+
+#: Folder of the URDFs this project owns (floor, goal marker).
+URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
+
+
+def _flush_c_stdout() -> None:
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+
+
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silence C-level stdout (PyBullet prints banners from C on import and connect)."""
+    try:
+        fd = os.dup(1)
+    except OSError:  # no stdout at all
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+            _flush_c_stdout()
+    finally:
+        os.dup2(fd, 1)
+        os.close(fd)
+
+
+with _quiet_stdout():
+    import pybullet
+    from pybullet_utils import bullet_client
+
+
+@dataclass(frozen=True)
+class PlantState:
+    """Measured state of the arm at time ``t``.
+
+    Attributes:
+        t: simulation time [s].
+        q: joint positions [rad], shape (nq,).
+        dq: joint velocities [rad/s], shape (nq,).
+    """
+
+    t: float
+    q: np.ndarray
+    dq: np.ndarray
+
+
+class PyBulletPlant:
+    """The Panda simulated by PyBullet, driven by joint torques.
+
+    Args:
+        urdf_path: URDF file (the Panda of example-robot-data when ``None``).
+        mode: ``"direct"`` (headless, default) or ``"gui"``.
+        time_step: integration step [s], default 1 ms.
+        joint_damping: viscous joint damping b [N·m·s/rad], scalar or one per joint, >= 0.
+        gravity: gravitational acceleration along world z [m/s²].
+        arm_joints: names of the actuated joints, base to tip.
+        finger_position: where the fingers are held [m] (each finger, 0 = closed).
+        floor: load ``urdf/floor.urdf`` under the robot (visual only; no contact with the arm).
+
+    Raises:
+        InvalidInputError: negative damping or non-positive time step, unknown mode or joint.
+        URDFNotFoundError: the URDF does not exist.
+    """
+
+    def __init__(
+        self,
+        urdf_path: str | Path | None = None,
+        *,
+        mode: Literal["direct", "gui"] = "direct",
+        time_step: float = 1e-3,
+        joint_damping: float | Sequence[float] = 0.0,
+        gravity: float = -9.81,
+        arm_joints: Sequence[str] = PANDA_ARM_JOINTS,
+        finger_position: float = 0.0,
+        floor: bool = False,
+    ) -> None:
+        self.urdf_path = resolve_urdf(urdf_path)
+        if mode not in ("direct", "gui"):
+            raise InvalidInputError(f"mode: expected 'direct' or 'gui', received {mode!r}")
+        self.time_step = check_scalar("time_step", time_step, low=0.0, low_inclusive=False, unit="s")
+        self.gravity_z = check_scalar("gravity", gravity, unit="m/s^2")
+        self.nq = len(arm_joints)
+        self.joint_damping = joint_damping  # validated by the setter
+        with _quiet_stdout():
+            self._p = bullet_client.BulletClient(
+                connection_mode=pybullet.GUI if mode == "gui" else pybullet.DIRECT
+            )
+        p = self._p
+        try:
+            p.setAdditionalSearchPath(str(find_share_dir()))
+        except Exception:  # a user URDF may not need example-robot-data
+            pass
+        p.setAdditionalSearchPath(str(self.urdf_path.parent))
+        p.setGravity(0.0, 0.0, self.gravity_z)
+        p.setTimeStep(self.time_step)
+        try:
+            self.body = p.loadURDF(
+                str(self.urdf_path), useFixedBase=True, flags=pybullet.URDF_USE_INERTIA_FROM_FILE
+            )
+        except pybullet.error as exc:
+            raise BackendError(f"PyBullet could not load {self.urdf_path}: {exc}") from exc
+        self._links: dict[str, int] = {p.getBodyInfo(self.body)[0].decode(): -1}
+        joints: dict[str, int] = {}
+        movable: list[int] = []
+        for j in range(p.getNumJoints(self.body)):
+            info = p.getJointInfo(self.body, j)
+            joints[info[1].decode()] = j
+            self._links[info[12].decode()] = j
+            if info[2] != pybullet.JOINT_FIXED:
+                movable.append(j)
+        missing = [n for n in arm_joints if n not in joints]
+        if missing:
+            raise InvalidInputError(f"arm joints {missing} not in the URDF; joints: {list(joints)}")
+        self.joint_names = tuple(arm_joints)
+        self._arm = [joints[n] for n in arm_joints]
+        self._other = [j for j in movable if j not in self._arm]
+        self._movable = movable  # PyBullet's dynamics calls want every movable joint
+        self._arm_in_movable = [movable.index(j) for j in self._arm]
+        self.effort_limit = np.array([p.getJointInfo(self.body, j)[10] for j in self._arm])
+        self.effort_limit.setflags(write=False)
+        self.finger_position = check_scalar("finger_position", finger_position, unit="m")
+        # No hidden damping: PyBullet's link damping (0.04) and the URDF's joint damping go.
+        for link in [-1, *range(p.getNumJoints(self.body))]:
+            p.changeDynamics(self.body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
+        # Torque mode: the default velocity motors of the arm are disabled (force 0).
+        p.setJointMotorControlArray(
+            self.body, self._arm, pybullet.VELOCITY_CONTROL, forces=[0.0] * self.nq
+        )
+        self._hold_other_joints()
+        if floor:
+            p.loadURDF(str(URDF_DIR / "floor.urdf"), useFixedBase=True)
+        self._marker: int | None = None
+        self._t = 0.0
+        self._force: tuple[int, np.ndarray] | None = None
+        self.last_tau_cmd = np.zeros(self.nq)
+        self.last_tau_motor = np.zeros(self.nq)
+        self.last_tau_applied = np.zeros(self.nq)
+        self.reset(np.zeros(self.nq))
+
+    # ------------------------------------------------------------------ configuration
+    @property
+    def joint_damping(self) -> np.ndarray:
+        """Viscous joint damping b [N·m·s/rad], shape (nq,)."""
+        return self._b.copy()
+
+    @joint_damping.setter
+    def joint_damping(self, value: float | Sequence[float]) -> None:
+        b = np.full(self.nq, value, dtype=float) if np.ndim(value) == 0 else value
+        b = check_array("joint_damping", b, (self.nq,))
+        if np.any(b < 0):
+            raise InvalidInputError(
+                f"joint_damping: expected >= 0 N·m·s/rad, received {b.tolist()} "
+                "(the seed's 'damping factor -0.1' is b = 0.1 here)"
+            )
+        self._b = b
+
+    def _hold_other_joints(self) -> None:
+        p = self._p
+        for j in self._other:
+            p.resetJointState(self.body, j, self.finger_position, 0.0)
+        if self._other:
+            p.setJointMotorControlArray(
+                self.body,
+                self._other,
+                pybullet.POSITION_CONTROL,
+                targetPositions=[self.finger_position] * len(self._other),
+                forces=[1e4] * len(self._other),
+                positionGains=[1.0] * len(self._other),
+            )
+
+    def link_index(self, frame: str) -> int:
+        """PyBullet link index of the link called ``frame`` (-1 for the base)."""
+        try:
+            return self._links[frame]
+        except KeyError:
+            raise FrameNotFoundError(frame, self._links) from None
+
+    # ------------------------------------------------------------------ state and stepping
+    def reset(self, q: object, dq: object | None = None) -> PlantState:
+        """Teleport the arm to ``q`` [rad] with velocity ``dq`` [rad/s] (0 when ``None``); t = 0."""
+        q = check_array("q", q, (self.nq,))
+        dq = np.zeros(self.nq) if dq is None else check_array("dq", dq, (self.nq,))
+        for j, qi, vi in zip(self._arm, q, dq):
+            self._p.resetJointState(self.body, j, float(qi), float(vi))
+        self._hold_other_joints()
+        self._t = 0.0
+        self._force = None
+        return self.state()
+
+    def state(self) -> PlantState:
+        """The measured state (t, q, q̇)."""
+        states = self._p.getJointStates(self.body, self._arm)
+        q = np.fromiter((s[0] for s in states), float, self.nq)
+        dq = np.fromiter((s[1] for s in states), float, self.nq)
+        return PlantState(self._t, q, dq)
+
+    def step(self, tau: object, dq: np.ndarray | None = None) -> None:
+        """Apply the commanded torque ``tau`` [N·m] (shape (nq,)) for one time step.
+
+        ``dq`` is the velocity the damping uses (the current one when ``None``; the runner
+        passes the state it just read to save a query). The command saturates at the effort
+        limits; the last commanded, motor and applied torques are kept in ``last_tau_*``.
+
+        Raises:
+            InvalidInputError: wrong shape or non-finite torque.
+        """
+        tau_cmd = check_array("tau", tau, (self.nq,))
+        if dq is None:
+            dq = self.state().dq
+        tau_motor = np.clip(tau_cmd, -self.effort_limit, self.effort_limit)
+        tau_applied = tau_motor - self._b * dq
+        p = self._p
+        p.setJointMotorControlArray(
+            self.body, self._arm, pybullet.TORQUE_CONTROL, forces=tau_applied.tolist()
+        )
+        if self._force is not None:
+            link, force = self._force
+            pos = p.getLinkState(self.body, link, computeForwardKinematics=True)[4]
+            p.applyExternalForce(self.body, link, force.tolist(), pos, pybullet.WORLD_FRAME)
+        p.stepSimulation()
+        self._t += self.time_step
+        self.last_tau_cmd, self.last_tau_motor, self.last_tau_applied = tau_cmd, tau_motor, tau_applied
+
+    def set_external_force(self, force_W: object | None, frame: str = "panda_hand_tcp") -> None:
+        """Push the origin of ``frame`` with ``force_W`` [N] (world axes), shape (3,).
+
+        The force is held for every following step until changed; ``None`` removes it.
+        """
+        if force_W is None:
+            self._force = None
+            return
+        self._force = (self.link_index(frame), check_array("force_W", force_W, (3,)))
+
+    # ------------------------------------------------------------------ queries for tests
+    def frame_position(self, frame: str = "panda_hand_tcp") -> np.ndarray:
+        """p_WF as PyBullet computes it [m], shape (3,)."""
+        link = self.link_index(frame)
+        return np.array(self._p.getLinkState(self.body, link, computeForwardKinematics=True)[4])
+
+    def _full(self, x: np.ndarray) -> list[float]:
+        full = np.full(len(self._movable), self.finger_position)
+        full[self._arm_in_movable] = x
+        return full.tolist()
+
+    def translational_jacobian(self, q: object, frame: str = "panda_hand_tcp") -> np.ndarray:
+        """PyBullet's ``calculateJacobian`` at the link frame origin, arm columns, (3, nq)."""
+        q = check_array("q", q, (self.nq,))
+        self.reset(q)
+        zero = [0.0] * len(self._movable)
+        lin, _ = self._p.calculateJacobian(
+            self.body, self.link_index(frame), [0.0, 0.0, 0.0], self._full(q), zero, zero
+        )
+        return np.array(lin)[:, self._arm_in_movable]
+
+    def inverse_dynamics(self, q: object, dq: object, ddq: object) -> np.ndarray:
+        """PyBullet's ``calculateInverseDynamics``, arm joints [N·m], shape (nq,)."""
+        args = [self._full(check_array(n, v, (self.nq,))) for n, v in (("q", q), ("dq", dq), ("ddq", ddq))]
+        args[1] = [0.0 if i not in self._arm_in_movable else v for i, v in enumerate(args[1])]
+        args[2] = [0.0 if i not in self._arm_in_movable else v for i, v in enumerate(args[2])]
+        tau = self._p.calculateInverseDynamics(self.body, *args)
+        return np.array(tau)[self._arm_in_movable]
+
+    def mass_matrix(self, q: object) -> np.ndarray:
+        """PyBullet's ``calculateMassMatrix``, arm block [kg·m²], shape (nq, nq)."""
+        q = check_array("q", q, (self.nq,))
+        M = np.array(self._p.calculateMassMatrix(self.body, self._full(q)))
+        idx = np.array(self._arm_in_movable)
+        return M[np.ix_(idx, idx)]
+
+    # ------------------------------------------------------------------ pictures
+    def show_marker(self, p_W: object, color: Sequence[float] = (0.9, 0.1, 0.1, 0.8)) -> None:
+        """Place the goal marker (``urdf/goal_marker.urdf``, visual only) at ``p_W`` [m]."""
+        pos = check_array("p_W", p_W, (3,)).tolist()
+        if self._marker is None:
+            self._marker = self._p.loadURDF(str(URDF_DIR / "goal_marker.urdf"), pos, useFixedBase=True)
+        self._p.resetBasePositionAndOrientation(self._marker, pos, [0, 0, 0, 1])
+        self._p.changeVisualShape(self._marker, -1, rgbaColor=list(color))
+
+    def camera_image(
+        self,
+        width: int = 640,
+        height: int = 480,
+        *,
+        target: Sequence[float] = (0.3, 0.0, 0.4),
+        distance: float = 1.6,
+        yaw: float = 50.0,
+        pitch: float = -25.0,
+        fov: float = 45.0,
+    ) -> np.ndarray:
+        """An RGB picture from a virtual camera (TinyRenderer, works headless), (height, width, 3).
+
+        ``yaw`` and ``pitch`` are in degrees, ``distance`` in metres, ``target`` in world axes.
+        """
+        p = self._p
+        view = p.computeViewMatrixFromYawPitchRoll(list(target), distance, yaw, pitch, 0.0, 2)
+        proj = p.computeProjectionMatrixFOV(fov, width / height, 0.05, 10.0)
+        _, _, rgba, _, _ = p.getCameraImage(
+            width, height, view, proj, renderer=pybullet.ER_TINY_RENDERER,
+            lightDirection=[1.0, 1.0, 2.0], shadow=0,
+        )
+        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
+
+    # ------------------------------------------------------------------ lifetime
+    @property
+    def client(self) -> Any:
+        """The underlying ``BulletClient`` (for users who need raw PyBullet)."""
+        return self._p
+
+    def close(self) -> None:
+        """Disconnect from the physics server (idempotent)."""
+        if getattr(self, "_p", None) is not None:
+            with contextlib.suppress(Exception):
+                self._p.disconnect()
+            self._p = None  # type: ignore[assignment]
+
+    def __enter__(self) -> PyBulletPlant:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        self.close()

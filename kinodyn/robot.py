@@ -1,0 +1,295 @@
+"""The robot model: a URDF read by Pinocchio, reduced to the arm's joints.
+
+Pure kinematics and dynamics, no simulator. Frames follow the monogram notation: ``X_WF`` is
+the pose of frame F in the world W, ``p_WF`` its origin in W [m], and ``J_WF_W`` the Jacobian
+of F's spatial velocity expressed in W axes at F's origin (Pinocchio's LOCAL_WORLD_ALIGNED):
+rows 0-2 linear velocity [m/s per rad/s], rows 3-5 angular velocity [rad/s per rad/s].
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ._validation import check_array, check_scalar
+from .errors import BackendError, FrameNotFoundError, InvalidInputError, URDFNotFoundError
+
+#: The Panda's arm joints, base to flange.
+PANDA_ARM_JOINTS: tuple[str, ...] = tuple(f"panda_joint{i}" for i in range(1, 8))
+#: The Panda's "ready" posture [rad] (franka_ros / the SRDF's default state).
+PANDA_READY_Q = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+#: Default end-effector frame: the tool centre point between the fingertips.
+DEFAULT_EE_FRAME = "panda_hand_tcp"
+_PANDA_URDF_REL = Path("example-robot-data/robots/panda_description/urdf/panda.urdf")
+
+
+def find_share_dir() -> Path:
+    """The ``share`` folder holding ``example-robot-data`` (package:// paths resolve from it).
+
+    Raises:
+        URDFNotFoundError: example-robot-data is not installed.
+    """
+    candidates: list[Path] = []
+    try:
+        dist = metadata.distribution("example-robot-data")
+        candidates.append(Path(str(dist.locate_file("cmeel.prefix/share"))))
+    except metadata.PackageNotFoundError:
+        pass
+    candidates += [Path(p) / "cmeel.prefix" / "share" for p in sys.path if p]
+    candidates += [Path(sys.prefix) / "share", Path("/opt/openrobots/share")]
+    for share in candidates:
+        if (share / _PANDA_URDF_REL).is_file():
+            return share
+    raise URDFNotFoundError(
+        "the Panda URDF of example-robot-data was not found (looked for "
+        f"{_PANDA_URDF_REL} under {len(candidates)} folders); install it with "
+        "`pip install example-robot-data` or pass urdf_path= explicitly"
+    )
+
+
+def panda_urdf_path() -> Path:
+    """Path of the Panda URDF shipped by example-robot-data (no network needed)."""
+    return find_share_dir() / _PANDA_URDF_REL
+
+
+def resolve_urdf(urdf_path: str | Path | None) -> Path:
+    """Return an existing URDF path (the Panda's when ``None``).
+
+    Raises:
+        URDFNotFoundError: the file does not exist or is not a file.
+    """
+    if urdf_path is None:
+        return panda_urdf_path()
+    path = Path(urdf_path).expanduser()
+    if not path.is_file():
+        raise URDFNotFoundError(
+            f"URDF file {str(path)!r} does not exist (received urdf_path={str(urdf_path)!r}); "
+            "pass the path of a readable .urdf file, or None for the Panda"
+        )
+    return path.resolve()
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Joint limits read from the URDF, each of shape (nq,).
+
+    Attributes:
+        lower: lower position limits [rad].
+        upper: upper position limits [rad].
+        velocity: velocity limits [rad/s].
+        effort: torque limits [N·m].
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("lower", "upper", "velocity", "effort"):
+            arr = np.array(getattr(self, name), dtype=np.float64)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    def contains(self, q: np.ndarray, tol: float = 0.0) -> bool | np.ndarray:
+        """Whether ``q`` (shape (nq,) or (N, nq)) is inside [lower - tol, upper + tol]."""
+        q = np.asarray(q)
+        inside = (q >= self.lower - tol) & (q <= self.upper + tol)
+        return bool(inside.all()) if q.ndim == 1 else inside.all(axis=-1)
+
+
+class RobotModel:
+    """A fixed-base arm built from a URDF with Pinocchio; joints not in the arm are locked.
+
+    Args:
+        urdf_path: URDF file; ``None`` for the Panda of example-robot-data.
+        ee_frame: default frame for end-effector queries (``panda_hand_tcp``).
+        arm_joints: names of the actuated joints, base to tip (the Panda's 7 by default).
+        locked_positions: positions of the other joints [rad or m], 0 where not given.
+
+    Raises:
+        URDFNotFoundError: the URDF does not exist.
+        FrameNotFoundError: ``ee_frame`` is not a frame of the model.
+        InvalidInputError: an arm joint is missing from the URDF.
+
+    Example:
+        >>> robot = RobotModel()
+        >>> robot.position(robot.q_ready).round(3).tolist()
+        [0.307, 0.0, 0.487]
+    """
+
+    def __init__(
+        self,
+        urdf_path: str | Path | None = None,
+        *,
+        ee_frame: str = DEFAULT_EE_FRAME,
+        arm_joints: Sequence[str] = PANDA_ARM_JOINTS,
+        locked_positions: Mapping[str, float] | None = None,
+    ) -> None:
+        self.urdf_path = resolve_urdf(urdf_path)
+        try:
+            full = pin.buildModelFromUrdf(str(self.urdf_path))
+        except Exception as exc:  # Pinocchio raises plain RuntimeError / ValueError
+            raise BackendError(f"Pinocchio could not parse {self.urdf_path}: {exc}") from exc
+        names = list(full.names)[1:]
+        missing = [j for j in arm_joints if j not in names]
+        if missing:
+            raise InvalidInputError(
+                f"arm joints {missing} are not in {self.urdf_path.name}; its joints are {names}"
+            )
+        locked_positions = dict(locked_positions or {})
+        unknown = sorted(set(locked_positions) - set(names))
+        if unknown:
+            raise InvalidInputError(f"locked_positions names unknown joints {unknown}; joints: {names}")
+        q_full = pin.neutral(full)
+        lock_ids = []
+        for name in names:
+            if name in arm_joints:
+                continue
+            jid = full.getJointId(name)
+            lock_ids.append(jid)
+            if name in locked_positions:
+                q_full[full.joints[jid].idx_q] = float(locked_positions[name])
+        self.locked_positions = {
+            n: float(q_full[full.joints[full.getJointId(n)].idx_q]) for n in names if n not in arm_joints
+        }
+        self.model = pin.buildReducedModel(full, lock_ids, q_full) if lock_ids else full
+        if list(self.model.names)[1:] != list(arm_joints):
+            raise InvalidInputError(
+                f"arm_joints must be listed base to tip as in the URDF; the model orders them "
+                f"{list(self.model.names)[1:]}"
+            )
+        if self.model.nq != self.model.nv:
+            raise InvalidInputError("only revolute and prismatic arm joints are supported")
+        self.data = self.model.createData()
+        self.joint_names: tuple[str, ...] = tuple(arm_joints)
+        self.nq: int = self.model.nq
+        self.limits = JointLimits(
+            lower=self.model.lowerPositionLimit.copy(),
+            upper=self.model.upperPositionLimit.copy(),
+            velocity=self.model.velocityLimit.copy(),
+            effort=self.model.effortLimit.copy(),
+        )
+        self._frame_ids: dict[str, int] = {}
+        self.ee_frame = ee_frame
+        self._ee_id = self.frame_id(ee_frame)
+        self._zero = np.zeros(self.nq)
+
+    # ------------------------------------------------------------------ frames and postures
+    @cached_property
+    def frame_names(self) -> tuple[str, ...]:
+        """Names of every frame in the model."""
+        return tuple(f.name for f in self.model.frames)
+
+    def frame_id(self, name: str | None = None) -> int:
+        """Pinocchio index of frame ``name`` (the end-effector frame when ``None``).
+
+        Raises:
+            FrameNotFoundError: the name is not a frame; the message lists the valid names.
+        """
+        if name is None:
+            return self._ee_id
+        fid = self._frame_ids.get(name)
+        if fid is None:
+            if not isinstance(name, str) or not self.model.existFrame(name):
+                raise FrameNotFoundError(str(name), self.frame_names)
+            fid = self._frame_ids[name] = self.model.getFrameId(name)
+        return fid
+
+    @property
+    def q_ready(self) -> np.ndarray:
+        """The ready posture [rad], shape (nq,): the Panda's, or mid-range for other arms."""
+        if self.joint_names == PANDA_ARM_JOINTS:
+            return PANDA_READY_Q.copy()
+        return 0.5 * (self.limits.lower + self.limits.upper)
+
+    def check_q(self, q: object, name: str = "q") -> np.ndarray:
+        """Validate a joint vector: finite, shape (nq,). Returns a float64 copy."""
+        return check_array(name, q, (self.nq,))
+
+    def random_configurations(
+        self, rng: np.random.Generator, n: int, margin: float = 0.0
+    ) -> np.ndarray:
+        """``n`` configurations uniform inside the limits shrunk by ``margin`` [rad], (n, nq)."""
+        check_scalar("margin", margin, low=0.0, unit="rad")
+        low, high = self.limits.lower + margin, self.limits.upper - margin
+        return rng.uniform(low, high, size=(n, self.nq))
+
+    # ------------------------------------------------------------------ kinematics
+    def pose(self, q: object, frame: str | None = None) -> np.ndarray:
+        """X_WF: homogeneous pose of ``frame`` in the world, shape (4, 4), metres."""
+        q = self.check_q(q)
+        fid = self.frame_id(frame)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[fid].homogeneous.copy()
+
+    def position(self, q: object, frame: str | None = None) -> np.ndarray:
+        """p_WF: position of ``frame``'s origin in the world [m], shape (3,)."""
+        q = self.check_q(q)
+        fid = self.frame_id(frame)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[fid].translation.copy()
+
+    def jacobian(self, q: object, frame: str | None = None) -> np.ndarray:
+        """J_WF_W: frame Jacobian in LOCAL_WORLD_ALIGNED, shape (6, nq), linear rows first."""
+        q = self.check_q(q)
+        fid = self.frame_id(frame)
+        return pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+
+    def translational_jacobian(self, q: object, frame: str | None = None) -> np.ndarray:
+        """Rows 0-2 of :meth:`jacobian`: d p_WF / d q [m/rad], shape (3, nq)."""
+        return self.jacobian(q, frame)[:3].copy()
+
+    def position_and_jacobian(
+        self, q: object, frame: str | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(p_WF, J_WF_W[:3]) from one kinematics pass, shapes (3,) and (3, nq)."""
+        q = self.check_q(q)
+        return self._position_jacobian(q, self.frame_id(frame))
+
+    def _position_jacobian(self, q: np.ndarray, fid: int) -> tuple[np.ndarray, np.ndarray]:
+        """Unchecked fast path for controllers and IK (``q`` already validated)."""
+        J = pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        pin.updateFramePlacement(self.model, self.data, fid)
+        return self.data.oMf[fid].translation.copy(), J[:3]
+
+    def _pose_jacobian(self, q: np.ndarray, fid: int) -> tuple[np.ndarray, np.ndarray]:
+        """Unchecked (X_WF (4, 4), J_WF_W (6, nq)) from one pass."""
+        J = pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        pin.updateFramePlacement(self.model, self.data, fid)
+        return self.data.oMf[fid].homogeneous.copy(), J
+
+    # ------------------------------------------------------------------ dynamics
+    def gravity(self, q: object) -> np.ndarray:
+        """G(q) = RNEA(q, 0, 0): joint torques that hold the arm still [N·m], shape (nq,)."""
+        q = self.check_q(q)
+        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+
+    def mass_matrix(self, q: object) -> np.ndarray:
+        """M(q): joint-space inertia [kg·m²], shape (nq, nq), symmetric positive definite."""
+        q = self.check_q(q)
+        M = pin.crba(self.model, self.data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    def nonlinear_effects(self, q: object, dq: object) -> np.ndarray:
+        """C(q, q̇)q̇ + G(q): Coriolis, centrifugal and gravity torques [N·m], shape (nq,)."""
+        q = self.check_q(q)
+        dq = self.check_q(dq, "dq")
+        return pin.nonLinearEffects(self.model, self.data, q, dq).copy()
+
+    def inverse_dynamics(self, q: object, dq: object, ddq: object) -> np.ndarray:
+        """RNEA: τ = M(q)q̈ + C(q, q̇)q̇ + G(q) [N·m], shape (nq,)."""
+        q = self.check_q(q)
+        dq = self.check_q(dq, "dq")
+        ddq = self.check_q(ddq, "ddq")
+        return pin.rnea(self.model, self.data, q, dq, ddq).copy()
+
+    def __repr__(self) -> str:
+        return f"RobotModel({self.urdf_path.name!r}, nq={self.nq}, ee_frame={self.ee_frame!r})"

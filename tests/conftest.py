@@ -1,0 +1,26 @@
+"""Shared fixtures: one model and one plant per test session (loading meshes takes ~0.5 s)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinodyn.robot import RobotModel
+
+
+@pytest.fixture(scope="session")
+def robot() -> RobotModel:
+    return RobotModel()
+
+
+@pytest.fixture(scope="session")
+def plant():
+    from kinodyn.plant import PyBulletPlant
+
+    with PyBulletPlant() as p:
+        yield p
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20261212)

@@ -1,0 +1,121 @@
+"""PyBulletPlant: agreement with the Pinocchio model, energy bookkeeping, saturation, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinodyn.errors import FrameNotFoundError, InvalidInputError, URDFNotFoundError
+from kinodyn.plant import PyBulletPlant
+from kinodyn.robot import PANDA_READY_Q
+
+
+def test_model_and_plant_agree_at_200_configurations(robot, plant, rng):
+    zero = np.zeros(7)
+    worst = np.zeros(4)
+    for q in robot.random_configurations(rng, 200):
+        plant.reset(q)
+        errors = [
+            np.abs(plant.frame_position() - robot.position(q)).max(),
+            np.abs(plant.translational_jacobian(q) - robot.translational_jacobian(q)).max(),
+            np.abs(plant.inverse_dynamics(q, zero, zero) - robot.gravity(q)).max(),
+            np.abs(plant.mass_matrix(q) - robot.mass_matrix(q)).max(),
+        ]
+        worst = np.maximum(worst, errors)
+    assert worst[0] <= 1e-6, f"FK differs by {worst[0]:.3g} m"
+    assert worst[1] <= 1e-6, f"Jacobian differs by {worst[1]:.3g}"
+    assert worst[2] <= 1e-6, f"gravity differs by {worst[2]:.3g} N·m"
+    assert worst[3] <= 1e-6, f"mass matrix differs by {worst[3]:.3g} kg·m²"
+
+
+def _simulate_gravity_compensated(robot, plant, q0, dq0, seconds):
+    plant.reset(q0, dq0)
+    steps = round(seconds / plant.time_step)
+    dissipated = 0.0
+    for _ in range(steps):
+        s = plant.state()
+        plant.step(robot.gravity(s.q), s.dq)
+        dissipated += float(plant.joint_damping @ (s.dq * s.dq)) * plant.time_step
+    return plant.state(), dissipated
+
+
+def _kinetic(robot, s):
+    return 0.5 * s.dq @ robot.mass_matrix(s.q) @ s.dq
+
+
+@pytest.mark.parametrize(
+    "q0",
+    [PANDA_READY_Q, np.array([0.5, 0.3, -0.4, -1.8, 0.6, 2.2, -0.3]), np.array([-1, -1, 1, -2.5, -1, 1, 1.0])],
+)
+def test_gravity_compensation_holds_the_arm_still(robot, plant, q0):
+    plant.joint_damping = 0.0
+    s, _ = _simulate_gravity_compensated(robot, plant, q0, None, 5.0)
+    assert s.t == pytest.approx(5.0)
+    assert np.abs(s.q - q0).max() <= 1e-6
+
+
+def test_no_hidden_damping_kinetic_energy_is_preserved(robot, plant):
+    plant.joint_damping = 0.0
+    dq0 = np.array([0.3, -0.2, 0.25, 0.2, -0.3, 0.3, 0.4])
+    s0 = plant.reset(PANDA_READY_Q, dq0)
+    s, _ = _simulate_gravity_compensated(robot, plant, PANDA_READY_Q, dq0, 1.0)
+    assert abs(_kinetic(robot, s) / _kinetic(robot, s0) - 1.0) <= 5e-3
+
+
+def test_joint_damping_dissipates_exactly_b_dq_squared(robot, plant):
+    plant.joint_damping = 0.5
+    try:
+        dq0 = np.array([0.3, -0.2, 0.25, 0.2, -0.3, 0.3, 0.4])
+        s0 = plant.reset(PANDA_READY_Q, dq0)
+        s, dissipated = _simulate_gravity_compensated(robot, plant, PANDA_READY_Q, dq0, 1.0)
+        lost = _kinetic(robot, s0) - _kinetic(robot, s)
+        assert lost > 0.1 * _kinetic(robot, s0)  # the damping really acts
+        assert lost == pytest.approx(dissipated, rel=0.01)
+    finally:
+        plant.joint_damping = 0.0
+
+
+def test_commanded_torque_saturates_at_effort_limits(plant):
+    plant.joint_damping = 0.0
+    plant.reset(PANDA_READY_Q)
+    tau = np.zeros(7)
+    tau[0], tau[6] = 1000.0, -50.0
+    plant.step(tau)
+    assert plant.last_tau_cmd[0] == 1000.0
+    assert plant.last_tau_motor[0] == 87.0 and plant.last_tau_applied[0] == 87.0
+    assert plant.last_tau_motor[6] == -12.0
+
+
+def test_external_force_pushes_the_hand(robot, plant):
+    plant.joint_damping = 0.0
+    plant.reset(PANDA_READY_Q)
+    plant.set_external_force([0.0, 0.0, -20.0])
+    for _ in range(50):
+        s = plant.state()
+        plant.step(robot.gravity(s.q), s.dq)
+    plant.set_external_force(None)
+    assert plant.frame_position()[2] < robot.position(PANDA_READY_Q)[2] - 1e-4
+
+
+def test_camera_image_is_headless_rgb(plant):
+    plant.reset(PANDA_READY_Q)
+    img = plant.camera_image(80, 60)
+    assert img.shape == (60, 80, 3) and img.dtype == np.uint8
+    assert img.std() > 5  # the arm is in the picture, not a blank frame
+
+
+def test_bad_plant_input_is_rejected(plant, tmp_path):
+    with pytest.raises(InvalidInputError, match="joint_damping"):
+        PyBulletPlant(joint_damping=-0.1)
+    with pytest.raises(InvalidInputError, match="time_step"):
+        PyBulletPlant(time_step=0.0)
+    with pytest.raises(InvalidInputError, match="mode"):
+        PyBulletPlant(mode="headless")  # type: ignore[arg-type]
+    with pytest.raises(URDFNotFoundError):
+        PyBulletPlant(tmp_path / "missing.urdf")
+    with pytest.raises(InvalidInputError, match=r"tau: expected shape \(7,\)"):
+        plant.step(np.zeros(9))
+    with pytest.raises(InvalidInputError, match="finite"):
+        plant.step([0, 0, np.nan, 0, 0, 0, 0])
+    with pytest.raises(FrameNotFoundError, match="panda_hand_tcp"):
+        plant.set_external_force([1, 0, 0], frame="wrist")

@@ -1,0 +1,147 @@
+"""RobotModel: kinematics against the Franka DH table and finite differences; validation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinodyn.errors import FrameNotFoundError, InvalidInputError, URDFNotFoundError
+from kinodyn.robot import PANDA_READY_Q, RobotModel
+
+
+def _mdh(a: float, d: float, alpha: float, theta: float) -> np.ndarray:
+    """Craig's modified DH: Rx(alpha) Tx(a) Rz(theta) Tz(d)."""
+    ca, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(theta), np.sin(theta)
+    return np.array(
+        [
+            [ct, -st, 0.0, a],
+            [st * ca, ct * ca, -sa, -d * sa],
+            [st * sa, ct * sa, ca, d * ca],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+
+
+# Published Franka Emika parameters (modified DH): a [m], d [m], alpha [rad].
+DH = [
+    (0.0, 0.333, 0.0),
+    (0.0, 0.0, -np.pi / 2),
+    (0.0, 0.316, np.pi / 2),
+    (0.0825, 0.0, np.pi / 2),
+    (-0.0825, 0.384, -np.pi / 2),
+    (0.0, 0.0, np.pi / 2),
+    (0.088, 0.0, np.pi / 2),
+]
+
+
+def dh_tcp(q: np.ndarray) -> np.ndarray:
+    X = np.eye(4)
+    for (a, d, alpha), qi in zip(DH, q):
+        X = X @ _mdh(a, d, alpha, qi)
+    X = X @ _mdh(0.0, 0.107, 0.0, 0.0)  # flange
+    return X @ _mdh(0.0, 0.1034, 0.0, -np.pi / 4)  # TCP: 0.1034 m out, -pi/4 about z
+
+
+def test_arm_is_seven_dof_with_urdf_limits(robot):
+    assert robot.nq == 7
+    assert robot.joint_names == tuple(f"panda_joint{i}" for i in range(1, 8))
+    np.testing.assert_allclose(robot.limits.effort, [87, 87, 87, 87, 12, 12, 12])
+    np.testing.assert_allclose(robot.limits.velocity, [2.175] * 4 + [2.61] * 3)
+    assert robot.limits.lower[3] == pytest.approx(-3.0718)
+    assert robot.limits.upper[5] == pytest.approx(3.7525)
+    assert robot.limits.contains(PANDA_READY_Q)
+    with pytest.raises(ValueError):
+        robot.limits.lower[0] = 0.0  # read-only
+
+
+def test_fk_matches_franka_dh_table(robot, rng):
+    for q in robot.random_configurations(rng, 300):
+        X_WE = robot.pose(q)
+        X_dh = dh_tcp(q)
+        assert np.abs(X_WE[:3, 3] - X_dh[:3, 3]).max() <= 1e-9
+        assert np.abs(X_WE[:3, :3] - X_dh[:3, :3]).max() <= 1e-9
+
+
+def test_jacobian_matches_finite_differences(robot, rng):
+    import pinocchio as pin
+
+    h = 1e-6
+    for q in robot.random_configurations(rng, 50):
+        J = robot.jacobian(q)
+        X0 = robot.pose(q)
+        J_fd = np.zeros((6, 7))
+        for i in range(7):
+            dq = np.zeros(7)
+            dq[i] = h
+            Xp, Xm = robot.pose(q + dq), robot.pose(q - dq)
+            J_fd[:3, i] = (Xp[:3, 3] - Xm[:3, 3]) / (2 * h)
+            # angular velocity in world axes: log(R+ R-^T) / 2h
+            J_fd[3:, i] = pin.log3(Xp[:3, :3] @ Xm[:3, :3].T) / (2 * h)
+        assert np.abs(J - J_fd).max() <= 1e-6
+        np.testing.assert_allclose(robot.translational_jacobian(q), J[:3])
+        p, J3 = robot.position_and_jacobian(q)
+        np.testing.assert_allclose(p, X0[:3, 3])
+        np.testing.assert_allclose(J3, J[:3])
+
+
+def test_dynamics_terms_are_consistent(robot, rng):
+    for q in robot.random_configurations(rng, 20):
+        dq = rng.normal(size=7)
+        ddq = rng.normal(size=7)
+        M = robot.mass_matrix(q)
+        np.testing.assert_allclose(M, M.T)
+        assert np.linalg.eigvalsh(M).min() > 0
+        G = robot.gravity(q)
+        np.testing.assert_allclose(robot.inverse_dynamics(q, np.zeros(7), np.zeros(7)), G)
+        np.testing.assert_allclose(
+            robot.inverse_dynamics(q, dq, ddq), M @ ddq + robot.nonlinear_effects(q, dq), atol=1e-9
+        )
+
+
+def test_any_frame_by_name_and_unknown_frame_lists_valid(robot):
+    q = PANDA_READY_Q
+    assert robot.position(q, "panda_link0")[2] == pytest.approx(0.0)
+    assert robot.position(q, "panda_joint2")[2] == pytest.approx(0.333)
+    with pytest.raises(FrameNotFoundError) as err:
+        robot.position(q, "panda_hnd")
+    assert "panda_hand_tcp" in str(err.value) and "panda_hnd" in str(err.value)
+    with pytest.raises(FrameNotFoundError):
+        RobotModel(ee_frame="gripper")
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [np.zeros(6), np.zeros((7, 1)), [0, 0, 0, np.nan, 0, 0, 0], [np.inf] * 7, "seven", None],
+)
+def test_bad_configuration_is_rejected_with_shape_or_value(robot, bad):
+    with pytest.raises(InvalidInputError) as err:
+        robot.gravity(bad)
+    assert "q:" in str(err.value)
+
+
+def test_missing_urdf_is_a_clear_error(tmp_path):
+    with pytest.raises(URDFNotFoundError) as err:
+        RobotModel(tmp_path / "nope.urdf")
+    assert "nope.urdf" in str(err.value)
+
+
+def test_model_from_another_urdf_path(robot, tmp_path):
+    """A user URDF is accepted (here a copy of the Panda with the meshes path intact)."""
+    copy = tmp_path / "my_panda.urdf"
+    copy.write_text(robot.urdf_path.read_text())
+    other = RobotModel(copy)
+    np.testing.assert_allclose(other.position(PANDA_READY_Q), robot.position(PANDA_READY_Q))
+    with pytest.raises(InvalidInputError, match="arm joints"):
+        RobotModel(copy, arm_joints=["panda_joint1", "elbow"])
+
+
+def test_import_kinodyn_does_not_load_pybullet_or_matplotlib():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, kinodyn; kinodyn.RobotModel; "
+        "print(any(m.startswith(('pybullet', 'matplotlib')) for m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

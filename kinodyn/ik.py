@@ -1,0 +1,502 @@
+"""Inverse kinematics by damped least squares (Tikhonov), with a nullspace posture term.
+
+The seed's iteration, for a target position x_d of the end-effector frame E::
+
+    Δθ = J†(x_d − p_WE(θ)) + (I − J†J)·k·(θ̄ − θ)        J† = Jᵀ(JJᵀ + λI)⁻¹
+    θ ← clip(θ + α·Δθ, θ_min, θ_max)
+
+with J = J_WE_W[:3] (translational rows of the LOCAL_WORLD_ALIGNED Jacobian). It stops when
+‖x_d − p_WE‖ <= ε (converged), or when progress stalls; then it restarts from seeded random
+configurations and keeps the best configuration found. Full-pose targets add the orientation
+error log(R_d R_WEᵀ) (world axes) weighted by ``orientation_weight`` [m/rad].
+
+The loop runs in numba-compiled code on :class:`~kinodyn.kinematic_chain.KinematicChain`,
+a copy of the Pinocchio chain checked against Pinocchio in the tests.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numba as nb
+import numpy as np
+
+from ._validation import check_array, check_positive_int, check_scalar
+from .errors import InvalidInputError
+from .kinematic_chain import KinematicChain, fk_jacobian
+from .robot import RobotModel
+
+LAMBDA_RANGE = (1e-8, 1e-4)
+
+
+@dataclass(frozen=True)
+class IKOptions:
+    """Parameters of the damped least-squares IK, validated on construction.
+
+    Attributes:
+        alpha: step size α in (0, 1]. 1 takes the full Gauss-Newton step: fastest where the
+            linearisation holds, and the joint-limit clip keeps large steps safe.
+        epsilon: position tolerance ε [m] (converged when ‖x_d − p‖ <= ε); 1e-5 m matches the
+            seed's reported errors (~9.5e-6 m) and is far below the Panda's repeatability.
+        epsilon_rotation: orientation tolerance [rad] for pose targets.
+        damping: Tikhonov λ [m²] in [1e-8, 1e-4] (the seed's range). 1e-6 keeps steps bounded
+            near singularities (σ < 1e-3 m/rad) while costing nothing elsewhere.
+        max_iterations: iteration limit per attempt.
+        nullspace_gain: k in the posture term [1/iteration]; 0 switches it off.
+        rest_posture: θ̄ [rad], shape (7,); the Panda's ready pose when ``None``.
+        restarts: how many seeded random restarts after a stalled attempt.
+        seed: seed of the restart configurations (same seed, same answers).
+        stall_iterations: an attempt stalls when the best error improved by less than
+            ``stall_ratio`` over this many iterations.
+        stall_ratio: relative improvement below which an attempt counts as stalled.
+        orientation_weight: weight of the orientation error for pose targets [m/rad].
+    """
+
+    alpha: float = 1.0
+    epsilon: float = 1e-5
+    epsilon_rotation: float = 1e-4
+    damping: float = 1e-6
+    max_iterations: int = 200
+    nullspace_gain: float = 0.0
+    rest_posture: np.ndarray | None = None
+    restarts: int = 10
+    seed: int = 0
+    stall_iterations: int = 20
+    stall_ratio: float = 1e-4
+    orientation_weight: float = 0.2
+
+    def __post_init__(self) -> None:
+        check_scalar("alpha", self.alpha, low=0.0, high=1.0, low_inclusive=False)
+        check_scalar("epsilon", self.epsilon, low=0.0, low_inclusive=False, unit="m")
+        check_scalar("epsilon_rotation", self.epsilon_rotation, low=0.0, low_inclusive=False, unit="rad")
+        check_scalar("damping", self.damping, low=LAMBDA_RANGE[0], high=LAMBDA_RANGE[1], unit="m^2")
+        check_positive_int("max_iterations", self.max_iterations)
+        check_scalar("nullspace_gain", self.nullspace_gain, low=0.0, high=1.0)
+        check_positive_int("restarts", self.restarts, minimum=0)
+        check_positive_int("seed", self.seed, minimum=0)
+        check_positive_int("stall_iterations", self.stall_iterations)
+        check_scalar("stall_ratio", self.stall_ratio, low=0.0, high=1.0)
+        check_scalar("orientation_weight", self.orientation_weight, low=0.0, low_inclusive=False)
+        if self.rest_posture is not None:
+            rest = check_array("rest_posture", self.rest_posture, (None,))
+            rest.setflags(write=False)
+            object.__setattr__(self, "rest_posture", rest)
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Outcome of one IK solve.
+
+    Attributes:
+        q: best joint configuration found [rad], shape (7,), inside the joint limits.
+        error: position residual ‖x_d − p_WE(q)‖ [m] at ``q`` (the true residual).
+        orientation_error: rotation residual [rad] (0 for position targets).
+        iterations: iterations over all attempts.
+        converged: whether the residual met the tolerance(s).
+        restarts: restarts used (0 when the first descent converged).
+    """
+
+    q: np.ndarray
+    error: float
+    orientation_error: float
+    iterations: int
+    converged: bool
+    restarts: int
+
+
+@dataclass(frozen=True)
+class IKBatchResult:
+    """Outcomes of a batch of solves, as arrays over targets (N = number of targets)."""
+
+    q: np.ndarray  # (N, 7)
+    error: np.ndarray  # (N,)
+    orientation_error: np.ndarray  # (N,)
+    iterations: np.ndarray  # (N,)
+    converged: np.ndarray  # (N,) bool
+    restarts: np.ndarray  # (N,)
+
+    def __len__(self) -> int:
+        return len(self.error)
+
+    def __getitem__(self, i: int) -> IKResult:
+        return IKResult(
+            self.q[i].copy(), float(self.error[i]), float(self.orientation_error[i]),
+            int(self.iterations[i]), bool(self.converged[i]), int(self.restarts[i]),
+        )
+
+
+@dataclass
+class IKSolver:
+    """Damped least-squares IK for one robot and frame; reuse it across many targets.
+
+    Args:
+        robot: the model (its limits and chain are read once).
+        options: :class:`IKOptions`.
+        frame: target frame (the robot's end-effector frame when ``None``).
+
+    Example:
+        >>> solver = IKSolver(RobotModel())
+        >>> result = solver.solve([0.5, 0.2, 0.4])
+        >>> result.converged, result.error <= 1e-5
+        (True, True)
+    """
+
+    robot: RobotModel
+    options: IKOptions = field(default_factory=IKOptions)
+    frame: str | None = None
+
+    def __post_init__(self) -> None:
+        self.chain = KinematicChain.from_model(self.robot, self.frame)
+        n = self.robot.nq
+        rest = self.options.rest_posture
+        if rest is None:
+            rest = self.robot.q_ready
+        elif rest.shape != (n,):
+            raise InvalidInputError(f"rest_posture: expected shape ({n},), received {rest.shape}")
+        self._rest = np.ascontiguousarray(rest, dtype=np.float64)
+        lo, hi = self.robot.limits.lower, self.robot.limits.upper
+        rng = np.random.default_rng(self.options.seed)
+        self._starts = np.ascontiguousarray(rng.uniform(lo, hi, size=(self.options.restarts, n)))
+        self._lo, self._hi = lo.copy(), hi.copy()
+
+    def with_options(self, **changes: Any) -> IKSolver:
+        """A solver with some options changed (``solver.with_options(nullspace_gain=0.5)``)."""
+        return IKSolver(self.robot, replace(self.options, **changes), self.frame)
+
+    # ------------------------------------------------------------------ inputs
+    def _targets(self, target: object, batch: bool) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Return (positions (N, 3), rotations (N, 3, 3), is_pose)."""
+        arr = np.asarray(target, dtype=object if isinstance(target, str) else None)
+        shape = arr.shape
+        lead = (None,) if batch else ()
+        if shape[-1:] == (3,) and len(shape) == len(lead) + 1:
+            p = check_array("target", target, (*lead, 3)).reshape(-1, 3)
+            return p, np.tile(np.eye(3), (len(p), 1, 1)), False
+        if shape[-2:] == (4, 4) and len(shape) == len(lead) + 2:
+            X = check_array("target", target, (*lead, 4, 4)).reshape(-1, 4, 4)
+            R = X[:, :3, :3]
+            if np.abs(R @ R.transpose(0, 2, 1) - np.eye(3)).max() > 1e-6 or np.any(
+                np.linalg.det(R) < 0
+            ):
+                raise InvalidInputError("target: the rotation block of a pose must be a rotation")
+            return np.ascontiguousarray(X[:, :3, 3]), np.ascontiguousarray(R), True
+        want = "(N, 3) positions or (N, 4, 4) poses" if batch else "(3,) position or (4, 4) pose"
+        raise InvalidInputError(f"target: expected a {want} [m], received shape {shape}")
+
+    def _starts_for(self, q0: object | None, n_targets: int) -> np.ndarray:
+        n = self.robot.nq
+        if q0 is None:
+            q = np.tile(self.robot.q_ready, (n_targets, 1))
+        else:
+            q = check_array("q0", q0, (n,) if np.ndim(q0) == 1 else (n_targets, n))
+            q = np.tile(q, (n_targets, 1)) if q.ndim == 1 else q
+        return np.ascontiguousarray(np.clip(q, self._lo, self._hi))
+
+    def _params(self, is_pose: bool) -> np.ndarray:
+        o = self.options
+        return np.array(
+            [o.alpha, o.epsilon, o.epsilon_rotation, o.damping, o.max_iterations,
+             o.nullspace_gain, o.stall_iterations, o.stall_ratio,
+             o.orientation_weight, 1.0 if is_pose else 0.0]
+        )
+
+    # ------------------------------------------------------------------ solving
+    def solve(self, target: object, q0: object | None = None) -> IKResult:
+        """Solve for one target: a position p_WE [m] (3,) or a pose X_WE (4, 4).
+
+        Args:
+            target: desired position or pose of the frame in the world.
+            q0: start configuration [rad] (the ready pose when ``None``).
+        """
+        p, R, is_pose = self._targets(target, batch=False)
+        return self._solve(p, R, self._starts_for(q0, 1), is_pose, parallel=False)[0]
+
+    def solve_batch(
+        self, targets: object, q0: object | None = None, *, parallel: bool = True
+    ) -> IKBatchResult:
+        """Solve many targets at once, (N, 3) positions or (N, 4, 4) poses, in parallel threads.
+
+        Gives the same answers as :meth:`solve` target by target. ``q0`` is one start (7,) for
+        all targets or one per target (N, 7).
+        """
+        p, R, is_pose = self._targets(targets, batch=True)
+        return self._solve(p, R, self._starts_for(q0, len(p)), is_pose, parallel=parallel)
+
+    def _solve(self, p, R, q0, is_pose, parallel) -> IKBatchResult:  # type: ignore[no-untyped-def]
+        n_t, n = len(p), self.robot.nq
+        q_out = np.empty((n_t, n))
+        stats = np.empty((n_t, 5))
+        kernel = _solve_many_parallel if parallel and n_t > 1 else _solve_many
+        c = self.chain
+        kernel(p, R, q0, self._starts, self._lo, self._hi, self._rest, self._params(is_pose),
+               c.placements, c.axes, c.tip, q_out, stats)
+        q_out = _wrap_to_limits(q_out, self._lo, self._hi)
+        return IKBatchResult(
+            q=q_out, error=stats[:, 0].copy(), orientation_error=stats[:, 1].copy(),
+            iterations=stats[:, 2].astype(np.int64), converged=stats[:, 3] > 0.5,
+            restarts=stats[:, 4].astype(np.int64),
+        )
+
+
+def solve_ik(
+    robot: RobotModel, target: object, q0: object | None = None, **options: Any
+) -> IKResult:
+    """One-shot IK: ``solve_ik(robot, [0.5, 0.2, 0.4], nullspace_gain=0.5)``.
+
+    ``options`` are :class:`IKOptions` fields; an unknown name raises an error listing them.
+    For many targets build an :class:`IKSolver` once and reuse it.
+    """
+    valid = set(IKOptions.__dataclass_fields__)
+    unknown = sorted(set(options) - valid)
+    if unknown:
+        raise InvalidInputError(f"unknown IK options {unknown}; valid options: {sorted(valid)}")
+    return IKSolver(robot, IKOptions(**options)).solve(target, q0)
+
+
+def _wrap_to_limits(q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Report angles in [−π, π] where that stays inside the limits (same pose either way)."""
+    wrapped = (q + np.pi) % (2 * np.pi) - np.pi
+    ok = (wrapped >= lo) & (wrapped <= hi)
+    return np.where(ok, wrapped, q)
+
+
+# ---------------------------------------------------------------------- compiled kernels
+@nb.njit(cache=True)
+def _cholesky_solve(A: np.ndarray, b: np.ndarray, m: int, out: np.ndarray) -> None:
+    """Solve A x = b for symmetric positive definite A (m <= 6) in place of ``out``."""
+    L = np.zeros((6, 6))
+    for i in range(m):
+        for j in range(i + 1):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            if i == j:
+                L[i, i] = np.sqrt(max(s, 1e-300))
+            else:
+                L[i, j] = s / L[j, j]
+    y = np.zeros(6)
+    for i in range(m):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * y[k]
+        y[i] = s / L[i, i]
+    for i in range(m - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, m):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
+
+
+@nb.njit(cache=True)
+def _log3(R: np.ndarray, out: np.ndarray) -> None:
+    """Rotation vector (axis·angle) of the rotation matrix R, written to ``out`` (3,)."""
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    c = min(1.0, max(-1.0, c))
+    theta = np.arccos(c)
+    w0, w1, w2 = R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]
+    if theta < 1e-6:
+        f = 0.5 + theta * theta / 12.0
+    elif theta < np.pi - 1e-4:
+        f = 0.5 * theta / np.sin(theta)
+    else:  # near π: axis from the diagonal
+        k = 0
+        if R[1, 1] > R[k, k]:
+            k = 1
+        if R[2, 2] > R[k, k]:
+            k = 2
+        a = np.zeros(3)
+        a[k] = np.sqrt(max(0.0, (R[k, k] - c) / (1.0 - c)))
+        for j in range(3):
+            if j != k:
+                a[j] = (R[k, j] + R[j, k]) / (2.0 * a[k] * (1.0 - c))
+        nrm = np.sqrt(a[0] ** 2 + a[1] ** 2 + a[2] ** 2)
+        sgn = 1.0 if (a[0] * w0 + a[1] * w1 + a[2] * w2) >= 0 else -1.0
+        for j in range(3):
+            out[j] = sgn * theta * a[j] / nrm
+        return
+    out[0], out[1], out[2] = f * w0, f * w1, f * w2
+
+
+@nb.njit(cache=True)
+def _residual(p_d, R_d, X, is_pose, w, e, rot_err):  # type: ignore[no-untyped-def]
+    """Task error e (3 or 6,) and (position error [m], orientation error [rad])."""
+    for r in range(3):
+        e[r] = p_d[r] - X[r, 3]
+    pos = np.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2)
+    if not is_pose:
+        return pos, 0.0
+    Rerr = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            Rerr[r, c] = R_d[r, 0] * X[c, 0] + R_d[r, 1] * X[c, 1] + R_d[r, 2] * X[c, 2]
+    _log3(Rerr, rot_err)
+    for r in range(3):
+        e[3 + r] = w * rot_err[r]
+    return pos, np.sqrt(rot_err[0] ** 2 + rot_err[1] ** 2 + rot_err[2] ** 2)
+
+
+@nb.njit(cache=True)
+def _evaluate(q, p_d, R_d, is_pose, w, placements, axes, tip, X, J, e, rot):  # type: ignore[no-untyped-def]
+    """FK, Jacobian (orientation rows weighted) and residual at q; returns (cost, pos, rot)."""
+    fk_jacobian(q, placements, axes, tip, X, J)
+    pos, rerr = _residual(p_d, R_d, X, is_pose, w, e, rot)
+    if is_pose:
+        for r in range(3, 6):
+            for c in range(q.shape[0]):
+                J[r, c] *= w
+        return pos + w * rerr, pos, rerr
+    return pos, pos, 0.0
+
+
+@nb.njit(cache=True)
+def _descend(p_d, R_d, q, lo, hi, rest, prm, placements, axes, tip, q_best):  # type: ignore[no-untyped-def]
+    """One damped least-squares descent from ``q``; the best iterate is written to ``q_best``.
+
+    Each step Δθ is tried at α; a step that does not lower the error is halved (backtracking),
+    so the error decreases monotonically and an unreachable goal settles at a local minimum of
+    the distance instead of bouncing between joint limits. Returns (position error [m],
+    orientation error [rad], iterations, converged).
+    """
+    alpha, eps, eps_rot, lam = prm[0], prm[1], prm[2], prm[3]
+    max_it, k_null, stall_it, stall_ratio = int(prm[4]), prm[5], int(prm[6]), prm[7]
+    w, is_pose = prm[8], prm[9] > 0.5
+    n = q.shape[0]
+    m = 6 if is_pose else 3
+    X, Xt = np.empty((4, 4)), np.empty((4, 4))
+    J, Jt = np.empty((6, n)), np.empty((6, n))
+    e, et = np.zeros(6), np.zeros(6)
+    rot = np.zeros(3)
+    A = np.zeros((6, 6))
+    y = np.zeros(6)
+    dq = np.zeros(n)
+    v = np.zeros(n)
+    Jv = np.zeros(6)
+    z = np.zeros(6)
+    qt = np.empty(n)
+    cost, pos, rerr = _evaluate(q, p_d, R_d, is_pose, w, placements, axes, tip, X, J, e, rot)
+    ref_cost, ref_it = cost, 0
+    it = 0
+    converged = False
+    while True:
+        if pos <= eps and (not is_pose or rerr <= eps_rot):
+            converged = True
+            break
+        if it >= max_it:
+            break
+        if it - ref_it >= stall_it:  # stalled: too little progress over the window
+            if cost > ref_cost * (1.0 - stall_ratio):
+                if k_null == 0.0:
+                    break
+                # The damped projector leaks O(λ/σ²) of the posture pull into the task, which
+                # can hold the error just above ε: finish this descent without the pull.
+                k_null = 0.0
+            ref_cost, ref_it = cost, it
+        # Joints at a limit whose descent direction (Jᵀe) points outward are frozen for this
+        # step (their Jacobian columns zeroed): the step then moves the free joints only.
+        for k in range(n):
+            g = 0.0
+            for r in range(m):
+                g += J[r, k] * e[r]
+            if (q[k] <= lo[k] and g < 0.0) or (q[k] >= hi[k] and g > 0.0):
+                for r in range(m):
+                    J[r, k] = 0.0
+        # A = J Jᵀ + λ I ;  Δθ = Jᵀ A⁻¹ e
+        for r in range(m):
+            for c in range(r + 1):
+                s = 0.0
+                for k in range(n):
+                    s += J[r, k] * J[c, k]
+                A[r, c] = s
+                A[c, r] = s
+            A[r, r] += lam
+        _cholesky_solve(A, e, m, y)
+        for k in range(n):
+            s = 0.0
+            for r in range(m):
+                s += J[r, k] * y[r]
+            dq[k] = s
+        if k_null > 0.0:
+            # (I − J†J) v with v = k (θ̄ − θ):  v − Jᵀ A⁻¹ (J v)
+            for k in range(n):
+                v[k] = k_null * (rest[k] - q[k])
+            for r in range(m):
+                s = 0.0
+                for k in range(n):
+                    s += J[r, k] * v[k]
+                Jv[r] = s
+            _cholesky_solve(A, Jv, m, z)
+            for k in range(n):
+                s = 0.0
+                for r in range(m):
+                    s += J[r, k] * z[r]
+                dq[k] += v[k] - s
+        step = alpha
+        accepted = False
+        for attempt in range(24):
+            if attempt == 12:  # the Gauss-Newton step does not descend: try the gradient Jᵀe
+                gg, jg = 0.0, 0.0
+                for k in range(n):
+                    s = 0.0
+                    for r in range(m):
+                        s += J[r, k] * e[r]
+                    dq[k] = s
+                    gg += s * s
+                for r in range(m):
+                    s = 0.0
+                    for k in range(n):
+                        s += J[r, k] * dq[k]
+                    jg += s * s
+                step = gg / jg if jg > 0.0 else 0.0  # exact line minimum of the linear model
+            for k in range(n):
+                qt[k] = min(hi[k], max(lo[k], q[k] + step * dq[k]))
+            ct, pt, rt = _evaluate(qt, p_d, R_d, is_pose, w, placements, axes, tip, Xt, Jt, et, rot)
+            if ct < cost or (pt <= eps and (not is_pose or rt <= eps_rot)):
+                accepted = True
+                break
+            step *= 0.5
+        it += 1
+        if not accepted:
+            break  # no descent direction left: a (local) minimum
+        q[:] = qt
+        X[:, :] = Xt
+        J[:, :] = Jt
+        e[:] = et
+        cost, pos, rerr = ct, pt, rt
+    q_best[:] = q
+    return pos, rerr, it, converged
+
+
+@nb.njit(cache=True)
+def _solve_one(p_d, R_d, q0, starts, lo, hi, rest, prm, placements, axes, tip, q_out, stats):  # type: ignore[no-untyped-def]
+    n = q0.shape[0]
+    q = q0.copy()
+    q_try = np.empty(n)
+    pos, rerr, iters, conv = _descend(p_d, R_d, q, lo, hi, rest, prm, placements, axes, tip, q_out)
+    w = prm[8]
+    best = pos + w * rerr
+    total, used = iters, 0
+    for r in range(starts.shape[0]):
+        if conv:
+            break
+        used += 1
+        q[:] = starts[r]
+        p2, r2, it2, c2 = _descend(p_d, R_d, q, lo, hi, rest, prm, placements, axes, tip, q_try)
+        total += it2
+        if c2 or p2 + w * r2 < best:
+            best, pos, rerr, conv = p2 + w * r2, p2, r2, c2
+            q_out[:] = q_try
+    stats[0], stats[1], stats[2] = pos, rerr, total
+    stats[3], stats[4] = 1.0 if conv else 0.0, used
+
+
+@nb.njit(cache=True)
+def _solve_many(P, R, Q0, starts, lo, hi, rest, prm, placements, axes, tip, Q_out, S):  # type: ignore[no-untyped-def]
+    for i in range(P.shape[0]):
+        _solve_one(P[i], R[i], Q0[i], starts, lo, hi, rest, prm, placements, axes, tip, Q_out[i], S[i])
+
+
+@nb.njit(cache=True, parallel=True)
+def _solve_many_parallel(P, R, Q0, starts, lo, hi, rest, prm, placements, axes, tip, Q_out, S):  # type: ignore[no-untyped-def]
+    for i in nb.prange(P.shape[0]):
+        _solve_one(P[i], R[i], Q0[i], starts, lo, hi, rest, prm, placements, axes, tip, Q_out[i], S[i])

@@ -1,0 +1,143 @@
+"""A compiled copy of the arm's kinematic chain, for inner loops that call FK thousands of times.
+
+Pinocchio is the reference model; this module reads the joint placements and axes *from* the
+Pinocchio model once and evaluates forward kinematics and the LOCAL_WORLD_ALIGNED Jacobian in
+numba-compiled code, so that an IK solve (tens of iterations) runs without Python overhead per
+iteration and a batch of solves runs in parallel threads. ``tests/test_kinematic_chain.py``
+checks it against Pinocchio at random configurations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from .errors import BackendError
+from .robot import RobotModel
+
+
+@dataclass(frozen=True)
+class KinematicChain:
+    """A serial chain of revolute joints ending at one frame.
+
+    Attributes:
+        placements: X_{parent joint, joint i} at q = 0, shape (n, 4, 4).
+        axes: joint axes in their own joint frame (unit), shape (n, 3).
+        tip: X_{last joint, tip frame}, shape (4, 4).
+    """
+
+    placements: np.ndarray
+    axes: np.ndarray
+    tip: np.ndarray
+
+    @classmethod
+    def from_model(cls, robot: RobotModel, frame: str | None = None) -> KinematicChain:
+        """Extract the chain from the root to ``frame`` (the end-effector frame by default).
+
+        Raises:
+            BackendError: a joint is not revolute, or the arm is not a serial chain.
+        """
+        model = robot.model
+        placements, axes = [], []
+        for i in range(1, model.njoints):
+            if model.parents[i] != i - 1:
+                raise BackendError("the compiled chain needs a serial arm (joint i's parent is i-1)")
+            kind = model.joints[i].shortname()
+            fixed = {"JointModelRX": (1, 0, 0), "JointModelRY": (0, 1, 0), "JointModelRZ": (0, 0, 1)}
+            if kind in fixed:
+                axis = np.array(fixed[kind], dtype=float)
+            elif kind == "JointModelRevoluteUnaligned":
+                axis = np.array(model.joints[i].extract().axis, dtype=float)
+            else:
+                raise BackendError(f"joint {model.names[i]} is {kind}; only revolute joints are supported")
+            placements.append(model.jointPlacements[i].homogeneous)
+            axes.append(axis / np.linalg.norm(axis))
+        f = model.frames[robot.frame_id(frame)]
+        parent = getattr(f, "parentJoint", None)
+        if parent is None:  # Pinocchio 2
+            parent = f.parent
+        if parent != model.njoints - 1:
+            raise BackendError(f"frame {f.name} is not attached to the last joint of the chain")
+        return cls(
+            placements=np.ascontiguousarray(placements, dtype=np.float64),
+            axes=np.ascontiguousarray(axes, dtype=np.float64),
+            tip=np.ascontiguousarray(f.placement.homogeneous, dtype=np.float64),
+        )
+
+    def pose_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(X_WF (4, 4), J_WF_W (6, n)) at ``q`` (unchecked; for tests and batch use)."""
+        X = np.empty((4, 4))
+        J = np.empty((6, len(self.axes)))
+        fk_jacobian(np.asarray(q, dtype=np.float64), self.placements, self.axes, self.tip, X, J)
+        return X, J
+
+
+@nb.njit(cache=True, fastmath=False)
+def fk_jacobian(
+    q: np.ndarray,
+    placements: np.ndarray,
+    axes: np.ndarray,
+    tip: np.ndarray,
+    X_out: np.ndarray,
+    J_out: np.ndarray,
+) -> None:
+    """Write X_WF (4, 4) and J_WF_W (6, n) (linear rows first, world axes) for joints ``q``."""
+    n = q.shape[0]
+    R = np.eye(3)
+    p = np.zeros(3)
+    z = np.empty((n, 3))
+    o = np.empty((n, 3))
+    Rn = np.empty((3, 3))
+    for i in range(n):
+        M = placements[i]
+        # pose of joint frame i at q_i = 0:  (R, p) * M
+        for r in range(3):
+            pr = p[r]
+            for c in range(3):
+                pr += R[r, c] * M[c, 3]
+            o[i, r] = pr
+            for c in range(3):
+                Rn[r, c] = R[r, 0] * M[0, c] + R[r, 1] * M[1, c] + R[r, 2] * M[2, c]
+        # rotate about the joint axis by q_i (Rodrigues), axis fixed in joint frame
+        a0, a1, a2 = axes[i, 0], axes[i, 1], axes[i, 2]
+        s, cth = np.sin(q[i]), np.cos(q[i])
+        v = 1.0 - cth
+        Rq00 = cth + a0 * a0 * v
+        Rq01 = a0 * a1 * v - a2 * s
+        Rq02 = a0 * a2 * v + a1 * s
+        Rq10 = a1 * a0 * v + a2 * s
+        Rq11 = cth + a1 * a1 * v
+        Rq12 = a1 * a2 * v - a0 * s
+        Rq20 = a2 * a0 * v - a1 * s
+        Rq21 = a2 * a1 * v + a0 * s
+        Rq22 = cth + a2 * a2 * v
+        for r in range(3):
+            z[i, r] = Rn[r, 0] * a0 + Rn[r, 1] * a1 + Rn[r, 2] * a2
+            x0, x1, x2 = Rn[r, 0], Rn[r, 1], Rn[r, 2]
+            R[r, 0] = x0 * Rq00 + x1 * Rq10 + x2 * Rq20
+            R[r, 1] = x0 * Rq01 + x1 * Rq11 + x2 * Rq21
+            R[r, 2] = x0 * Rq02 + x1 * Rq12 + x2 * Rq22
+            p[r] = o[i, r]
+    for r in range(3):
+        pr = p[r]
+        for c in range(3):
+            pr += R[r, c] * tip[c, 3]
+        X_out[r, 3] = pr
+        for c in range(3):
+            X_out[r, c] = R[r, 0] * tip[0, c] + R[r, 1] * tip[1, c] + R[r, 2] * tip[2, c]
+    X_out[3, 0] = 0.0
+    X_out[3, 1] = 0.0
+    X_out[3, 2] = 0.0
+    X_out[3, 3] = 1.0
+    for i in range(n):
+        d0 = X_out[0, 3] - o[i, 0]
+        d1 = X_out[1, 3] - o[i, 1]
+        d2 = X_out[2, 3] - o[i, 2]
+        J_out[0, i] = z[i, 1] * d2 - z[i, 2] * d1
+        J_out[1, i] = z[i, 2] * d0 - z[i, 0] * d2
+        J_out[2, i] = z[i, 0] * d1 - z[i, 1] * d0
+        J_out[3, i] = z[i, 0]
+        J_out[4, i] = z[i, 1]
+        J_out[5, i] = z[i, 2]

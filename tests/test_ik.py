@@ -1,0 +1,141 @@
+"""IK: convergence on reachable targets, true residuals on unreachable ones, nullspace, batch."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinodyn.errors import FrameNotFoundError, InvalidInputError
+from kinodyn.ik import IKOptions, IKSolver, solve_ik
+from kinodyn.kinematic_chain import KinematicChain
+
+UNREACHABLE = np.array([[1.2, 0.0, 0.5], [0.0, 0.0, 1.5], [0.0, 0.0, -0.5], [0.6, -0.6, 1.0]])
+
+
+@pytest.fixture(scope="module")
+def solver(robot):
+    return IKSolver(robot)
+
+
+@pytest.fixture(scope="module")
+def reachable(robot):
+    q = robot.random_configurations(np.random.default_rng(7), 10_000)
+    return np.array([robot.position(qi) for qi in q])
+
+
+def test_reachable_targets_converge_inside_limits(robot, solver, reachable):
+    res = solver.solve_batch(reachable)
+    eps = solver.options.epsilon
+    ok = res.converged & (res.error <= eps) & robot.limits.contains(res.q)
+    assert ok.mean() >= 0.999, f"only {ok.mean():.2%} solved"
+    # the reported error is the true residual of the returned q
+    for i in range(0, len(reachable), 997):
+        assert np.linalg.norm(robot.position(res.q[i]) - reachable[i]) == pytest.approx(
+            res.error[i], abs=1e-12
+        )
+
+
+def test_batch_equals_one_by_one(solver, reachable):
+    targets = reachable[:200]
+    batch = solver.solve_batch(targets)
+    for i in range(0, 200, 7):
+        single = solver.solve(targets[i])
+        np.testing.assert_array_equal(single.q, batch.q[i])
+        assert single.iterations == batch[i].iterations
+
+
+def _true_min_distance(robot, goal, starts=120):
+    """Independent answer: L-BFGS-B on the squared distance from many random starts."""
+    from scipy.optimize import minimize
+
+    chain = KinematicChain.from_model(robot)
+
+    def f(q):
+        X, J = chain.pose_jacobian(q)
+        d = X[:3, 3] - goal
+        return d @ d, 2 * J[:3].T @ d
+
+    bounds = list(zip(robot.limits.lower, robot.limits.upper))
+    best = np.inf
+    for q0 in robot.random_configurations(np.random.default_rng(11), starts):
+        out = minimize(f, q0, jac=True, bounds=bounds, method="L-BFGS-B",
+                       options={"ftol": 1e-15, "gtol": 1e-12})
+        best = min(best, float(np.sqrt(out.fun)))
+    return best
+
+
+@pytest.mark.parametrize("goal", UNREACHABLE.tolist())
+def test_unreachable_targets_report_the_minimal_distance(robot, solver, goal):
+    res = solver.solve(goal)
+    assert not res.converged and res.restarts == solver.options.restarts
+    assert robot.limits.contains(res.q)
+    assert np.linalg.norm(robot.position(res.q) - goal) == pytest.approx(res.error, abs=1e-12)
+    truth = _true_min_distance(robot, np.array(goal))
+    assert res.error - truth <= 1e-4, f"reported {res.error:.6f} m, reachable {truth:.6f} m"
+
+
+def test_nullspace_keeps_the_arm_nearer_the_rest_posture(robot, solver, reachable):
+    targets = reachable[:2000]
+    plain = solver.solve_batch(targets)
+    null = solver.with_options(nullspace_gain=0.1).solve_batch(targets)
+    assert null.converged.mean() >= 0.999
+    d_plain = np.linalg.norm(plain.q - robot.q_ready, axis=1)
+    d_null = np.linalg.norm(null.q - robot.q_ready, axis=1)
+    assert d_null.mean() < 0.9 * d_plain.mean()
+
+
+def test_full_pose_targets(robot, solver):
+    rng = np.random.default_rng(3)
+    q = robot.random_configurations(rng, 50, margin=0.2)
+    poses = np.array([robot.pose(qi) for qi in q])
+    res = solver.solve_batch(poses)
+    assert res.converged.mean() >= 0.95
+    for i in np.flatnonzero(res.converged):
+        X = robot.pose(res.q[i])
+        assert np.linalg.norm(X[:3, 3] - poses[i][:3, 3]) <= solver.options.epsilon
+        cos = (np.trace(X[:3, :3].T @ poses[i][:3, :3]) - 1) / 2
+        assert np.arccos(np.clip(cos, -1, 1)) <= 2 * solver.options.epsilon_rotation
+
+
+def test_angles_are_reported_in_minus_pi_pi_where_limits_allow(robot, solver, reachable):
+    res = solver.solve_batch(reachable[:500])
+    wrappable = np.delete(res.q, 5, axis=1)  # joint 6's range [−0.0175, 3.7525] crosses π
+    assert np.all(np.abs(wrappable) <= np.pi)
+
+
+def test_same_seed_same_answer_and_solve_ik_shortcut(robot):
+    goal = UNREACHABLE[0]
+    a = solve_ik(robot, goal, seed=4)
+    b = solve_ik(robot, goal, seed=4)
+    np.testing.assert_array_equal(a.q, b.q)
+    with pytest.raises(InvalidInputError, match="valid options"):
+        solve_ik(robot, goal, lamda=1e-6)
+
+
+@pytest.mark.parametrize(
+    "options, match",
+    [
+        ({"damping": 1e-2}, "damping"),
+        ({"damping": 0.0}, "damping"),
+        ({"alpha": 0.0}, "alpha"),
+        ({"alpha": 1.5}, "alpha"),
+        ({"epsilon": 0.0}, "epsilon"),
+        ({"epsilon": -1e-5}, "epsilon"),
+        ({"max_iterations": 0}, "max_iterations"),
+        ({"rest_posture": [0.0] * 6}, "rest_posture"),
+    ],
+)
+def test_bad_options_are_rejected(robot, options, match):
+    with pytest.raises(InvalidInputError, match=match):
+        IKSolver(robot, IKOptions(**options))
+
+
+@pytest.mark.parametrize("target", [[np.nan, 0, 0.5], [0.5, 0.2], np.eye(3), "here"])
+def test_bad_targets_are_rejected(solver, target):
+    with pytest.raises(InvalidInputError, match="target"):
+        solver.solve(target)
+
+
+def test_unknown_frame(robot):
+    with pytest.raises(FrameNotFoundError):
+        IKSolver(robot, frame="tool0")

@@ -25,6 +25,7 @@ import numpy as np
 from ._validation import check_array, check_positive_int, check_scalar
 from .errors import InvalidInputError
 from .kinematic_chain import KinematicChain, fk_jacobian
+from .linalg import cholesky_solve
 from .robot import RobotModel
 
 LAMBDA_RANGE = (1e-8, 1e-4)
@@ -263,32 +264,6 @@ def _wrap_to_limits(q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray
 
 # ---------------------------------------------------------------------- compiled kernels
 @nb.njit(cache=True)
-def _cholesky_solve(A: np.ndarray, b: np.ndarray, m: int, out: np.ndarray) -> None:
-    """Solve A x = b for symmetric positive definite A (m <= 6) in place of ``out``."""
-    L = np.zeros((6, 6))
-    for i in range(m):
-        for j in range(i + 1):
-            s = A[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            if i == j:
-                L[i, i] = np.sqrt(max(s, 1e-300))
-            else:
-                L[i, j] = s / L[j, j]
-    y = np.zeros(6)
-    for i in range(m):
-        s = b[i]
-        for k in range(i):
-            s -= L[i, k] * y[k]
-        y[i] = s / L[i, i]
-    for i in range(m - 1, -1, -1):
-        s = y[i]
-        for k in range(i + 1, m):
-            s -= L[k, i] * out[k]
-        out[i] = s / L[i, i]
-
-
-@nb.njit(cache=True)
 def _log3(R: np.ndarray, out: np.ndarray) -> None:
     """Rotation vector (axis·angle) of the rotation matrix R, written to ``out`` (3,)."""
     c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
@@ -410,7 +385,7 @@ def _descend(p_d, R_d, q, lo, hi, rest, prm, placements, axes, tip, q_best):  # 
                 A[r, c] = s
                 A[c, r] = s
             A[r, r] += lam
-        _cholesky_solve(A, e, m, y)
+        cholesky_solve(A, e, m, y)
         for k in range(n):
             s = 0.0
             for r in range(m):
@@ -425,7 +400,7 @@ def _descend(p_d, R_d, q, lo, hi, rest, prm, placements, axes, tip, q_best):  # 
                 for k in range(n):
                     s += J[r, k] * v[k]
                 Jv[r] = s
-            _cholesky_solve(A, Jv, m, z)
+            cholesky_solve(A, Jv, m, z)
             for k in range(n):
                 s = 0.0
                 for r in range(m):

@@ -6,6 +6,7 @@ controller's nullspace torque, so the formula lives once.
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 
@@ -19,10 +20,10 @@ def damped_pinv(J: np.ndarray, damping: float) -> np.ndarray:
     Returns:
         J†, shape (n, m).
     """
-    m = J.shape[0]
-    A = J @ J.T  # (m, m)
-    A.flat[:: m + 1] += damping
-    return np.linalg.solve(A, J).T  # A symmetric: (A⁻¹J)ᵀ = JᵀA⁻¹
+    J = np.ascontiguousarray(J, dtype=np.float64)
+    out = np.empty((J.shape[1], J.shape[0]))
+    _damped_pinv(J, float(damping), out)
+    return out
 
 
 def nullspace_projector(J: np.ndarray, J_pinv: np.ndarray) -> np.ndarray:
@@ -34,3 +35,53 @@ def nullspace_projector(J: np.ndarray, J_pinv: np.ndarray) -> np.ndarray:
     N = -J_pinv @ J
     N.flat[:: n + 1] += 1.0
     return N
+
+
+@nb.njit(cache=True)
+def cholesky_solve(A: np.ndarray, b: np.ndarray, m: int, out: np.ndarray) -> None:
+    """Solve A x = b for symmetric positive definite A (m <= 6) in place of ``out``."""
+    L = np.zeros((6, 6))
+    for i in range(m):
+        for j in range(i + 1):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            if i == j:
+                L[i, i] = np.sqrt(max(s, 1e-300))
+            else:
+                L[i, j] = s / L[j, j]
+    y = np.zeros(6)
+    for i in range(m):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * y[k]
+        y[i] = s / L[i, i]
+    for i in range(m - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, m):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
+
+
+
+@nb.njit(cache=True)
+def _damped_pinv(J: np.ndarray, lam: float, out: np.ndarray) -> None:
+    """out = Jᵀ(JJᵀ + λI)⁻¹ for J of shape (m <= 6, n): one Cholesky solve per column of Jᵀ."""
+    m, n = J.shape
+    A = np.empty((m, m))
+    for r in range(m):
+        for c in range(r + 1):
+            s = 0.0
+            for k in range(n):
+                s += J[r, k] * J[c, k]
+            A[r, c] = s
+            A[c, r] = s
+        A[r, r] += lam
+    b = np.empty(m)
+    x = np.empty(m)
+    for k in range(n):  # row k of Jᵀ A⁻¹ is (A⁻¹ J[:, k])ᵀ since A is symmetric
+        for r in range(m):
+            b[r] = J[r, k]
+        cholesky_solve(A, b, m, x)
+        for r in range(m):
+            out[k, r] = x[r]

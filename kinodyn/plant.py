@@ -234,8 +234,10 @@ class PyBulletPlant:
             InvalidInputError: wrong shape or non-finite torque.
         """
         tau_cmd = check_array("tau", tau, (self.nq,))
-        if dq is None:
-            dq = self.state().dq
+        self._step(tau_cmd, self.state().dq if dq is None else dq)
+
+    def _step(self, tau_cmd: np.ndarray, dq: np.ndarray) -> None:
+        """:meth:`step` without input checks, for the runner (which checks finiteness)."""
         tau_motor = np.clip(tau_cmd, -self.effort_limit, self.effort_limit)
         tau_applied = tau_motor - self._b * dq
         p = self._p

@@ -1,0 +1,117 @@
+"""The one closed loop, shared by every controller experiment:
+
+    plant state → reference at t → controller → torque → plant step → trace
+
+A run that fails midway (non-finite state, an exception, Ctrl-C) returns — or attaches to the
+exception — the trace of the ticks it completed, marked incomplete with the reason.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .controllers.base import ArmState, Controller
+from .errors import SimulationError
+from .plan import Plan
+from .plant import PyBulletPlant
+from .progress import Progress
+from .trace import Trace
+
+#: Schedules an external force: tick time [s] -> force on the hand [N] (world axes) or None.
+ForceSchedule = Callable[[float], "np.ndarray | None"]
+
+
+class RunInterrupted(Exception):
+    """Raised when a run stops early on an exception or Ctrl-C; carries the partial trace."""
+
+    def __init__(self, trace: Trace, cause: BaseException) -> None:
+        super().__init__(str(cause))
+        self.trace, self.cause = trace, cause
+
+
+def run_closed_loop(
+    plant: PyBulletPlant,
+    controller: Controller,
+    plan: Plan,
+    *,
+    q0: np.ndarray | None = None,
+    external_force: ForceSchedule | None = None,
+    meta: dict[str, Any] | None = None,
+    progress: bool = False,
+    label: str = "run",
+    on_tick: Callable[[int, PyBulletPlant], None] | None = None,
+) -> Trace:
+    """Run ``controller`` on ``plant`` along ``plan`` and record every tick.
+
+    Args:
+        plant: the simulated arm; reset to ``q0`` (the plan's first q_d when ``None``), at rest.
+        controller: any object with ``torque(state, reference)``.
+        plan: the references, one per tick; the plant's time step must match its grid.
+        external_force: optional schedule of a force on the hand.
+        meta: metadata stored with the trace.
+        progress: show a progress bar (only on a terminal).
+        on_tick: called after each step with (tick index, plant), e.g. to grab video frames.
+
+    Returns:
+        The trace; ``trace.meta["complete"]`` is False if the state became non-finite.
+
+    Raises:
+        RunInterrupted: an exception or KeyboardInterrupt stopped the run; ``.trace`` holds
+            the ticks completed.
+    """
+    robot = controller.robot
+    n_ticks = len(plan)
+    if n_ticks > 1 and abs((plan.t[1] - plan.t[0]) - plant.time_step) > 1e-12:
+        raise SimulationError(
+            f"plan grid {plan.t[1] - plan.t[0]} s differs from the plant time step {plant.time_step} s"
+        )
+    trace = Trace.allocate(n_ticks, robot.nq, meta)
+    a = trace.arrays
+    a["t"][:] = plan.t
+    a["q_d"][:] = plan.q
+    a["dq_d"][:] = plan.dq
+    a["x_d"][:] = plan.p
+    a["dx_d"][:] = plan.dp
+    state = plant.reset(plan.q[0] if q0 is None else q0)
+    q_arr, dq_arr, x_arr, dx_arr = a["q"], a["dq"], a["x"], a["dx"]
+    cmd, mot, app, fext = a["tau_cmd"], a["tau_motor"], a["tau_applied"], a["f_ext"]
+    done, reason = 0, ""
+    bar = Progress(label, n_ticks, enabled=progress)
+    try:
+        with bar:
+            for i in range(n_ticks):
+                s = ArmState.measure(robot, plan.t[i], state.q, state.dq)
+                q_arr[i], dq_arr[i], x_arr[i], dx_arr[i] = s.q, s.dq, s.p_WE, s.v_WE
+                tau = controller.torque(s, plan.at(i))
+                if not np.all(np.isfinite(tau)):
+                    reason = f"non-finite torque at t = {plan.t[i]:.3f} s"
+                    break
+                if external_force is not None:
+                    f = external_force(float(plan.t[i]))
+                    plant.set_external_force(f)
+                    if f is not None:
+                        fext[i] = f
+                plant._step(tau, s.dq)
+                cmd[i], mot[i], app[i] = plant.last_tau_cmd, plant.last_tau_motor, plant.last_tau_applied
+                done = i + 1
+                if on_tick is not None:
+                    on_tick(i, plant)
+                state = plant.state()
+                if not (np.all(np.isfinite(state.q)) and np.all(np.isfinite(state.dq))):
+                    reason = f"non-finite plant state at t = {plan.t[i]:.3f} s"
+                    break
+                if i % 200 == 0:
+                    bar.update(i)
+    except (Exception, KeyboardInterrupt) as exc:
+        partial = trace.truncated(done)
+        partial.meta.update(complete=False, stop_reason=f"{type(exc).__name__}: {exc}", ticks=done)
+        raise RunInterrupted(partial, exc) from exc
+    finally:
+        plant.set_external_force(None)
+    if reason:
+        trace = trace.truncated(done)
+    trace.meta.update(complete=not reason, stop_reason=reason, ticks=done)
+    return trace

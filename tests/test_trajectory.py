@@ -1,0 +1,68 @@
+"""Quintic profile, segments and goal sequences."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinodyn.errors import InvalidInputError
+from kinodyn.trajectory import CartesianSegment, GoalSequence, JointSegment, quintic
+
+
+@pytest.mark.parametrize("T", [0.5, 5.0, 13.0])
+def test_quintic_meets_its_six_boundary_conditions(T):
+    s, ds, dds = quintic(np.array([0.0, T]), T)
+    assert s.tolist() == [0.0, 1.0]
+    assert ds.tolist() == [0.0, 0.0]
+    assert dds.tolist() == [0.0, 0.0]
+
+
+def test_quintic_derivatives_match_finite_differences():
+    T, h = 5.0, 1e-6
+    t = np.linspace(0.01, T - 0.01, 97)
+    s, ds, dds = quintic(t, T)
+    sp, dsp, _ = quintic(t + h, T)
+    sm, dsm, _ = quintic(t - h, T)
+    np.testing.assert_allclose((sp - sm) / (2 * h), ds, atol=1e-8)
+    np.testing.assert_allclose((dsp - dsm) / (2 * h), dds, atol=1e-7)
+
+
+def test_joint_segment_is_the_seed_formula():
+    a, b = np.zeros(7), np.arange(7.0)
+    seg = JointSegment(a, b, 5.0)
+    q, dq, ddq = seg.sample(np.array([0.0, 2.5, 5.0]))
+    np.testing.assert_allclose(q[1], 0.5 * b)  # s(1/2) = 1/2 by symmetry
+    np.testing.assert_allclose(q[2], b)
+    assert np.all(dq[[0, 2]] == 0) and np.all(ddq[[0, 2]] == 0)
+
+
+def test_cartesian_segment_moves_on_the_straight_line():
+    seg = CartesianSegment([0.3, 0.0, 0.5], [0.5, 0.2, 0.3], 2.0)
+    p, _, _ = seg.sample(np.linspace(0, 2, 41))
+    d = seg.p_goal - seg.p_start
+    rel = p - seg.p_start
+    cross = np.cross(rel, d)
+    assert np.abs(cross).max() <= 1e-15
+
+
+def test_goal_sequence_visits_every_goal_and_holds():
+    start = np.zeros(3)
+    goals = np.array([[1.0, 0, 0], [1.0, 1.0, 0], [0, 1.0, 1.0]])
+    seq = GoalSequence(start, goals, segment_duration=2.0, hold=1.0)
+    assert seq.duration == 7.0
+    x, dx, _ = seq.sample(np.array([2.0, 4.0, 6.0, 6.5, 7.0]))
+    np.testing.assert_allclose(x[0], goals[0])
+    np.testing.assert_allclose(x[1], goals[1])
+    np.testing.assert_allclose(x[2:], np.tile(goals[2], (3, 1)))
+    assert np.all(dx == 0)
+    # continuity across a switch
+    x_before, _, _ = seq.sample(np.array([2.0 - 1e-9]))
+    np.testing.assert_allclose(x_before[0], goals[0], atol=1e-12)
+
+
+@pytest.mark.parametrize("T", [0.0, -1.0, np.nan])
+def test_bad_durations_are_rejected(T):
+    with pytest.raises(InvalidInputError, match="duration"):
+        GoalSequence(np.zeros(3), np.ones((1, 3)), segment_duration=T)
+    with pytest.raises(InvalidInputError, match="duration"):
+        quintic(0.0, T)

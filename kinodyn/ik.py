@@ -44,7 +44,9 @@ class IKOptions:
         damping: Tikhonov λ [m²] in [1e-8, 1e-4] (the seed's range). 1e-6 keeps steps bounded
             near singularities (σ < 1e-3 m/rad) while costing nothing elsewhere.
         max_iterations: iteration limit per attempt.
-        nullspace_gain: k in the posture term [1/iteration]; 0 switches it off.
+        nullspace_gain: k in the posture term [1/iteration]; 0 switches it off. With k > 0 the
+            descent goes on after reaching ε while ‖θ − θ̄‖ still falls by 0.1 % between
+            converged iterates: the solution slides along the self-motion toward θ̄.
         rest_posture: θ̄ [rad], shape (7,); the Panda's ready pose when ``None``.
         restarts: how many seeded random restarts after a stalled attempt.
         seed: seed of the restart configurations (same seed, same answers).
@@ -353,15 +355,32 @@ def _descend(p_d, R_d, q, lo, hi, rest, prm, placements, axes, tip, q_best):  # 
     ref_cost, ref_it = cost, 0
     it = 0
     converged = False
+    # With a posture term, a converged iterate is kept and the descent goes on: the posture
+    # steps may leave the ε-ball by up to 100 ε (the next Gauss-Newton step brings the hand
+    # back), and it stops once ‖θ − θ̄‖ improves by less than 0.1 % between converged iterates.
+    polish = k_null > 0.0
+    have_conv = False
+    q_conv = np.empty(n)
+    pos_conv, rot_conv, posture_prev = 0.0, 0.0, np.inf
     while True:
         if pos <= eps and (not is_pose or rerr <= eps_rot):
-            converged = True
-            break
+            if not polish:
+                converged = True
+                break
+            posture = 0.0
+            for k in range(n):
+                posture += (rest[k] - q[k]) ** 2
+            posture = np.sqrt(posture)
+            if have_conv and posture > posture_prev * (1.0 - 1e-3):
+                break
+            have_conv = True
+            q_conv[:] = q
+            pos_conv, rot_conv, posture_prev = pos, rerr, posture
         if it >= max_it:
             break
         if it - ref_it >= stall_it:  # stalled: too little progress over the window
             if cost > ref_cost * (1.0 - stall_ratio):
-                if k_null == 0.0:
+                if k_null == 0.0 or have_conv:
                     break
                 # The damped projector leaks O(λ/σ²) of the posture pull into the task, which
                 # can hold the error just above ε: finish this descent without the pull.
@@ -426,7 +445,9 @@ def _descend(p_d, R_d, q, lo, hi, rest, prm, placements, axes, tip, q_best):  # 
             for k in range(n):
                 qt[k] = min(hi[k], max(lo[k], q[k] + step * dq[k]))
             ct, pt, rt = _evaluate(qt, p_d, R_d, is_pose, w, placements, axes, tip, Xt, Jt, et, rot)
-            if ct < cost or (pt <= eps and (not is_pose or rt <= eps_rot)):
+            if ct < cost or (pt <= eps and (not is_pose or rt <= eps_rot)) or (
+                have_conv and pt <= 100.0 * eps and (not is_pose or rt <= 100.0 * eps_rot)
+            ):
                 accepted = True
                 break
             step *= 0.5
@@ -438,6 +459,9 @@ def _descend(p_d, R_d, q, lo, hi, rest, prm, placements, axes, tip, q_best):  # 
         J[:, :] = Jt
         e[:] = et
         cost, pos, rerr = ct, pt, rt
+    if have_conv:
+        q_best[:] = q_conv
+        return pos_conv, rot_conv, it, True
     q_best[:] = q
     return pos, rerr, it, converged
 

@@ -1,0 +1,152 @@
+"""The ``kinodyn`` command: thin — parse, build, run, write.
+
+    kinodyn list
+    kinodyn run NAME... | all [--out DIR] [--config FILE] [--set key=value] [--goals FILE]
+                              [--video] [--quiet]
+    kinodyn plot RUN_DIR
+    kinodyn report [RUNS_DIR]
+    kinodyn bench model|ik|control
+
+Errors from bad input print one line on stderr and exit with status 2 (no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from .errors import KinodynError
+
+EXIT_USAGE = 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="kinodyn", description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub.add_parser("list", help="list the experiments")
+    run = sub.add_parser("run", help="run experiments and store traces, metrics and figures")
+    run.add_argument("names", nargs="*", metavar="NAME", help="experiment names, or 'all'")
+    run.add_argument("--out", default="runs", help="folder of run folders (default: runs)")
+    run.add_argument("--config", action="append", default=[], metavar="FILE",
+                     help="run the experiment described by this TOML file (repeatable)")
+    run.add_argument("--set", action="append", default=[], dest="overrides", metavar="KEY=VALUE",
+                     help="override a config value, e.g. --set plant.joint_damping=0.2")
+    run.add_argument("--goals", metavar="FILE", help="goal positions from a CSV or JSON file")
+    run.add_argument("--video", action="store_true", help="also write a video of each tracking run")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--no-report", action="store_true", help="with 'all': skip the report")
+    plot = sub.add_parser("plot", help="re-make the figures of a run folder")
+    plot.add_argument("run_dir")
+    rep = sub.add_parser("report", help="rebuild report.md / report.html from stored runs")
+    rep.add_argument("runs_dir", nargs="?", default="runs")
+    bench = sub.add_parser("bench", help="benchmarks (speed as ratios to a peer in the same run)")
+    bench.add_argument("what", choices=["model", "ik", "control"])
+    bench.add_argument("--quick", action="store_true", help="fewer calls (for smoke tests)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return {"list": _list, "run": _run, "plot": _plot, "report": _report, "bench": _bench}[
+            args.command
+        ](args)
+    except KinodynError as exc:
+        print(f"kinodyn: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("kinodyn: interrupted", file=sys.stderr)
+        return 130
+
+
+def _list(args: argparse.Namespace) -> int:
+    from .config import EXPERIMENTS_DIR, experiment_names, load_config
+
+    for name in experiment_names():
+        cfg = load_config(EXPERIMENTS_DIR / f"{name}.toml")
+        print(f"{name:<26} {cfg.description}")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .config import experiment_names, find_experiment, load_config
+    from .errors import ConfigError
+    from .experiments import RunOptions, run_experiment
+
+    names = list(args.names)
+    if not names and not args.config:
+        raise ConfigError("name an experiment to run (see `kinodyn list`), or 'all'")
+    run_all = names == ["all"]
+    if run_all:
+        names = experiment_names()
+    elif "all" in names:
+        raise ConfigError("'all' cannot be combined with other experiment names")
+    # Load and check every config before running anything: a typo fails fast, nothing is written.
+    configs = [load_config(find_experiment(n), args.overrides) for n in names]
+    configs += [load_config(Path(c), args.overrides) for c in args.config]
+    if args.goals and not Path(args.goals).is_file():
+        raise ConfigError(f"--goals {args.goals!r}: no such file")
+    opts = RunOptions(progress=not args.quiet, video=args.video, goals_file=args.goals)
+    out = Path(args.out)
+    summary = {}
+    start = time.perf_counter()
+    for cfg in configs:
+        t0 = time.perf_counter()
+        if not args.quiet:
+            print(f"running {cfg.name} ...", file=sys.stderr, flush=True)
+        metrics = run_experiment(cfg, out, opts)
+        summary[cfg.name] = metrics
+        print(f"{cfg.name:<26} {_headline(metrics)}  ({time.perf_counter() - t0:.1f} s) -> {out / cfg.name}")
+    if run_all and not args.no_report:
+        from .report import write_report
+
+        md, html = write_report(out)
+        print(f"report: {md} and {html}")
+    print(f"done in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def _headline(m: dict[str, Any]) -> str:
+    if "plain" in m:
+        p, n = m["plain"], m["nullspace"]
+        return (f"{len(p['reachable_goals'])} reachable, {len(p['unreachable_goals'])} not; "
+                f"rest distance {p['mean_rest_distance_reachable_rad']:.2f} -> "
+                f"{n['mean_rest_distance_reachable_rad']:.2f} rad with nullspace")
+    if "cases" in m:
+        return f"impedance deflection within {100 * m['max_relative_error_impedance']:.2f} % of F/P"
+    flag = "" if m.get("complete") else "  INCOMPLETE"
+    return (f"RMS hand error {1e3 * m.get('ee_error_rms_m', float('nan')):.2f} mm, "
+            f"goals reached {m.get('goals_reached', 0)}/{m.get('goals_total', 0)}{flag}")
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from .experiments import replot
+
+    for path in replot(args.run_dir):
+        print(path)
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from .report import write_report
+
+    md, html = write_report(Path(args.runs_dir))
+    print(md)
+    print(html)
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from . import bench
+
+    result = bench.run(args.what, quick=args.quick)
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

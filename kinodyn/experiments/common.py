@@ -1,0 +1,56 @@
+"""Pieces every experiment kind shares: goals, IK of a goal sequence, the plant, metadata."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config import ExperimentConfig, load_goals
+from ..errors import ConfigError
+from ..ik import IKBatchResult, IKOptions, IKSolver
+from ..robot import RobotModel
+from ..rundir import versions
+
+
+def goals_of(cfg: ExperimentConfig, goals_file: str | None = None) -> np.ndarray:
+    """The configured goal positions [m], (k, 3)."""
+    if goals_file:
+        return np.array(load_goals(Path(goals_file)))
+    if cfg.goals.positions:
+        return np.array(cfg.goals.positions, dtype=float)
+    return np.array(load_goals(cfg.resolve(cfg.goals.file)))
+
+
+def ik_options(cfg: ExperimentConfig, nullspace: bool) -> IKOptions:
+    ik = cfg.ik
+    return IKOptions(
+        alpha=ik.alpha, epsilon=ik.epsilon, damping=ik.damping, max_iterations=ik.max_iterations,
+        restarts=ik.restarts, seed=cfg.seed, nullspace_gain=ik.nullspace_gain if nullspace else 0.0,
+    )
+
+
+def solve_goals(robot: RobotModel, cfg: ExperimentConfig, goals: np.ndarray) -> IKBatchResult:
+    """IK of every goal from the ready pose, as in the ik study (so both use the same θ_goal)."""
+    solver = IKSolver(robot, ik_options(cfg, cfg.ik.use_nullspace))
+    return solver.solve_batch(goals, robot.q_ready, parallel=False)
+
+
+def make_plant(cfg: ExperimentConfig, robot: RobotModel, **kwargs: Any) -> Any:
+    from ..plant import PyBulletPlant
+
+    return PyBulletPlant(
+        robot.urdf_path, time_step=cfg.plant.time_step, joint_damping=cfg.plant.joint_damping,
+        gravity=cfg.plant.gravity, **kwargs,
+    )
+
+
+def base_meta(cfg: ExperimentConfig) -> dict[str, Any]:
+    return {"experiment": cfg.name, "kind": cfg.kind, "seed": cfg.seed, "config": cfg.to_dict(),
+            "versions": versions()}
+
+
+def require(condition: bool, message: str) -> None:
+    if not condition:
+        raise ConfigError(message)

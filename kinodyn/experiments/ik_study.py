@@ -1,0 +1,133 @@
+"""The ik study (seed question 1): ten goals solved with and without the nullspace term.
+
+Writes ``table.md``, ``table.csv``, ``table.json`` (per goal and variant: error [m], iterations,
+converged, restarts, distance of the solution to the rest posture [rad], and q), ``metrics.json``
+and figures of the arm at a reachable and an unreachable solution, with and without nullspace.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config import ExperimentConfig
+from ..ik import IKSolver
+from ..robot import RobotModel
+from ..rundir import RunFolder
+from . import RunOptions
+from .common import base_meta, goals_of, ik_options
+
+VARIANTS = (("plain", False), ("nullspace", True))
+
+
+def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
+    robot = RobotModel()
+    goals = goals_of(cfg, opts.goals_file)
+    rows: list[dict[str, Any]] = []
+    for variant, use_null in VARIANTS:
+        solver = IKSolver(robot, ik_options(cfg, use_null))
+        for k, goal in enumerate(goals):
+            r = solver.solve(goal, robot.q_ready)  # same start for both variants
+            rows.append({
+                "goal": k + 1, "variant": variant, "x": goal[0], "y": goal[1], "z": goal[2],
+                "error_m": r.error, "iterations": r.iterations, "converged": r.converged,
+                "restarts": r.restarts,
+                "rest_distance_rad": float(np.linalg.norm(r.q - robot.q_ready)),
+                "q": r.q.tolist(),
+            })
+    metrics = summarise(rows, cfg)
+    with RunFolder(out) as folder:
+        folder.write_json("config.json", {**cfg.to_dict(), "goals_used": goals.tolist()})
+        folder.write_json("table.json", rows)
+        write_tables(rows, folder.path)
+        folder.write_json("metrics.json", {**metrics, "meta": base_meta(cfg)})
+        plot(folder.path)
+        folder.commit()
+    return metrics
+
+
+def summarise(rows: list[dict[str, Any]], cfg: ExperimentConfig) -> dict[str, Any]:
+    out: dict[str, Any] = {"complete": True, "epsilon_m": cfg.ik.epsilon}
+    for variant, _ in VARIANTS:
+        sub = [r for r in rows if r["variant"] == variant]
+        reach = [r for r in sub if r["converged"]]
+        unreach = [r for r in sub if not r["converged"]]
+        out[variant] = {
+            "reachable_goals": [r["goal"] for r in reach],
+            "unreachable_goals": [r["goal"] for r in unreach],
+            "max_error_reachable_m": max((r["error_m"] for r in reach), default=None),
+            "errors_unreachable_m": {str(r["goal"]): r["error_m"] for r in unreach},
+            "mean_rest_distance_reachable_rad": (
+                float(np.mean([r["rest_distance_rad"] for r in reach])) if reach else None
+            ),
+            "mean_iterations_reachable": float(np.mean([r["iterations"] for r in reach])) if reach else None,
+        }
+    return out
+
+
+def _fmt_err(e: float) -> str:
+    return f"{e:.3e}" if e < 1e-3 else f"{e:.5f}"
+
+
+def write_tables(rows: list[dict[str, Any]], folder: Path) -> None:
+    cols = ["goal", "variant", "x", "y", "z", "error_m", "iterations", "converged", "restarts",
+            "rest_distance_rad"]
+    with open(folder / "table.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    (folder / "table.md").write_text(markdown_table(rows))
+
+
+def markdown_table(rows: list[dict[str, Any]]) -> str:
+    """Side-by-side table: one line per goal, plain and nullspace columns."""
+    by = {(r["goal"], r["variant"]): r for r in rows}
+    goals = sorted({r["goal"] for r in rows})
+    lines = [
+        "| goal | x, y, z [m] | error [m] | iter. | reached | ‖q − θ̄‖ [rad] "
+        "| error, nullspace [m] | iter. | reached | ‖q − θ̄‖, nullspace [rad] |",
+        "|---:|---|---:|---:|:---:|---:|---:|---:|:---:|---:|",
+    ]
+    for g in goals:
+        a, b = by[(g, "plain")], by[(g, "nullspace")]
+        pos = f"{a['x']:.2f}, {a['y']:.2f}, {a['z']:.2f}"
+        lines.append(
+            f"| {g} | {pos} | {_fmt_err(a['error_m'])} | {a['iterations']} | {'yes' if a['converged'] else 'no'} "
+            f"| {a['rest_distance_rad']:.3f} | {_fmt_err(b['error_m'])} | {b['iterations']} "
+            f"| {'yes' if b['converged'] else 'no'} | {b['rest_distance_rad']:.3f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def plot(run_dir: Path) -> list[Path]:
+    """Figures of the arm at the solutions (needs the renderer, not a simulation)."""
+    from ..plant import PyBulletPlant
+    from ..plots import image_grid
+
+    run_dir = Path(run_dir)
+    rows = json.loads((run_dir / "table.json").read_text())
+    reach = next((r["goal"] for r in rows if r["variant"] == "plain" and r["converged"]), None)
+    unreach = next((r["goal"] for r in rows if r["variant"] == "plain" and not r["converged"]), None)
+    by = {(r["goal"], r["variant"]): r for r in rows}
+    paths = []
+    with PyBulletPlant(floor=True) as plant:
+        for goal, kind in ((reach, "reachable"), (unreach, "unreachable")):
+            if goal is None:
+                continue
+            images, titles = [], []
+            for variant in ("plain", "nullspace"):
+                r = by[(goal, variant)]
+                plant.reset(np.array(r["q"]))
+                plant.show_marker([r["x"], r["y"], r["z"]])
+                images.append(plant.camera_image(520, 400, distance=2.0, target=(0.25, 0.0, 0.45)))
+                label = "without nullspace" if variant == "plain" else "with nullspace projector"
+                titles.append(f"{label}: error {_fmt_err(r['error_m'])} m, ‖q−θ̄‖ = {r['rest_distance_rad']:.2f} rad")
+            paths.append(image_grid(
+                images, titles, run_dir / "figures" / f"ik_{kind}_goal{goal}.png",
+                f"IK solution for goal {goal} ({kind}); red sphere = goal",
+            ))
+    return paths

@@ -1,0 +1,129 @@
+"""The compliance experiment: hold a set point, push the hand with a force F, release.
+
+Under Cartesian impedance with stiffness P and gravity compensated, the hand settles at a
+deflection δ = P⁻¹F (the commanded compliance). The same push under resolved-rate control,
+which servoes velocity with a high-gain loop, deflects far less. Each (P, F) pair is one run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config import ExperimentConfig, ImpedanceConfig, ResolvedRateConfig
+from ..controllers import ImpedanceController, ResolvedRateController
+from ..plan import Plan
+from ..robot import RobotModel
+from ..rundir import RunFolder
+from ..runner import run_closed_loop
+from ..trace import Trace, load_trace
+from . import RunOptions
+from .common import base_meta, make_plant
+
+
+def _force_schedule(force: np.ndarray, start: float, stop: float):  # type: ignore[no-untyped-def]
+    def schedule(t: float) -> np.ndarray | None:
+        return force if start <= t < stop else None
+
+    return schedule
+
+
+def deflection(trace: Trace, force: np.ndarray, p0: np.ndarray) -> np.ndarray:
+    """Signed deflection of the hand along the force direction [m], per tick."""
+    u = force / np.linalg.norm(force)
+    return (trace.x - p0) @ u
+
+
+def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
+    robot = RobotModel()
+    pc = cfg.push
+    total = pc.settle + pc.duration + pc.release
+    q0 = robot.q_ready
+    p0 = robot.position(q0)
+    plan = Plan.hold_position(robot, q0, time_step=cfg.plant.time_step, duration=total)
+    gains = cfg.controller.gains if isinstance(cfg.controller.gains, ImpedanceConfig) else ImpedanceConfig()
+    cases: list[tuple[str, Any, float | None, np.ndarray]] = []
+    for force in pc.forces:
+        f = np.array(force, dtype=float)
+        for k in pc.stiffnesses:
+            ctrl = ImpedanceController(robot, **{**dataclasses.asdict(gains), "stiffness": k})
+            cases.append((f"impedance P={k:g} N/m, F={_fstr(f)}", ctrl, k, f))
+        cases.append((f"resolved-rate, F={_fstr(f)}", ResolvedRateController(robot, **dataclasses.asdict(ResolvedRateConfig())), None, f))
+    results, traces = [], {}
+    with make_plant(cfg, robot) as plant:
+        for i, (label, ctrl, k, f) in enumerate(cases):
+            meta = {**base_meta(cfg), "case": label, "force_N": f.tolist(), "stiffness_N_per_m": k,
+                    "push_window_s": [pc.settle, pc.settle + pc.duration], "p0_m": p0.tolist(),
+                    "switch_times": [0.0, pc.settle, pc.settle + pc.duration], "space": "cartesian",
+                    "goals": [p0.tolist()]}
+            trace = run_closed_loop(
+                plant, ctrl, plan, q0=q0, meta=meta, progress=opts.progress, label=f"push {i + 1}/{len(cases)}",
+                external_force=_force_schedule(f, pc.settle, pc.settle + pc.duration),
+            )
+            traces[f"case{i}"] = trace
+            results.append(measure(trace, cfg, f, k, p0, label))
+    imp = [r for r in results if r["controller"] == "impedance"]
+    rr = [r for r in results if r["controller"] == "resolved-rate"]
+    metrics = {
+        "complete": all(t.complete for t in traces.values()),
+        "cases": results,
+        "max_relative_error_impedance": max(r["relative_error"] for r in imp),
+        "resolved_rate_deflection_m": {r["force"]: r["deflection_m"] for r in rr},
+    }
+    with RunFolder(out) as folder:
+        folder.write_json("config.json", cfg.to_dict())
+        for name, trace in traces.items():
+            trace.save(folder.path / "traces" / f"{name}.npz")
+        traces["case0"].save(folder.path / "trace.npz")
+        folder.write_json("metrics.json", metrics)
+        plot(folder.path)
+        folder.commit()
+    return metrics
+
+
+def _fstr(f: np.ndarray) -> str:
+    return "(" + ", ".join(f"{v:g}" for v in f) + ") N"
+
+
+def measure(trace: Trace, cfg: ExperimentConfig, f: np.ndarray, k: float | None, p0: np.ndarray,
+            label: str) -> dict[str, Any]:
+    """Steady deflection: the mean over the last ``average`` seconds of the push."""
+    pc = cfg.push
+    t = trace.t
+    end = pc.settle + pc.duration
+    window = (t >= end - pc.average) & (t < end)
+    delta = trace.x[window].mean(axis=0) - p0  # (3,)
+    after = (t >= end + pc.release - pc.average)
+    row: dict[str, Any] = {
+        "label": label, "controller": "impedance" if k is not None else "resolved-rate",
+        "force": _fstr(f), "force_N": f.tolist(), "stiffness_N_per_m": k,
+        "deflection_vector_m": delta.tolist(),
+        "deflection_m": float(np.linalg.norm(delta)),
+        "residual_after_release_m": float(np.linalg.norm(trace.x[after].mean(axis=0) - p0)),
+        "posture_drift_rad": float(np.linalg.norm(trace.q[-1] - trace.q[0])),
+    }
+    if k is not None:
+        expected = f / k
+        row["expected_m"] = float(np.linalg.norm(expected))
+        row["relative_error"] = float(np.linalg.norm(delta - expected) / np.linalg.norm(expected))
+    return row
+
+
+def plot(run_dir: Path) -> list[Path]:
+    from ..plots import push_figure, tracking_figures
+
+    run_dir = Path(run_dir)
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    runs = []
+    for i, case in enumerate(metrics["cases"]):
+        trace = load_trace(run_dir / "traces" / f"case{i}.npz")
+        f = np.array(case["force_N"])
+        runs.append({"t": trace.t, "deflection": deflection(trace, f, np.array(trace.meta["p0_m"])),
+                     "expected": case.get("expected_m"), "label": case["label"]})
+    paths = [push_figure(runs, run_dir / "figures" / "push_deflection.png")]
+    paths += tracking_figures(load_trace(run_dir / "trace.npz"), run_dir / "figures")
+    return paths

@@ -1,0 +1,137 @@
+"""Figures from stored results only (never runs a simulation); matplotlib loads on first use.
+
+Desired and actual use the Okabe-Ito colour-blind-safe palette with distinct line styles:
+desired dashed blue, actual solid vermilion; goal switch times are dotted grey lines.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .trace import Trace
+
+DESIRED = {"color": "#0072B2", "linestyle": "--", "linewidth": 1.6, "label": "desired"}
+ACTUAL = {"color": "#D55E00", "linestyle": "-", "linewidth": 1.1, "label": "actual"}
+
+
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _mark_switches(ax: Any, switch_times: list[float]) -> None:
+    for s in switch_times[1:]:
+        ax.axvline(s, color="0.6", linestyle=":", linewidth=0.9)
+
+
+def _grid(
+    t: np.ndarray, actual: np.ndarray, desired: np.ndarray, labels: list[str], unit: str,
+    title: str, switch: list[float], path: Path, desired_label: str = "desired",
+) -> Path:
+    plt = _plt()
+    n = actual.shape[1]
+    cols = 1 if n <= 3 else 2
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(10 if cols == 2 else 8, 1.9 * rows + 0.8),
+                             sharex=True, squeeze=False)
+    for k in range(rows * cols):
+        ax = axes[k // cols][k % cols]
+        if k >= n:
+            ax.axis("off")
+            continue
+        ax.plot(t, desired[:, k], **{**DESIRED, "label": desired_label})
+        ax.plot(t, actual[:, k], **ACTUAL)
+        _mark_switches(ax, switch)
+        ax.set_ylabel(f"{labels[k]} [{unit}]")
+        ax.grid(True, alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    if n % cols:
+        axes[-1][-1].set_xlabel("")
+        axes[-2][-1].set_xlabel("time [s]")
+        axes[-2][-1].tick_params(labelbottom=True)
+    handles, lbls = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, lbls, loc="upper right", ncol=2, frameon=False)
+    fig.suptitle(title, x=0.02, ha="left")
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def tracking_figures(trace: Trace, out_dir: str | Path) -> list[Path]:
+    """The four desired-vs-actual figures of a run (the seed's Figures 5-8 and kin).
+
+    Writes ``joint_positions.png``, ``joint_velocities.png``, ``ee_positions.png`` and
+    ``ee_velocities.png`` in ``out_dir`` and returns their paths.
+    """
+    out = Path(out_dir)
+    name = trace.meta.get("experiment", "run")
+    switch = list(trace.meta.get("switch_times", [0.0]))
+    t = trace.t
+    joints = [f"θ{i + 1}" for i in range(trace.q.shape[1])]
+    joint_label = "desired" if trace.meta.get("space") == "joint" else "joint plan (IK quintic)"
+    suffix = "" if trace.complete else "  (incomplete run)"
+    return [
+        _grid(t, trace.q, trace.q_d, joints, "rad", f"{name}: joint positions{suffix}", switch,
+              out / "joint_positions.png", joint_label),
+        _grid(t, trace.dq, trace.dq_d, [f"θ̇{i + 1}" for i in range(len(joints))], "rad/s",
+              f"{name}: joint velocities{suffix}", switch, out / "joint_velocities.png", joint_label),
+        _grid(t, trace.x, trace.x_d, ["x", "y", "z"], "m",
+              f"{name}: end-effector position (world frame){suffix}", switch, out / "ee_positions.png"),
+        _grid(t, trace.dx, trace.dx_d, ["ẋ", "ẏ", "ż"], "m/s",
+              f"{name}: end-effector velocity (world frame){suffix}", switch, out / "ee_velocities.png"),
+    ]
+
+
+def image_grid(images: list[np.ndarray], titles: list[str], path: str | Path, suptitle: str = "") -> Path:
+    """Tile camera images with titles into one PNG."""
+    plt = _plt()
+    n = len(images)
+    cols = min(n, 2)
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.1 * rows), squeeze=False)
+    for k, ax in enumerate(axes.flat):
+        ax.axis("off")
+        if k < n:
+            ax.imshow(images[k])
+            ax.set_title(titles[k], fontsize=10)
+    if suptitle:
+        fig.suptitle(suptitle)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def push_figure(runs: list[dict[str, Any]], path: str | Path) -> Path:
+    """Hand deflection along the push direction over time, with the commanded F/P dashed."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 4.8))
+    palette = ["#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#0072B2", "#000000"]
+    for k, run in enumerate(runs):
+        c = palette[k % len(palette)]
+        ax.plot(run["t"], 1e3 * np.asarray(run["deflection"]), color=c, label=run["label"])
+        if run.get("expected") is not None:
+            ax.axhline(1e3 * run["expected"], color=c, linestyle="--", linewidth=0.9)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("deflection along F [mm]")
+    ax.set_title("Hand pushed by an external force (dashed: commanded compliance F/P)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, ncol=2)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

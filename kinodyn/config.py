@@ -126,17 +126,26 @@ class ControllerConfig:
     def build(self, robot: Any) -> Any:
         from .controllers import CONTROLLERS
 
-        kwargs = dataclasses.asdict(self.gains)
-        if "rest_posture" in kwargs:
-            kwargs["rest_posture"] = self.rest_posture(robot)
-        return CONTROLLERS[self.type](robot, **kwargs)
+        return CONTROLLERS[self.type](robot, **controller_kwargs(self.gains, robot))
 
     def rest_posture(self, robot: Any) -> Any:
         """θ̄ [rad] of the controller's posture term (the ready pose when not configured)."""
-        import numpy as np
+        return _rest(self.gains, robot)
 
-        rest = getattr(self.gains, "rest_posture", ())
-        return np.array(rest, dtype=float) if rest else robot.q_ready
+
+def _rest(gains: Any, robot: Any) -> Any:
+    import numpy as np
+
+    rest = getattr(gains, "rest_posture", ())
+    return np.array(rest, dtype=float) if rest else robot.q_ready
+
+
+def controller_kwargs(gains: Any, robot: Any) -> dict[str, Any]:
+    """Constructor arguments of a controller from its gains config (θ̄ resolved)."""
+    kwargs = dataclasses.asdict(gains)
+    if "rest_posture" in kwargs:
+        kwargs["rest_posture"] = _rest(gains, robot)
+    return kwargs
 
 
 @dataclass(frozen=True)
@@ -155,9 +164,9 @@ class PushConfig:
     stiffnesses: tuple[float, ...] = (500.0, 850.0, 1500.0)
     forces: tuple[Vector3, ...] = ((0.0, 0.0, -10.0), (15.0, 0.0, 0.0))
     settle: float = 0.5
-    duration: float = 2.5
+    duration: float = 6.0
     release: float = 1.0
-    average: float = 0.3
+    average: float = 1.0
 
 
 @dataclass(frozen=True)

@@ -126,7 +126,7 @@ def push_figure(runs: list[dict[str, Any]], path: str | Path) -> Path:
             ax.axhline(1e3 * run["expected"], color=c, linestyle="--", linewidth=0.9)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("deflection along F [mm]")
-    ax.set_title("Hand pushed by an external force (dashed: commanded compliance F/P)")
+    ax.set_title("Hand pushed by an external force (dashed: predicted deflection)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, ncol=2)
     fig.tight_layout()

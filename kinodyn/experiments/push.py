@@ -2,19 +2,20 @@
 
 Under Cartesian impedance with stiffness P and gravity compensated, the hand settles at a
 deflection δ = P⁻¹F (the commanded compliance). The same push under resolved-rate control,
-which servoes velocity with a high-gain loop, deflects far less. Each (P, F) pair is one run.
+has the stiffness D·P·(JJᵀ + λI)⁻¹ set by its velocity loop; with the seed's gains (P = 30 /s,
+D = 4 N·m·s/rad) that is a few hundred N/m and depends on the posture and direction. Each
+(controller, stiffness, force) case is one run.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..config import ExperimentConfig, ImpedanceConfig, ResolvedRateConfig
+from ..config import ExperimentConfig, ImpedanceConfig, ResolvedRateConfig, controller_kwargs
 from ..controllers import ImpedanceController, ResolvedRateController
 from ..plan import Plan
 from ..robot import RobotModel
@@ -50,9 +51,9 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
     for force in pc.forces:
         f = np.array(force, dtype=float)
         for k in pc.stiffnesses:
-            ctrl = ImpedanceController(robot, **{**dataclasses.asdict(gains), "stiffness": k})
+            ctrl = ImpedanceController(robot, **{**controller_kwargs(gains, robot), "stiffness": k})
             cases.append((f"impedance P={k:g} N/m, F={_fstr(f)}", ctrl, k, f))
-        cases.append((f"resolved-rate, F={_fstr(f)}", ResolvedRateController(robot, **dataclasses.asdict(ResolvedRateConfig())), None, f))
+        cases.append((f"resolved-rate, F={_fstr(f)}", ResolvedRateController(robot, **controller_kwargs(ResolvedRateConfig(), robot)), None, f))
     results, traces = [], {}
     with make_plant(cfg, robot) as plant:
         for i, (label, ctrl, k, f) in enumerate(cases):
@@ -65,13 +66,14 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
                 external_force=_force_schedule(f, pc.settle, pc.settle + pc.duration),
             )
             traces[f"case{i}"] = trace
-            results.append(measure(trace, cfg, f, k, p0, label))
+            results.append(measure(trace, cfg, f, k, p0, label, robot))
     imp = [r for r in results if r["controller"] == "impedance"]
     rr = [r for r in results if r["controller"] == "resolved-rate"]
     metrics = {
         "complete": all(t.complete for t in traces.values()),
         "cases": results,
         "max_relative_error_impedance": max(r["relative_error"] for r in imp),
+        "max_relative_error_resolved_rate_model": max(r["relative_error"] for r in rr),
         "resolved_rate_deflection_m": {r["force"]: r["deflection_m"] for r in rr},
     }
     with RunFolder(out) as folder:
@@ -90,8 +92,13 @@ def _fstr(f: np.ndarray) -> str:
 
 
 def measure(trace: Trace, cfg: ExperimentConfig, f: np.ndarray, k: float | None, p0: np.ndarray,
-            label: str) -> dict[str, Any]:
-    """Steady deflection: the mean over the last ``average`` seconds of the push."""
+            label: str, robot: RobotModel) -> dict[str, Any]:
+    """Steady deflection: the mean over the last ``average`` seconds of the push.
+
+    For impedance the expected deflection is P⁻¹F. For resolved-rate the torque balance
+    JᵀF = D·Jᵀ(JJᵀ + λI)⁻¹·P·δ gives a stiffness D·P·(JJᵀ + λI)⁻¹ [N/m], so the predicted
+    deflection is (JJᵀ + λI)F/(D·P), with J at the pushed posture.
+    """
     pc = cfg.push
     t = trace.t
     end = pc.settle + pc.duration
@@ -108,8 +115,13 @@ def measure(trace: Trace, cfg: ExperimentConfig, f: np.ndarray, k: float | None,
     }
     if k is not None:
         expected = f / k
-        row["expected_m"] = float(np.linalg.norm(expected))
-        row["relative_error"] = float(np.linalg.norm(delta - expected) / np.linalg.norm(expected))
+    else:
+        rr = ResolvedRateConfig()
+        J = robot.translational_jacobian(trace.q[window].mean(axis=0))
+        expected = (J @ J.T + rr.damping * np.eye(3)) @ f / (rr.d_gain * rr.p_gain)
+    row["expected_m"] = float(np.linalg.norm(expected))
+    row["expected_vector_m"] = expected.tolist()
+    row["relative_error"] = float(np.linalg.norm(delta - expected) / np.linalg.norm(expected))
     return row
 
 
@@ -122,8 +134,10 @@ def plot(run_dir: Path) -> list[Path]:
     for i, case in enumerate(metrics["cases"]):
         trace = load_trace(run_dir / "traces" / f"case{i}.npz")
         f = np.array(case["force_N"])
+        u = f / np.linalg.norm(f)
+        expected = float(np.array(case["expected_vector_m"]) @ u)
         runs.append({"t": trace.t, "deflection": deflection(trace, f, np.array(trace.meta["p0_m"])),
-                     "expected": case.get("expected_m"), "label": case["label"]})
+                     "expected": expected, "label": case["label"]})
     paths = [push_figure(runs, run_dir / "figures" / "push_deflection.png")]
     paths += tracking_figures(load_trace(run_dir / "trace.npz"), run_dir / "figures")
     return paths

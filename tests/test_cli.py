@@ -1,0 +1,83 @@
+"""The command line: listing, running, bad input as one line and exit 2, earlier runs intact."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from kinodyn.cli import main
+from kinodyn.config import RUN_ORDER, experiment_names
+
+
+def test_list_shows_every_experiment(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name in RUN_ORDER:
+        assert name in out
+    assert experiment_names() == list(RUN_ORDER)
+
+
+@pytest.fixture(scope="module")
+def ik_out(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli")
+    assert main(["run", "ik", "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["run", "nope"], "unknown experiment 'nope'; known experiments: ik, joint-space"),
+        (["run", "ik", "--set", "ik.lambda=1e-6"], "unknown key 'lambda'; valid keys: alpha"),
+        (["run", "ik", "--set", "ik.epsilon=small"], "ik.epsilon: expected float, received 'small'"),
+        (["run", "ik", "--set", "ik.epsilon=0"], "ik.epsilon: must be > 0"),
+        (["run", "joint-space", "--set", "trajectory.segment_duration=0"], "segment_duration: must be > 0"),
+        (["run", "joint-space", "--set", "trajectory.segment_duration=-5"], "segment_duration: must be > 0"),
+        (["run", "ik", "--set", "plantjoint_damping"], "expected key=value"),
+        (["run", "ik", "--set", "ik.damping=1.0"], "damping: expected <= 0.0001"),
+        (["run", "--config", "/does/not/exist.toml"], "cannot read config '/does/not/exist.toml'"),
+        (["run", "ik", "--goals", "/no/goals.csv"], "--goals '/no/goals.csv': no such file"),
+        (["run", "impedance", "--set", "controller.stiffnes=800"], "unknown key 'stiffnes'"),
+        (["run", "impedance", "--set", "controller.type='pid'"], "controller.type: expected one of"),
+        (["plot", "/tmp"], "is not a run folder"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_keeps_earlier_runs(ik_out, capsys, argv, message):
+    before = (ik_out / "ik" / "metrics.json").read_text()
+    if argv[0] == "run":
+        argv = [*argv, "--out", str(ik_out), "--quiet"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("kinodyn: error: ") and "\n" not in err and "Traceback" not in err
+    assert message in err
+    assert (ik_out / "ik" / "metrics.json").read_text() == before
+    assert not [p for p in ik_out.iterdir() if p.name.startswith(".")]  # no partial folders
+
+
+def test_unreadable_config_is_a_clean_error(tmp_path, capsys):
+    bad = tmp_path / "broken.toml"
+    bad.write_text("kind = 'tracking\n")
+    assert main(["run", "--config", str(bad), "--out", str(tmp_path), "--quiet"]) == 2
+    assert "not valid TOML" in capsys.readouterr().err
+
+
+def test_goals_from_a_file(tmp_path, capsys):
+    goals = tmp_path / "goals.json"
+    goals.write_text(json.dumps([[0.5, 0.0, 0.4], [2.0, 0.0, 0.0]]))
+    assert main(["run", "ik", "--goals", str(goals), "--out", str(tmp_path), "--quiet"]) == 0
+    rows = json.loads((tmp_path / "ik" / "table.json").read_text())
+    assert [r["converged"] for r in rows if r["variant"] == "plain"] == [True, False]
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x,y,z\n0.5,0.1\n")
+    assert main(["run", "ik", "--goals", str(bad), "--out", str(tmp_path), "--quiet"]) == 2
+    assert "expected N rows of x, y, z" in capsys.readouterr().err
+
+
+def test_console_script_runs_as_a_subprocess(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-m", "kinodyn.cli", "run", "nope"], capture_output=True, text=True
+    )
+    assert out.returncode == 2 and out.stderr.count("\n") == 1

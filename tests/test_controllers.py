@@ -1,0 +1,129 @@
+"""Controllers on the model alone: laws, zero gains, nullspace properties, stability margins."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinodyn.controllers import (
+    ArmState,
+    ImpedanceController,
+    JointSpaceController,
+    Reference,
+    ResolvedRateController,
+)
+from kinodyn.controllers.joint_space import DEFAULT_KD
+from kinodyn.errors import InvalidInputError
+from kinodyn.linalg import damped_pinv, nullspace_projector
+
+
+def _state(robot, q, dq):
+    return ArmState.measure(robot, 0.0, np.asarray(q, float), np.asarray(dq, float))
+
+
+def _ref(robot, q, dq=None, p=None, dp=None):
+    n = robot.nq
+    dq = np.zeros(n) if dq is None else dq
+    return Reference(q, dq, np.zeros(n), robot.position(q) if p is None else p,
+                     np.zeros(3) if dp is None else dp)
+
+
+def test_impedance_with_zero_gains_is_exactly_gravity(robot, rng):
+    ctrl = ImpedanceController(robot, stiffness=0.0, damping=0.0)
+    for q in robot.random_configurations(rng, 20):
+        dq = rng.normal(size=7)
+        s = _state(robot, q, dq)
+        ref = _ref(robot, robot.q_ready, p=np.array([0.5, 0.1, 0.3]), dp=np.ones(3))
+        np.testing.assert_array_equal(ctrl.torque(s, ref), robot.gravity(q))
+
+
+def test_impedance_law_is_jt_force_plus_gravity(robot, rng):
+    ctrl = ImpedanceController(robot, stiffness=[800, 900, 1000], damping=12.0)
+    q = robot.random_configurations(rng, 1)[0]
+    dq = rng.normal(size=7)
+    s = _state(robot, q, dq)
+    p_d, dp_d = s.p_WE + [0.01, -0.02, 0.005], np.array([0.1, 0.0, -0.1])
+    J = robot.translational_jacobian(q)
+    F = np.diag([800, 900, 1000]) @ (p_d - s.p_WE) + 12.0 * (dp_d - J @ dq)
+    tau = ctrl.torque(s, _ref(robot, q, p=p_d, dp=dp_d))
+    np.testing.assert_allclose(tau, J.T @ F + robot.gravity(q), atol=1e-10)
+
+
+def test_impedance_nullspace_torque_exerts_no_hand_force(robot, rng):
+    """The posture torque lies in the range of I − JᵀJ^{T†}: J M⁻¹-free check via J^{T†}."""
+    base = ImpedanceController(robot)
+    null = ImpedanceController(robot, nullspace_stiffness=20.0, nullspace_damping=2.0, pinv_damping=1e-12)
+    for q in robot.random_configurations(rng, 20, margin=0.3):
+        s = _state(robot, q, rng.normal(size=7))
+        ref = _ref(robot, robot.q_ready)
+        extra = null.torque(s, ref) - base.torque(s, ref)
+        assert np.linalg.norm(extra) > 1e-3
+        # the force at the hand that the extra torque would balance: J^{T†} τ = J†ᵀ τ
+        J = s.J_WE
+        force = damped_pinv(J, 1e-12).T @ extra
+        assert np.abs(force).max() <= 1e-6 * np.linalg.norm(extra)
+
+
+def test_resolved_rate_nullspace_leaves_the_hand_still(robot, rng):
+    for q in robot.random_configurations(rng, 50, margin=0.2):
+        J = robot.translational_jacobian(q)
+        N = nullspace_projector(J, damped_pinv(J, 1e-10))
+        v = rng.normal(size=7)
+        assert np.linalg.norm(J @ N @ v) <= 1e-6 * np.linalg.norm(v)
+        assert np.linalg.norm(N @ v) > 0.1 * np.linalg.norm(v)  # and it is not a zero map
+
+
+def test_resolved_rate_joint_velocity_realises_the_cartesian_command(robot, rng):
+    ctrl = ResolvedRateController(robot, damping=1e-10)
+    q = robot.random_configurations(rng, 1, margin=0.3)[0]
+    s = _state(robot, q, np.zeros(7))
+    p_d = s.p_WE + np.array([0.01, 0.0, -0.01])
+    dp_d = np.array([0.05, 0.02, 0.0])
+    dq_des = ctrl.joint_velocity(s, _ref(robot, q, p=p_d, dp=dp_d))
+    np.testing.assert_allclose(s.J_WE @ dq_des, 30.0 * (p_d - s.p_WE) + dp_d, atol=1e-8)
+    seed = ResolvedRateController(robot, gravity_compensation=False)
+    tau_seed = seed.torque(s, _ref(robot, q, p=p_d, dp=dp_d))
+    tau = ResolvedRateController(robot).torque(s, _ref(robot, q, p=p_d, dp=dp_d))
+    np.testing.assert_allclose(tau - tau_seed, robot.gravity(q), atol=1e-12)
+
+
+def test_joint_space_law_and_feedforward(robot, rng):
+    q = robot.random_configurations(rng, 1)[0]
+    dq, q_d, dq_d = rng.normal(size=7), q + 0.01, rng.normal(size=7)
+    ddq_d = rng.normal(size=7)
+    s = _state(robot, q, dq)
+    ref = Reference(q_d, dq_d, ddq_d, robot.position(q_d), np.zeros(3))
+    pd = JointSpaceController(robot)
+    expected = pd.kp * (q_d - q) + pd.kd * (dq_d - dq)
+    np.testing.assert_allclose(pd.torque(s, ref), expected + robot.gravity(q), atol=1e-10)
+    ff = JointSpaceController(robot, feedforward=True)
+    np.testing.assert_allclose(
+        ff.torque(s, ref), expected + robot.inverse_dynamics(q, dq, ddq_d), atol=1e-9
+    )
+
+
+def test_default_joint_damping_is_inside_the_discrete_stability_margin(robot, rng):
+    """dt·λ_max(M⁻¹Kd) < 1 at 1 kHz everywhere: the claim made for DEFAULT_KD."""
+    Kd = np.diag(DEFAULT_KD)
+    worst = max(
+        np.linalg.eigvals(np.linalg.solve(robot.mass_matrix(q), Kd)).real.max()
+        for q in robot.random_configurations(rng, 1500)
+    )
+    assert worst * 1e-3 < 1.0
+
+
+@pytest.mark.parametrize(
+    "build, match",
+    [
+        (lambda r: ImpedanceController(r, stiffness=[[1, 2, 0], [0, 1, 0], [0, 0, 1]]), "symmetric"),
+        (lambda r: ImpedanceController(r, stiffness=-5.0), "semi-definite"),
+        (lambda r: ImpedanceController(r, damping=[1.0, np.nan, 1.0]), "finite"),
+        (lambda r: JointSpaceController(r, kp=[1.0] * 6), "kp"),
+        (lambda r: JointSpaceController(r, kd=-1.0), "kd"),
+        (lambda r: ResolvedRateController(r, p_gain=-30.0), "p_gain"),
+        (lambda r: ResolvedRateController(r, rest_posture=[0.0] * 3), "rest_posture"),
+    ],
+)
+def test_bad_gains_are_rejected(robot, build, match):
+    with pytest.raises(InvalidInputError, match=match):
+        build(robot)

@@ -1,0 +1,170 @@
+"""The experiments as a user runs them: the numbers each issue asks them to show.
+
+Each experiment runs once per test session (module fixtures) with its shipped config.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from kinodyn.config import find_experiment, load_config
+from kinodyn.experiments import RunOptions, replot, run_experiment
+from kinodyn.trace import load_trace
+
+QUIET = RunOptions(progress=False)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    return tmp_path_factory.mktemp("runs")
+
+
+def _run(name, runs, *overrides, out_name=None):
+    cfg = load_config(find_experiment(name), list(overrides))
+    if out_name:
+        import dataclasses
+
+        cfg = dataclasses.replace(cfg, name=out_name)
+    metrics = run_experiment(cfg, runs, QUIET)
+    return metrics, runs / cfg.name
+
+
+@pytest.fixture(scope="module")
+def ik_run(runs):
+    return _run("ik", runs)
+
+
+def test_ik_study_table(ik_run):
+    metrics, folder = ik_run
+    rows = json.loads((folder / "table.json").read_text())
+    assert len(rows) == 20  # 10 goals x 2 variants
+    for variant in ("plain", "nullspace"):
+        m = metrics[variant]
+        assert m["reachable_goals"] == [2, 3, 4, 5, 9, 10]
+        assert m["unreachable_goals"] == [1, 6, 7, 8]
+        assert m["max_error_reachable_m"] <= 1e-5
+        assert all(e > 0.05 for e in m["errors_unreachable_m"].values())
+    assert (
+        metrics["nullspace"]["mean_rest_distance_reachable_rad"]
+        < metrics["plain"]["mean_rest_distance_reachable_rad"]
+    )
+    for name in ("table.md", "table.csv", "figures/ik_reachable_goal2.png", "figures/ik_unreachable_goal1.png"):
+        assert (folder / name).stat().st_size > 100
+    md = (folder / "table.md").read_text()
+    assert md.count("\n") == 12 and "| 1 | 1.10, 0.10, 0.45 |" in md
+
+
+@pytest.fixture(scope="module")
+def joint_space_ff(runs):
+    return _run("joint-space", runs, "controller.feedforward=true", out_name="joint-space-ff")
+
+
+def test_joint_space_tracking_with_feedforward_is_tight(joint_space_ff):
+    m, folder = joint_space_ff
+    assert m["complete"] and m["goals_reached"] == m["goals_total"] == 6
+    assert m["joint_error_max_rad"] <= 1e-3
+    assert m["torque_saturated_fraction"] == 0.0
+    trace = load_trace(folder)
+    assert trace.meta["space"] == "joint" and trace.meta["goal_numbers"] == [2, 3, 4, 5, 9, 10]
+    # IK goals inside the limits and angles in [-pi, pi] (the seed's normalisation)
+    goals_q = trace.q_d[[int(round(t / 1e-3)) - 1 for t in (5.0, 10.0, 15.0)]]
+    assert np.all(np.abs(np.delete(goals_q, 5, axis=1)) <= np.pi)
+
+
+def test_figures_regenerate_from_the_folder_alone(joint_space_ff):
+    _, folder = joint_space_ff
+    for png in (folder / "figures").glob("*.png"):
+        png.unlink()
+    paths = replot(folder)
+    assert {p.name for p in paths} == {
+        "joint_positions.png", "joint_velocities.png", "ee_positions.png", "ee_velocities.png"
+    }
+    assert all(p.stat().st_size > 10_000 for p in paths)
+
+
+@pytest.fixture(scope="module")
+def rr_runs(runs):
+    return {
+        "plain": _run("resolved-rate", runs)[0],
+        "nullspace": _run("resolved-rate-nullspace", runs)[0],
+        "seed": _run("resolved-rate", runs, "controller.gravity_compensation=false",
+                     out_name="resolved-rate-seed")[0],
+    }
+
+
+def test_resolved_rate_tracks_within_2mm_and_sags_without_gravity(rr_runs):
+    plain, seed = rr_runs["plain"], rr_runs["seed"]
+    assert plain["ee_error_rms_m"] <= 2e-3
+    assert plain["straight_line_deviation_max_m"] <= 5e-3  # straight hand lines
+    assert seed["ee_error_rms_m"] >= 0.05  # the seed's law sags by centimetres
+
+
+def test_resolved_rate_nullspace_keeps_tracking_and_nears_the_posture(rr_runs):
+    plain, null = rr_runs["plain"], rr_runs["nullspace"]
+    assert null["ee_error_rms_m"] <= 1.2 * plain["ee_error_rms_m"]
+    assert null["posture_distance_mean_rad"] < 0.95 * plain["posture_distance_mean_rad"]
+
+
+def test_resolved_rate_near_an_unreachable_goal_stays_bounded(runs):
+    m, folder = _run(
+        "resolved-rate", runs, "goals.positions=[[0.45, 0.25, 0.45], [1.10, 0.10, 0.45]]",
+        "goals.select='all'", out_name="rr-edge",
+    )
+    trace = load_trace(folder)
+    assert m["complete"] and np.all(np.isfinite(trace.q)) and np.all(np.isfinite(trace.tau_cmd))
+    assert np.all(np.abs(trace.tau_motor) <= np.array([87] * 4 + [12] * 3) + 1e-9)
+    assert [g["reached"] for g in m["goals"]] == [True, False]
+    assert m["goals"][1]["final_error_m"] > 0.1
+
+
+@pytest.fixture(scope="module")
+def impedance_runs(runs):
+    return {"damped": _run("impedance", runs)[0], "undamped": _run("impedance-no-damping", runs)[0]}
+
+
+def test_impedance_tracks_within_1mm_with_joint_damping(impedance_runs):
+    m = impedance_runs["damped"]
+    assert m["ee_error_rms_m"] <= 1e-3 and m["goals_reached"] == 6
+    assert m["torque_max_ratio_to_limit"] <= 1.0
+
+
+def test_impedance_without_damping_wanders_in_the_nullspace(impedance_runs):
+    d, u = impedance_runs["damped"], impedance_runs["undamped"]
+    assert u["joint_path_length_rad"] > 1.5 * d["joint_path_length_rad"]
+    assert u["posture_distance_mean_rad"] > d["posture_distance_mean_rad"]
+
+
+@pytest.mark.parametrize("nullspace_damping", [0.0, 2.0])
+def test_impedance_at_an_unreachable_goal_settles_at_the_workspace_edge(runs, robot, nullspace_damping):
+    goal = [1.10, 0.10, 0.45]
+    m, folder = _run(
+        "impedance", runs, f"goals.positions=[{goal}]", "goals.select='all'",
+        "trajectory.segment_duration=3.0", "trajectory.hold=4.0",
+        f"controller.nullspace_damping={nullspace_damping}", out_name=f"imp-edge-{nullspace_damping}",
+    )
+    trace = load_trace(folder)
+    assert m["complete"] and not m["goals"][0]["reached"]
+    assert np.all(np.isfinite(trace.q))
+    assert np.all(np.abs(trace.tau_motor) <= np.array([87] * 4 + [12] * 3) + 1e-9)
+    from kinodyn.ik import IKSolver
+
+    edge = IKSolver(robot).solve(goal).error  # the closest the hand can get
+    last = trace.t >= trace.t[-1] - 2.0
+    dist = np.linalg.norm(trace.x[last] - goal, axis=1)
+    assert np.abs(dist - edge).max() <= 1e-3  # at the edge, not oscillating about it
+    if nullspace_damping > 0:  # with the posture damping the self-motion comes to rest too
+        assert np.linalg.norm(trace.dq[-1]) <= 1e-3
+
+
+def test_push_deflection_matches_the_commanded_compliance(runs):
+    m, folder = _run("impedance-push", runs)
+    imp = [c for c in m["cases"] if c["controller"] == "impedance"]
+    assert len({c["stiffness_N_per_m"] for c in imp}) >= 3 and len({c["force"] for c in imp}) >= 2
+    for c in imp:
+        assert c["relative_error"] <= 0.01, c["label"]
+    for c in (c for c in m["cases"] if c["controller"] == "resolved-rate"):
+        assert c["relative_error"] <= 0.01, c["label"]  # its predicted stiffness D·P·(JJᵀ+λI)⁻¹
+    assert (folder / "figures" / "push_deflection.png").is_file()

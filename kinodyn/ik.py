@@ -16,6 +16,7 @@ a copy of the Pinocchio chain checked against Pinocchio in the tests.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -162,6 +163,9 @@ class IKSolver:
         rng = np.random.default_rng(self.options.seed)
         self._starts = np.ascontiguousarray(rng.uniform(lo, hi, size=(self.options.restarts, n)))
         self._lo, self._hi = lo.copy(), hi.copy()
+        self._ready = np.ascontiguousarray(np.clip(self.robot.q_ready, lo, hi))
+        self._eye = np.eye(3)
+        self._prm_pos, self._prm_pose = self._params(False), self._params(True)
 
     def with_options(self, **changes: Any) -> IKSolver:
         """A solver with some options changed (``solver.with_options(nullspace_gain=0.5)``)."""
@@ -212,8 +216,19 @@ class IKSolver:
             target: desired position or pose of the frame in the world.
             q0: start configuration [rad] (the ready pose when ``None``).
         """
-        p, R, is_pose = self._targets(target, batch=False)
-        return self._solve(p, R, self._starts_for(q0, 1), is_pose, parallel=False)[0]
+        if type(target) is np.ndarray and target.shape == (3,) and target.dtype == np.float64 \
+                and math.isfinite(target.sum()):
+            p, R, is_pose = target, self._eye, False  # fast path: a valid position array
+        else:
+            P, Rs, is_pose = self._targets(target, batch=False)
+            p, R = P[0], Rs[0]
+        q = self._ready if q0 is None else self._starts_for(q0, 1)[0]
+        q_out = np.empty(self.robot.nq)
+        st = np.empty(5)
+        c = self.chain
+        _solve_one(p, R, q, self._starts, self._lo, self._hi, self._rest,
+                   self._prm_pose if is_pose else self._prm_pos, c.placements, c.axes, c.tip, q_out, st)
+        return IKResult(q_out, float(st[0]), float(st[1]), int(st[2]), bool(st[3] > 0.5), int(st[4]))
 
     def solve_batch(
         self, targets: object, q0: object | None = None, *, parallel: bool = True
@@ -232,9 +247,8 @@ class IKSolver:
         stats = np.empty((n_t, 5))
         kernel = _solve_many_parallel if parallel and n_t > 1 else _solve_many
         c = self.chain
-        kernel(p, R, q0, self._starts, self._lo, self._hi, self._rest, self._params(is_pose),
-               c.placements, c.axes, c.tip, q_out, stats)
-        q_out = _wrap_to_limits(q_out, self._lo, self._hi)
+        kernel(p, R, q0, self._starts, self._lo, self._hi, self._rest,
+               self._prm_pose if is_pose else self._prm_pos, c.placements, c.axes, c.tip, q_out, stats)
         return IKBatchResult(
             q=q_out, error=stats[:, 0].copy(), orientation_error=stats[:, 1].copy(),
             iterations=stats[:, 2].astype(np.int64), converged=stats[:, 3] > 0.5,
@@ -257,11 +271,13 @@ def solve_ik(
     return IKSolver(robot, IKOptions(**options)).solve(target, q0)
 
 
-def _wrap_to_limits(q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+@nb.njit(cache=True)
+def _wrap_to_limits(q, lo, hi):  # type: ignore[no-untyped-def]
     """Report angles in [−π, π] where that stays inside the limits (same pose either way)."""
-    wrapped = (q + np.pi) % (2 * np.pi) - np.pi
-    ok = (wrapped >= lo) & (wrapped <= hi)
-    return np.where(ok, wrapped, q)
+    for k in range(q.shape[0]):
+        w = (q[k] + np.pi) % (2.0 * np.pi) - np.pi
+        if lo[k] <= w <= hi[k]:
+            q[k] = w
 
 
 # ---------------------------------------------------------------------- compiled kernels
@@ -485,6 +501,7 @@ def _solve_one(p_d, R_d, q0, starts, lo, hi, rest, prm, placements, axes, tip, q
         if c2 or p2 + w * r2 < best:
             best, pos, rerr, conv = p2 + w * r2, p2, r2, c2
             q_out[:] = q_try
+    _wrap_to_limits(q_out, lo, hi)
     stats[0], stats[1], stats[2] = pos, rerr, total
     stats[3], stats[4] = 1.0 if conv else 0.0, used
 

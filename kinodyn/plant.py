@@ -147,6 +147,7 @@ class PyBulletPlant:
         self._arm_in_movable = [movable.index(j) for j in self._arm]
         self.effort_limit = np.array([p.getJointInfo(self.body, j)[10] for j in self._arm])
         self.effort_limit.setflags(write=False)
+        self._neg_limit = -self.effort_limit
         self.finger_position = check_scalar("finger_position", finger_position, unit="m")
         # No hidden damping: PyBullet's link damping (0.04) and the URDF's joint damping go.
         for link in [-1, *range(p.getNumJoints(self.body))]:
@@ -238,7 +239,7 @@ class PyBulletPlant:
 
     def _step(self, tau_cmd: np.ndarray, dq: np.ndarray) -> None:
         """:meth:`step` without input checks, for the runner (which checks finiteness)."""
-        tau_motor = np.clip(tau_cmd, -self.effort_limit, self.effort_limit)
+        tau_motor = np.minimum(np.maximum(tau_cmd, self._neg_limit), self.effort_limit)
         tau_applied = tau_motor - self._b * dq
         p = self._p
         p.setJointMotorControlArray(

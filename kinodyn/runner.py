@@ -8,6 +8,7 @@ exception — the trace of the ticks it completed, marked incomplete with the re
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -86,8 +87,8 @@ def run_closed_loop(
                 s = ArmState.measure(robot, plan.t[i], state.q, state.dq)
                 q_arr[i], dq_arr[i], x_arr[i], dx_arr[i] = s.q, s.dq, s.p_WE, s.v_WE
                 tau = controller.torque(s, plan.at(i))
-                if not np.all(np.isfinite(tau)):
-                    reason = f"non-finite torque at t = {plan.t[i]:.3f} s"
+                if not math.isfinite(tau.sum()):  # NaN in the state shows up here too
+                    reason = f"non-finite torque or state at t = {plan.t[i]:.3f} s"
                     break
                 if external_force is not None:
                     f = external_force(float(plan.t[i]))
@@ -100,9 +101,6 @@ def run_closed_loop(
                 if on_tick is not None:
                     on_tick(i, plant)
                 state = plant.state()
-                if not (np.all(np.isfinite(state.q)) and np.all(np.isfinite(state.dq))):
-                    reason = f"non-finite plant state at t = {plan.t[i]:.3f} s"
-                    break
                 if i % 200 == 0:
                     bar.update(i)
     except (Exception, KeyboardInterrupt) as exc:

@@ -62,7 +62,7 @@ class _Faulty:
 def test_non_finite_torque_stops_the_run_and_marks_it_incomplete(robot, plant, short_plan):
     trace = run_closed_loop(plant, _Faulty(robot, 250, "nan"), short_plan)
     assert not trace.complete and len(trace) == 250
-    assert "non-finite torque" in trace.meta["stop_reason"]
+    assert "non-finite torque or state" in trace.meta["stop_reason"]
     assert np.all(np.isfinite(trace.q))
 
 

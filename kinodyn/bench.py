@@ -1,0 +1,197 @@
+"""Benchmarks: ``kinodyn bench model | ik | control``.
+
+Speeds are medians of blocks of calls (µs per call) and are always reported next to a peer
+measured in the same run (PyBullet's own routines), as ratios: shared machines are noisy, and a
+ratio survives the noise better than an absolute figure.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .robot import RobotModel
+
+
+def _median_us(fn: Callable[[], Any], calls: int, block: int = 100) -> float:
+    """Median over blocks of the mean time per call [µs]."""
+    fn()  # warm up (compilation, caches)
+    blocks = max(calls // block, 5)
+    times = np.empty(blocks)
+    for b in range(blocks):
+        t0 = time.perf_counter()
+        for _ in range(block):
+            fn()
+        times[b] = (time.perf_counter() - t0) / block
+    return float(np.median(times) * 1e6)
+
+
+def run(what: str, quick: bool = False) -> dict[str, Any]:
+    return {"model": bench_model, "ik": bench_ik, "control": bench_control}[what](quick)
+
+
+def bench_model(quick: bool = False) -> dict[str, Any]:
+    """Pinocchio model calls and one plant step, against PyBullet's equivalents."""
+    from .plant import PyBulletPlant
+
+    calls = 1000 if quick else 10_000
+    robot = RobotModel()
+    rng = np.random.default_rng(0)
+    q = robot.random_configurations(rng, 1)[0]
+    fid = robot.frame_id()
+    plant = PyBulletPlant()
+    plant.reset(q)
+    p, body = plant.client, plant.body
+    full = plant._full(q)
+    zero = [0.0] * len(full)
+    link = plant.link_index(robot.ee_frame)
+    out: dict[str, Any] = {"calls": calls, "unit": "µs per call (median)"}
+    import pinocchio as pin
+
+    m, d = robot.model, robot.data
+    out["fk_jacobian"] = _median_us(lambda: robot._position_jacobian(q, fid), calls)
+    out["gravity"] = _median_us(lambda: pin.computeGeneralizedGravity(m, d, q), calls)
+    out["mass_matrix"] = _median_us(lambda: pin.crba(m, d, q), calls)
+    tau = robot.gravity(q)
+
+    def step() -> None:
+        s = plant.state()
+        plant._step(tau, s.dq)
+
+    out["plant_step"] = _median_us(step, calls)
+    out["peer_pybullet"] = {
+        "fk_link_state": _median_us(lambda: p.getLinkState(body, link, computeForwardKinematics=True), calls),
+        "jacobian": _median_us(lambda: p.calculateJacobian(body, link, [0, 0, 0], full, zero, zero), calls),
+        "gravity": _median_us(lambda: p.calculateInverseDynamics(body, full, zero, zero), calls),
+        "mass_matrix": _median_us(lambda: p.calculateMassMatrix(body, full), calls),
+        "bare_step": _median_us(p.stepSimulation, calls),
+    }
+    peer = out["peer_pybullet"]
+    out["ratios"] = {
+        "fk_jacobian_vs_pybullet_jacobian": out["fk_jacobian"] / peer["jacobian"],
+        "gravity_vs_pybullet": out["gravity"] / peer["gravity"],
+        "mass_matrix_vs_pybullet": out["mass_matrix"] / peer["mass_matrix"],
+        "plant_step_vs_bare_step": out["plant_step"] / peer["bare_step"],
+    }
+    plant.close()
+    return out
+
+
+def bench_ik(quick: bool = False) -> dict[str, Any]:
+    """IK on random reachable targets: kinodyn single and batch vs PyBullet's IK."""
+    from .ik import IKSolver
+    from .plant import PyBulletPlant
+
+    n = 300 if quick else 2000
+    n_batch = 2000 if quick else 20_000
+    robot = RobotModel()
+    rng = np.random.default_rng(2026)
+    targets = np.array([robot.position(q) for q in robot.random_configurations(rng, n_batch)])
+    solver = IKSolver(robot)
+    eps = solver.options.epsilon
+    solver.solve(targets[0])
+    solver.solve_batch(targets[:8])
+    solver.solve_batch(targets[:8], parallel=False)
+    times = np.empty(n)
+    ok = np.empty(n, bool)
+    for i in range(n):
+        t0 = time.perf_counter()
+        r = solver.solve(targets[i])
+        times[i] = time.perf_counter() - t0
+        ok[i] = r.converged and bool(robot.limits.contains(r.q))
+    t0 = time.perf_counter()
+    batch = solver.solve_batch(targets)
+    t_par = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    solver.solve_batch(targets, parallel=False)
+    t_ser = time.perf_counter() - t0
+    batch_ok = batch.converged & robot.limits.contains(batch.q)
+    out: dict[str, Any] = {
+        "targets": n, "epsilon_m": eps,
+        "kinodyn": {
+            "success_rate": float(ok.mean()),
+            "median_us": float(np.median(times) * 1e6),
+            "p95_us": float(np.percentile(times, 95) * 1e6),
+            "batch_targets": n_batch,
+            "batch_success_rate": float(batch_ok.mean()),
+            "batch_solves_per_s": n_batch / t_par,
+            "batch_serial_solves_per_s": n_batch / t_ser,
+        },
+    }
+    # Peer: PyBullet's damped least-squares IK (null-space variant, with the URDF limits).
+    with PyBulletPlant() as plant:
+        p, body = plant.client, plant.body
+        link = plant.link_index(robot.ee_frame)
+        movable = len(plant._movable)
+        lo = list(plant._full(robot.limits.lower))
+        hi = list(plant._full(robot.limits.upper))
+        ranges = [h - lo_ for h, lo_ in zip(hi, lo)]
+        rest = plant._full(robot.q_ready)
+        pb_times = np.empty(n)
+        pb_ok = np.empty(n, bool)
+        pb_err = np.empty(n)
+        for i in range(n):
+            plant.reset(robot.q_ready)
+            t0 = time.perf_counter()
+            sol = p.calculateInverseKinematics(
+                body, link, targets[i].tolist(), lowerLimits=lo, upperLimits=hi,
+                jointRanges=ranges, restPoses=rest, maxNumIterations=200, residualThreshold=eps,
+            )
+            pb_times[i] = time.perf_counter() - t0
+            q = np.array(sol[:movable])[plant._arm_in_movable]
+            pb_err[i] = np.linalg.norm(robot.position(q) - targets[i])
+            pb_ok[i] = pb_err[i] <= eps and bool(robot.limits.contains(q))
+    out["peer_pybullet"] = {
+        "success_rate": float(pb_ok.mean()),
+        "success_rate_within_1mm": float((pb_err <= 1e-3).mean()),
+        "median_us": float(np.median(pb_times) * 1e6),
+        "p95_us": float(np.percentile(pb_times, 95) * 1e6),
+    }
+    out["ratios"] = {
+        "median_time_vs_pybullet": out["kinodyn"]["median_us"] / out["peer_pybullet"]["median_us"],
+        "batch_parallel_vs_serial": t_ser / t_par,
+    }
+    return out
+
+
+def bench_control(quick: bool = False) -> dict[str, Any]:
+    """Control ticks: controller alone and the whole closed-loop tick, vs a bare PyBullet step."""
+    from .controllers import ImpedanceController, JointSpaceController, ResolvedRateController
+    from .controllers.base import ArmState
+    from .ik import IKSolver
+    from .plan import Plan
+    from .plant import PyBulletPlant
+    from .runner import run_closed_loop
+
+    seconds = 1.0 if quick else 5.0
+    robot = RobotModel()
+    goals = np.array([[0.45, 0.25, 0.45], [0.55, -0.2, 0.3]])
+    q_goals = IKSolver(robot).solve_batch(goals).q
+    plant = PyBulletPlant(joint_damping=0.1)
+    out: dict[str, Any] = {"unit": "µs per tick (median)", "simulated_s": seconds}
+    out["bare_pybullet_step"] = _median_us(plant.client.stepSimulation, 5000)
+    for name, ctrl, space in (
+        ("joint-space", JointSpaceController(robot), "joint"),
+        ("resolved-rate", ResolvedRateController(robot), "cartesian"),
+        ("impedance", ImpedanceController(robot), "cartesian"),
+    ):
+        plan = Plan.build(robot, robot.q_ready, q_goals, goals, space=space, time_step=1e-3,
+                          segment_duration=seconds / 2, hold=0.0)
+        state = ArmState.measure(robot, 0.0, robot.q_ready, np.zeros(7))
+        ref = plan.at(len(plan) // 2)
+        controller_us = _median_us(lambda c=ctrl, r=ref: c.torque(state, r), 10_000)
+        run_closed_loop(plant, ctrl, plan)  # warm-up
+        t0 = time.perf_counter()
+        run_closed_loop(plant, ctrl, plan)
+        tick_us = (time.perf_counter() - t0) / len(plan) * 1e6
+        out[name] = {
+            "controller_us": controller_us,
+            "tick_us": tick_us,
+            "real_time_factor_1kHz": 1e3 / tick_us,
+            "tick_vs_bare_step": tick_us / out["bare_pybullet_step"],
+        }
+    plant.close()
+    return out

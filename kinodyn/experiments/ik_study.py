@@ -123,7 +123,7 @@ def plot(run_dir: Path) -> list[Path]:
                 r = by[(goal, variant)]
                 plant.reset(np.array(r["q"]))
                 plant.show_marker([r["x"], r["y"], r["z"]])
-                images.append(plant.camera_image(520, 400, distance=2.0, target=(0.25, 0.0, 0.45)))
+                images.append(plant.camera_image(520, 400, distance=1.35, target=(0.3, 0.0, 0.35)))
                 label = "without nullspace" if variant == "plain" else "with nullspace projector"
                 titles.append(f"{label}: error {_fmt_err(r['error_m'])} m, ‖q−θ̄‖ = {r['rest_distance_rad']:.2f} rad")
             paths.append(image_grid(

@@ -1,0 +1,18 @@
+site_name: kinodyn
+site_description: Kinematics, dynamics and control of the Franka Panda (Pinocchio + PyBullet)
+docs_dir: docs
+strict: true
+theme:
+  name: readthedocs
+nav:
+  - Getting started: index.md
+  - Conventions: conventions.md
+  - Experiments:
+      - Inverse kinematics: experiments/ik.md
+      - Joint-space tracking: experiments/joint-space.md
+      - Resolved-rate control: experiments/resolved-rate.md
+      - Impedance control: experiments/impedance.md
+      - Compliance (push): experiments/impedance-push.md
+  - Library API: api.md
+exclude_docs: |
+  make_figures.py

@@ -7,6 +7,7 @@ ratio survives the noise better than an absolute figure.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 from typing import Any
@@ -63,8 +64,12 @@ def bench_model(quick: bool = False) -> dict[str, Any]:
 
     out["plant_step"] = _median_us(step, calls)
     out["peer_pybullet"] = {
-        "fk_link_state": _median_us(lambda: p.getLinkState(body, link, computeForwardKinematics=True), calls),
-        "jacobian": _median_us(lambda: p.calculateJacobian(body, link, [0, 0, 0], full, zero, zero), calls),
+        "fk_link_state": _median_us(
+            lambda: p.getLinkState(body, link, computeForwardKinematics=True), calls
+        ),
+        "jacobian": _median_us(
+            lambda: p.calculateJacobian(body, link, [0, 0, 0], full, zero, zero), calls
+        ),
         "gravity": _median_us(lambda: p.calculateInverseDynamics(body, full, zero, zero), calls),
         "mass_matrix": _median_us(lambda: p.calculateMassMatrix(body, full), calls),
         "bare_step": _median_us(p.stepSimulation, calls),
@@ -110,7 +115,8 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
     t_ser = time.perf_counter() - t0
     batch_ok = batch.converged & robot.limits.contains(batch.q)
     out: dict[str, Any] = {
-        "targets": n, "epsilon_m": eps,
+        "targets": n,
+        "epsilon_m": eps,
         "kinodyn": {
             "success_rate": float(ok.mean()),
             "median_us": float(np.median(times) * 1e6),
@@ -137,8 +143,15 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
             plant.reset(robot.q_ready)
             t0 = time.perf_counter()
             sol = p.calculateInverseKinematics(
-                body, link, targets[i].tolist(), lowerLimits=lo, upperLimits=hi,
-                jointRanges=ranges, restPoses=rest, maxNumIterations=200, residualThreshold=eps,
+                body,
+                link,
+                targets[i].tolist(),
+                lowerLimits=lo,
+                upperLimits=hi,
+                jointRanges=ranges,
+                restPoses=rest,
+                maxNumIterations=200,
+                residualThreshold=eps,
             )
             pb_times[i] = time.perf_counter() - t0
             q = np.array(sol[:movable])[plant._arm_in_movable]
@@ -178,11 +191,19 @@ def bench_control(quick: bool = False) -> dict[str, Any]:
         ("resolved-rate", ResolvedRateController(robot), "cartesian"),
         ("impedance", ImpedanceController(robot), "cartesian"),
     ):
-        plan = Plan.build(robot, robot.q_ready, q_goals, goals, space=space, time_step=1e-3,
-                          segment_duration=seconds / 2, hold=0.0)
+        plan = Plan.build(
+            robot,
+            robot.q_ready,
+            q_goals,
+            goals,
+            space=space,
+            time_step=1e-3,
+            segment_duration=seconds / 2,
+            hold=0.0,
+        )
         state = ArmState.measure(robot, 0.0, robot.q_ready, np.zeros(7))
         ref = plan.at(len(plan) // 2)
-        controller_us = _median_us(lambda c=ctrl, r=ref: c.torque(state, r), 10_000)
+        controller_us = _median_us(functools.partial(ctrl.torque, state, ref), 10_000)
         run_closed_loop(plant, ctrl, plan)  # warm-up
         t0 = time.perf_counter()
         run_closed_loop(plant, ctrl, plan)

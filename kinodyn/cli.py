@@ -31,10 +31,21 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run experiments and store traces, metrics and figures")
     run.add_argument("names", nargs="*", metavar="NAME", help="experiment names, or 'all'")
     run.add_argument("--out", default="runs", help="folder of run folders (default: runs)")
-    run.add_argument("--config", action="append", default=[], metavar="FILE",
-                     help="run the experiment described by this TOML file (repeatable)")
-    run.add_argument("--set", action="append", default=[], dest="overrides", metavar="KEY=VALUE",
-                     help="override a config value, e.g. --set plant.joint_damping=0.2")
+    run.add_argument(
+        "--config",
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="run the experiment described by this TOML file (repeatable)",
+    )
+    run.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        dest="overrides",
+        metavar="KEY=VALUE",
+        help="override a config value, e.g. --set plant.joint_damping=0.2",
+    )
     run.add_argument("--goals", metavar="FILE", help="goal positions from a CSV or JSON file")
     run.add_argument("--video", action="store_true", help="also write a video of each tracking run")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -100,7 +111,9 @@ def _run(args: argparse.Namespace) -> int:
             print(f"running {cfg.name} ...", file=sys.stderr, flush=True)
         metrics = run_experiment(cfg, out, opts)
         summary[cfg.name] = metrics
-        print(f"{cfg.name:<26} {_headline(metrics)}  ({time.perf_counter() - t0:.1f} s) -> {out / cfg.name}")
+        print(
+            f"{cfg.name:<26} {_headline(metrics)}  ({time.perf_counter() - t0:.1f} s) -> {out / cfg.name}"
+        )
     if run_all and not args.no_report:
         from .report import write_report
 
@@ -113,14 +126,18 @@ def _run(args: argparse.Namespace) -> int:
 def _headline(m: dict[str, Any]) -> str:
     if "plain" in m:
         p, n = m["plain"], m["nullspace"]
-        return (f"{len(p['reachable_goals'])} reachable, {len(p['unreachable_goals'])} not; "
-                f"rest distance {p['mean_rest_distance_reachable_rad']:.2f} -> "
-                f"{n['mean_rest_distance_reachable_rad']:.2f} rad with nullspace")
+        return (
+            f"{len(p['reachable_goals'])} reachable, {len(p['unreachable_goals'])} not; "
+            f"rest distance {p['mean_rest_distance_reachable_rad']:.2f} -> "
+            f"{n['mean_rest_distance_reachable_rad']:.2f} rad with nullspace"
+        )
     if "cases" in m:
         return f"impedance deflection within {100 * m['max_relative_error_impedance']:.2f} % of F/P"
     flag = "" if m.get("complete") else "  INCOMPLETE"
-    return (f"RMS hand error {1e3 * m.get('ee_error_rms_m', float('nan')):.2f} mm, "
-            f"goals reached {m.get('goals_reached', 0)}/{m.get('goals_total', 0)}{flag}")
+    return (
+        f"RMS hand error {1e3 * m.get('ee_error_rms_m', float('nan')):.2f} mm, "
+        f"goals reached {m.get('goals_reached', 0)}/{m.get('goals_total', 0)}{flag}"
+    )
 
 
 def _plot(args: argparse.Namespace) -> int:

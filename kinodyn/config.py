@@ -198,7 +198,10 @@ class ExperimentConfig:
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
-        d["controller"] = {"type": self.controller.type, **dataclasses.asdict(self.controller.gains)}
+        d["controller"] = {
+            "type": self.controller.type,
+            **dataclasses.asdict(self.controller.gains),
+        }
         return d
 
     def resolve(self, relative: str) -> Path:
@@ -210,6 +213,7 @@ class ExperimentConfig:
 # ---------------------------------------------------------------------- strict loading
 def _check_values(cfg: ExperimentConfig) -> None:
     """Value ranges the types cannot say."""
+
     def positive(key: str, value: float) -> None:
         if not value > 0:
             raise ConfigError(f"{key}: must be > 0, received {value}")
@@ -231,8 +235,15 @@ def _check_values(cfg: ExperimentConfig) -> None:
         positive("push.stiffnesses", k)
     positive("video.fps", cfg.video.fps)
     g = cfg.controller.gains
-    for name in ("p_gain", "d_gain", "stiffness", "damping", "nullspace_gain", "nullspace_stiffness",
-                 "nullspace_damping"):
+    for name in (
+        "p_gain",
+        "d_gain",
+        "stiffness",
+        "damping",
+        "nullspace_gain",
+        "nullspace_stiffness",
+        "nullspace_damping",
+    ):
         if hasattr(g, name):
             non_negative(f"controller.{name}", getattr(g, name))
     rest = getattr(g, "rest_posture", ())
@@ -241,7 +252,9 @@ def _check_values(cfg: ExperimentConfig) -> None:
     if isinstance(g, JointSpaceConfig):
         for name in ("kp", "kd"):
             if len(getattr(g, name)) != 7:
-                raise ConfigError(f"controller.{name}: expected 7 gains, received {len(getattr(g, name))}")
+                raise ConfigError(
+                    f"controller.{name}: expected 7 gains, received {len(getattr(g, name))}"
+                )
             for v in getattr(g, name):
                 non_negative(f"controller.{name}", v)
 
@@ -318,8 +331,13 @@ def _build(cls: Any, data: Any, prefix: str = "") -> Any:
     kwargs = {}
     for name, value in data.items():
         kwargs[name] = _coerce(f"{prefix}.{name}" if prefix else name, value, hints[name])
-    missing = [n for n, f in fields.items() if n not in kwargs and f.default is dataclasses.MISSING
-               and f.default_factory is dataclasses.MISSING]
+    missing = [
+        n
+        for n, f in fields.items()
+        if n not in kwargs
+        and f.default is dataclasses.MISSING
+        and f.default_factory is dataclasses.MISSING
+    ]
     if missing:
         raise ConfigError(f"{where}: missing required key(s) {missing}")
     return cls(**kwargs)
@@ -365,7 +383,9 @@ def load_config(path: str | Path, overrides: typing.Sequence[str] = ()) -> Exper
 def apply_override(data: dict[str, Any], item: str) -> None:
     """Apply one ``a.b.c=value`` to a nested dict; the value is parsed as TOML, else a string."""
     if "=" not in item:
-        raise ConfigError(f"--set {item!r}: expected key=value, for example plant.joint_damping=0.2")
+        raise ConfigError(
+            f"--set {item!r}: expected key=value, for example plant.joint_damping=0.2"
+        )
     key, raw = item.split("=", 1)
     key = key.strip()
     if not key or any(not part for part in key.split(".")):
@@ -394,8 +414,13 @@ def experiment_names(folder: Path = EXPERIMENTS_DIR) -> list[str]:
 
 
 RUN_ORDER = (
-    "ik", "joint-space", "resolved-rate", "resolved-rate-nullspace",
-    "impedance", "impedance-no-damping", "impedance-push",
+    "ik",
+    "joint-space",
+    "resolved-rate",
+    "resolved-rate-nullspace",
+    "impedance",
+    "impedance-no-damping",
+    "impedance-push",
 )
 
 
@@ -425,7 +450,9 @@ def load_goals(path: Path) -> list[list[float]]:
     try:
         text = path.read_text()
     except OSError as exc:
-        raise InvalidInputError(f"cannot read goals file {str(path)!r}: {exc.strerror or exc}") from None
+        raise InvalidInputError(
+            f"cannot read goals file {str(path)!r}: {exc.strerror or exc}"
+        ) from None
     rows: list[list[float]]
     try:
         if path.suffix.lower() == ".json":

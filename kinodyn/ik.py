@@ -73,7 +73,9 @@ class IKOptions:
     def __post_init__(self) -> None:
         check_scalar("alpha", self.alpha, low=0.0, high=1.0, low_inclusive=False)
         check_scalar("epsilon", self.epsilon, low=0.0, low_inclusive=False, unit="m")
-        check_scalar("epsilon_rotation", self.epsilon_rotation, low=0.0, low_inclusive=False, unit="rad")
+        check_scalar(
+            "epsilon_rotation", self.epsilon_rotation, low=0.0, low_inclusive=False, unit="rad"
+        )
         check_scalar("damping", self.damping, low=LAMBDA_RANGE[0], high=LAMBDA_RANGE[1], unit="m^2")
         check_positive_int("max_iterations", self.max_iterations)
         check_scalar("nullspace_gain", self.nullspace_gain, low=0.0, high=1.0)
@@ -125,8 +127,12 @@ class IKBatchResult:
 
     def __getitem__(self, i: int) -> IKResult:
         return IKResult(
-            self.q[i].copy(), float(self.error[i]), float(self.orientation_error[i]),
-            int(self.iterations[i]), bool(self.converged[i]), int(self.restarts[i]),
+            self.q[i].copy(),
+            float(self.error[i]),
+            float(self.orientation_error[i]),
+            int(self.iterations[i]),
+            bool(self.converged[i]),
+            int(self.restarts[i]),
         )
 
 
@@ -196,16 +202,25 @@ class IKSolver:
         if q0 is None:
             q = np.tile(self.robot.q_ready, (n_targets, 1))
         else:
-            q = check_array("q0", q0, (n,) if np.ndim(q0) == 1 else (n_targets, n))
+            q = check_array("q0", q0, (n,) if np.ndim(q0) == 1 else (n_targets, n))  # type: ignore[arg-type]
             q = np.tile(q, (n_targets, 1)) if q.ndim == 1 else q
         return np.ascontiguousarray(np.clip(q, self._lo, self._hi))
 
     def _params(self, is_pose: bool) -> np.ndarray:
         o = self.options
         return np.array(
-            [o.alpha, o.epsilon, o.epsilon_rotation, o.damping, o.max_iterations,
-             o.nullspace_gain, o.stall_iterations, o.stall_ratio,
-             o.orientation_weight, 1.0 if is_pose else 0.0]
+            [
+                o.alpha,
+                o.epsilon,
+                o.epsilon_rotation,
+                o.damping,
+                o.max_iterations,
+                o.nullspace_gain,
+                o.stall_iterations,
+                o.stall_ratio,
+                o.orientation_weight,
+                1.0 if is_pose else 0.0,
+            ]
         )
 
     # ------------------------------------------------------------------ solving
@@ -216,8 +231,12 @@ class IKSolver:
             target: desired position or pose of the frame in the world.
             q0: start configuration [rad] (the ready pose when ``None``).
         """
-        if type(target) is np.ndarray and target.shape == (3,) and target.dtype == np.float64 \
-                and math.isfinite(target.sum()):
+        if (
+            type(target) is np.ndarray
+            and target.shape == (3,)
+            and target.dtype == np.float64
+            and math.isfinite(target.sum())
+        ):
             p, R, is_pose = target, self._eye, False  # fast path: a valid position array
         else:
             P, Rs, is_pose = self._targets(target, batch=False)
@@ -226,9 +245,24 @@ class IKSolver:
         q_out = np.empty(self.robot.nq)
         st = np.empty(5)
         c = self.chain
-        _solve_one(p, R, q, self._starts, self._lo, self._hi, self._rest,
-                   self._prm_pose if is_pose else self._prm_pos, c.placements, c.axes, c.tip, q_out, st)
-        return IKResult(q_out, float(st[0]), float(st[1]), int(st[2]), bool(st[3] > 0.5), int(st[4]))
+        _solve_one(
+            p,
+            R,
+            q,
+            self._starts,
+            self._lo,
+            self._hi,
+            self._rest,
+            self._prm_pose if is_pose else self._prm_pos,
+            c.placements,
+            c.axes,
+            c.tip,
+            q_out,
+            st,
+        )
+        return IKResult(
+            q_out, float(st[0]), float(st[1]), int(st[2]), bool(st[3] > 0.5), int(st[4])
+        )
 
     def solve_batch(
         self, targets: object, q0: object | None = None, *, parallel: bool = True
@@ -247,11 +281,27 @@ class IKSolver:
         stats = np.empty((n_t, 5))
         kernel = _solve_many_parallel if parallel and n_t > 1 else _solve_many
         c = self.chain
-        kernel(p, R, q0, self._starts, self._lo, self._hi, self._rest,
-               self._prm_pose if is_pose else self._prm_pos, c.placements, c.axes, c.tip, q_out, stats)
+        kernel(
+            p,
+            R,
+            q0,
+            self._starts,
+            self._lo,
+            self._hi,
+            self._rest,
+            self._prm_pose if is_pose else self._prm_pos,
+            c.placements,
+            c.axes,
+            c.tip,
+            q_out,
+            stats,
+        )
         return IKBatchResult(
-            q=q_out, error=stats[:, 0].copy(), orientation_error=stats[:, 1].copy(),
-            iterations=stats[:, 2].astype(np.int64), converged=stats[:, 3] > 0.5,
+            q=q_out,
+            error=stats[:, 0].copy(),
+            orientation_error=stats[:, 1].copy(),
+            iterations=stats[:, 2].astype(np.int64),
+            converged=stats[:, 3] > 0.5,
             restarts=stats[:, 4].astype(np.int64),
         )
 
@@ -461,8 +511,10 @@ def _descend(p_d, R_d, q, lo, hi, rest, prm, placements, axes, tip, q_best):  # 
             for k in range(n):
                 qt[k] = min(hi[k], max(lo[k], q[k] + step * dq[k]))
             ct, pt, rt = _evaluate(qt, p_d, R_d, is_pose, w, placements, axes, tip, Xt, Jt, et, rot)
-            if ct < cost or (pt <= eps and (not is_pose or rt <= eps_rot)) or (
-                have_conv and pt <= 100.0 * eps and (not is_pose or rt <= 100.0 * eps_rot)
+            if (
+                ct < cost
+                or (pt <= eps and (not is_pose or rt <= eps_rot))
+                or (have_conv and pt <= 100.0 * eps and (not is_pose or rt <= 100.0 * eps_rot))
             ):
                 accepted = True
                 break
@@ -509,10 +561,14 @@ def _solve_one(p_d, R_d, q0, starts, lo, hi, rest, prm, placements, axes, tip, q
 @nb.njit(cache=True)
 def _solve_many(P, R, Q0, starts, lo, hi, rest, prm, placements, axes, tip, Q_out, S):  # type: ignore[no-untyped-def]
     for i in range(P.shape[0]):
-        _solve_one(P[i], R[i], Q0[i], starts, lo, hi, rest, prm, placements, axes, tip, Q_out[i], S[i])
+        _solve_one(
+            P[i], R[i], Q0[i], starts, lo, hi, rest, prm, placements, axes, tip, Q_out[i], S[i]
+        )
 
 
 @nb.njit(cache=True, parallel=True)
 def _solve_many_parallel(P, R, Q0, starts, lo, hi, rest, prm, placements, axes, tip, Q_out, S):  # type: ignore[no-untyped-def]
     for i in nb.prange(P.shape[0]):
-        _solve_one(P[i], R[i], Q0[i], starts, lo, hi, rest, prm, placements, axes, tip, Q_out[i], S[i])
+        _solve_one(
+            P[i], R[i], Q0[i], starts, lo, hi, rest, prm, placements, axes, tip, Q_out[i], S[i]
+        )

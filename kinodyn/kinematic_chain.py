@@ -43,15 +43,23 @@ class KinematicChain:
         placements, axes = [], []
         for i in range(1, model.njoints):
             if model.parents[i] != i - 1:
-                raise BackendError("the compiled chain needs a serial arm (joint i's parent is i-1)")
+                raise BackendError(
+                    "the compiled chain needs a serial arm (joint i's parent is i-1)"
+                )
             kind = model.joints[i].shortname()
-            fixed = {"JointModelRX": (1, 0, 0), "JointModelRY": (0, 1, 0), "JointModelRZ": (0, 0, 1)}
+            fixed = {
+                "JointModelRX": (1, 0, 0),
+                "JointModelRY": (0, 1, 0),
+                "JointModelRZ": (0, 0, 1),
+            }
             if kind in fixed:
                 axis = np.array(fixed[kind], dtype=float)
             elif kind == "JointModelRevoluteUnaligned":
                 axis = np.array(model.joints[i].extract().axis, dtype=float)
             else:
-                raise BackendError(f"joint {model.names[i]} is {kind}; only revolute joints are supported")
+                raise BackendError(
+                    f"joint {model.names[i]} is {kind}; only revolute joints are supported"
+                )
             placements.append(model.jointPlacements[i].homogeneous)
             axes.append(axis / np.linalg.norm(axis))
         f = model.frames[robot.frame_id(frame)]

@@ -63,7 +63,6 @@ def cholesky_solve(A: np.ndarray, b: np.ndarray, m: int, out: np.ndarray) -> Non
         out[i] = s / L[i, i]
 
 
-
 @nb.njit(cache=True)
 def _damped_pinv(J: np.ndarray, lam: float, out: np.ndarray) -> None:
     """out = Jᵀ(JJᵀ + λI)⁻¹ for J of shape (m <= 6, n): one Cholesky solve per column of Jᵀ."""

@@ -28,7 +28,9 @@ def straight_line_deviation(x: np.ndarray, start: np.ndarray, goal: np.ndarray) 
     return float(np.linalg.norm(x - (start + s[:, None] * d), axis=1).max())
 
 
-def tracking_metrics(trace: Trace, rest_posture: np.ndarray, effort_limit: np.ndarray) -> dict[str, Any]:
+def tracking_metrics(
+    trace: Trace, rest_posture: np.ndarray, effort_limit: np.ndarray
+) -> dict[str, Any]:
     """Tracking errors, per-goal results, path and posture measures of a run.
 
     Keys (units in the name's suffix): ``joint_error_rms_rad``, ``joint_error_max_rad``,
@@ -38,8 +40,11 @@ def tracking_metrics(trace: Trace, rest_posture: np.ndarray, effort_limit: np.nd
     """
     t, q, q_d, x, x_d = trace.t, trace.q, trace.q_d, trace.x, trace.x_d
     meta = trace.meta
-    out: dict[str, Any] = {"complete": bool(meta.get("complete", False)),
-                           "stop_reason": meta.get("stop_reason", ""), "ticks": int(len(t))}
+    out: dict[str, Any] = {
+        "complete": bool(meta.get("complete", False)),
+        "stop_reason": meta.get("stop_reason", ""),
+        "ticks": int(len(t)),
+    }
     if len(t) == 0:
         return out
     dq_err = q - q_d
@@ -61,13 +66,15 @@ def tracking_metrics(trace: Trace, rest_posture: np.ndarray, effort_limit: np.nd
         seg = slice(starts_idx[k], end + 1)
         start_p = x_d[starts_idx[k]]
         final = float(np.linalg.norm(x[end] - goal))
-        per_goal.append({
-            "goal": goal.tolist(),
-            "simulated": True,
-            "final_error_m": final,
-            "reached": final <= GOAL_TOLERANCE,
-            "straight_line_deviation_m": straight_line_deviation(x[seg], start_p, goal),
-        })
+        per_goal.append(
+            {
+                "goal": goal.tolist(),
+                "simulated": True,
+                "final_error_m": final,
+                "reached": final <= GOAL_TOLERANCE,
+                "straight_line_deviation_m": straight_line_deviation(x[seg], start_p, goal),
+            }
+        )
     out["goals"] = per_goal
     out["goals_reached"] = int(sum(g["reached"] for g in per_goal))
     out["goals_total"] = len(per_goal)

@@ -83,13 +83,22 @@ class Plan:
         return cls(t, q, dq, ddq, p, dp, joint.switch_times, np.asarray(p_goals, float), space)
 
     @classmethod
-    def hold_position(cls, robot: RobotModel, q: np.ndarray, *, time_step: float, duration: float) -> Plan:
+    def hold_position(
+        cls, robot: RobotModel, q: np.ndarray, *, time_step: float, duration: float
+    ) -> Plan:
         """Stand still at ``q`` for ``duration`` [s] (set-point experiments)."""
         n_ticks = int(round(duration / time_step))
         t = np.arange(n_ticks) * time_step
         p0 = robot.position(q)
         zeros_q = np.zeros((n_ticks, robot.nq))
         return cls(
-            t, np.tile(q, (n_ticks, 1)), zeros_q, zeros_q.copy(), np.tile(p0, (n_ticks, 1)),
-            np.zeros((n_ticks, 3)), np.zeros(1), p0[None, :], "cartesian",
+            t,
+            np.tile(q, (n_ticks, 1)),
+            zeros_q,
+            zeros_q.copy(),
+            np.tile(p0, (n_ticks, 1)),
+            np.zeros((n_ticks, 3)),
+            np.zeros(1),
+            p0[None, :],
+            "cartesian",
         )

@@ -106,7 +106,9 @@ class PyBulletPlant:
         self.urdf_path = resolve_urdf(urdf_path)
         if mode not in ("direct", "gui"):
             raise InvalidInputError(f"mode: expected 'direct' or 'gui', received {mode!r}")
-        self.time_step = check_scalar("time_step", time_step, low=0.0, low_inclusive=False, unit="s")
+        self.time_step = check_scalar(
+            "time_step", time_step, low=0.0, low_inclusive=False, unit="s"
+        )
         self.gravity_z = check_scalar("gravity", gravity, unit="m/s^2")
         self.nq = len(arm_joints)
         self.joint_damping = joint_damping  # validated by the setter
@@ -151,7 +153,9 @@ class PyBulletPlant:
         self.finger_position = check_scalar("finger_position", finger_position, unit="m")
         # No hidden damping: PyBullet's link damping (0.04) and the URDF's joint damping go.
         for link in [-1, *range(p.getNumJoints(self.body))]:
-            p.changeDynamics(self.body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
+            p.changeDynamics(
+                self.body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0
+            )
         # Torque mode: the default velocity motors of the arm are disabled (force 0).
         p.setJointMotorControlArray(
             self.body, self._arm, pybullet.VELOCITY_CONTROL, forces=[0.0] * self.nq
@@ -251,7 +255,11 @@ class PyBulletPlant:
             p.applyExternalForce(self.body, link, force.tolist(), pos, pybullet.WORLD_FRAME)
         p.stepSimulation()
         self._t += self.time_step
-        self.last_tau_cmd, self.last_tau_motor, self.last_tau_applied = tau_cmd, tau_motor, tau_applied
+        self.last_tau_cmd, self.last_tau_motor, self.last_tau_applied = (
+            tau_cmd,
+            tau_motor,
+            tau_applied,
+        )
 
     def set_external_force(self, force_W: object | None, frame: str = "panda_hand_tcp") -> None:
         """Push the origin of ``frame`` with ``force_W`` [N] (world axes), shape (3,).
@@ -286,7 +294,10 @@ class PyBulletPlant:
 
     def inverse_dynamics(self, q: object, dq: object, ddq: object) -> np.ndarray:
         """PyBullet's ``calculateInverseDynamics``, arm joints [N·m], shape (nq,)."""
-        args = [self._full(check_array(n, v, (self.nq,))) for n, v in (("q", q), ("dq", dq), ("ddq", ddq))]
+        args = [
+            self._full(check_array(n, v, (self.nq,)))
+            for n, v in (("q", q), ("dq", dq), ("ddq", ddq))
+        ]
         args[1] = [0.0 if i not in self._arm_in_movable else v for i, v in enumerate(args[1])]
         args[2] = [0.0 if i not in self._arm_in_movable else v for i, v in enumerate(args[2])]
         tau = self._p.calculateInverseDynamics(self.body, *args)
@@ -304,7 +315,9 @@ class PyBulletPlant:
         """Place the goal marker (``urdf/goal_marker.urdf``, visual only) at ``p_W`` [m]."""
         pos = check_array("p_W", p_W, (3,)).tolist()
         if self._marker is None:
-            self._marker = self._p.loadURDF(str(URDF_DIR / "goal_marker.urdf"), pos, useFixedBase=True)
+            self._marker = self._p.loadURDF(
+                str(URDF_DIR / "goal_marker.urdf"), pos, useFixedBase=True
+            )
         self._p.resetBasePositionAndOrientation(self._marker, pos, [0, 0, 0, 1])
         self._p.changeVisualShape(self._marker, -1, rgbaColor=list(color))
 
@@ -327,8 +340,13 @@ class PyBulletPlant:
         view = p.computeViewMatrixFromYawPitchRoll(list(target), distance, yaw, pitch, 0.0, 2)
         proj = p.computeProjectionMatrixFOV(fov, width / height, 0.05, 10.0)
         _, _, rgba, _, _ = p.getCameraImage(
-            width, height, view, proj, renderer=pybullet.ER_TINY_RENDERER,
-            lightDirection=[1.0, 1.0, 2.0], shadow=0,
+            width,
+            height,
+            view,
+            proj,
+            renderer=pybullet.ER_TINY_RENDERER,
+            lightDirection=[1.0, 1.0, 2.0],
+            shadow=0,
         )
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 

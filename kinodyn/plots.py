@@ -32,15 +32,23 @@ def _mark_switches(ax: Any, switch_times: list[float]) -> None:
 
 
 def _grid(
-    t: np.ndarray, actual: np.ndarray, desired: np.ndarray, labels: list[str], unit: str,
-    title: str, switch: list[float], path: Path, desired_label: str = "desired",
+    t: np.ndarray,
+    actual: np.ndarray,
+    desired: np.ndarray,
+    labels: list[str],
+    unit: str,
+    title: str,
+    switch: list[float],
+    path: Path,
+    desired_label: str = "desired",
 ) -> Path:
     plt = _plt()
     n = actual.shape[1]
     cols = 1 if n <= 3 else 2
     rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(10 if cols == 2 else 8, 1.9 * rows + 0.8),
-                             sharex=True, squeeze=False)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(10 if cols == 2 else 8, 1.9 * rows + 0.8), sharex=True, squeeze=False
+    )
     for k in range(rows * cols):
         ax = axes[k // cols][k % cols]
         if k >= n:
@@ -81,18 +89,54 @@ def tracking_figures(trace: Trace, out_dir: str | Path) -> list[Path]:
     joint_label = "desired" if trace.meta.get("space") == "joint" else "joint plan (IK quintic)"
     suffix = "" if trace.complete else "  (incomplete run)"
     return [
-        _grid(t, trace.q, trace.q_d, joints, "rad", f"{name}: joint positions{suffix}", switch,
-              out / "joint_positions.png", joint_label),
-        _grid(t, trace.dq, trace.dq_d, [f"θ̇{i + 1}" for i in range(len(joints))], "rad/s",
-              f"{name}: joint velocities{suffix}", switch, out / "joint_velocities.png", joint_label),
-        _grid(t, trace.x, trace.x_d, ["x", "y", "z"], "m",
-              f"{name}: end-effector position (world frame){suffix}", switch, out / "ee_positions.png"),
-        _grid(t, trace.dx, trace.dx_d, ["ẋ", "ẏ", "ż"], "m/s",
-              f"{name}: end-effector velocity (world frame){suffix}", switch, out / "ee_velocities.png"),
+        _grid(
+            t,
+            trace.q,
+            trace.q_d,
+            joints,
+            "rad",
+            f"{name}: joint positions{suffix}",
+            switch,
+            out / "joint_positions.png",
+            joint_label,
+        ),
+        _grid(
+            t,
+            trace.dq,
+            trace.dq_d,
+            [f"θ̇{i + 1}" for i in range(len(joints))],
+            "rad/s",
+            f"{name}: joint velocities{suffix}",
+            switch,
+            out / "joint_velocities.png",
+            joint_label,
+        ),
+        _grid(
+            t,
+            trace.x,
+            trace.x_d,
+            ["x", "y", "z"],
+            "m",
+            f"{name}: end-effector position (world frame){suffix}",
+            switch,
+            out / "ee_positions.png",
+        ),
+        _grid(
+            t,
+            trace.dx,
+            trace.dx_d,
+            ["ẋ", "ẏ", "ż"],
+            "m/s",
+            f"{name}: end-effector velocity (world frame){suffix}",
+            switch,
+            out / "ee_velocities.png",
+        ),
     ]
 
 
-def image_grid(images: list[np.ndarray], titles: list[str], path: str | Path, suptitle: str = "") -> Path:
+def image_grid(
+    images: list[np.ndarray], titles: list[str], path: str | Path, suptitle: str = ""
+) -> Path:
     """Tile camera images with titles into one PNG."""
     plt = _plt()
     n = len(images)

@@ -14,7 +14,9 @@ class Progress:
     terminal (CI logs, pipes), so it never clutters captured output.
     """
 
-    def __init__(self, label: str, total: int, *, enabled: bool = True, stream: TextIO | None = None):
+    def __init__(
+        self, label: str, total: int, *, enabled: bool = True, stream: TextIO | None = None
+    ):
         self.label, self.total = label, max(int(total), 1)
         self.stream = stream if stream is not None else sys.stderr
         self.enabled = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()

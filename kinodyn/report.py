@@ -17,7 +17,13 @@ from typing import Any
 
 from .errors import InvalidInputError
 
-TRACKING = ("joint-space", "resolved-rate", "resolved-rate-nullspace", "impedance", "impedance-no-damping")
+TRACKING = (
+    "joint-space",
+    "resolved-rate",
+    "resolved-rate-nullspace",
+    "impedance",
+    "impedance-no-damping",
+)
 FIGURES = (
     ("joint_positions.png", "desired and actual joint positions"),
     ("joint_velocities.png", "desired and actual joint velocities"),
@@ -59,7 +65,9 @@ def _load(runs: Path, name: str) -> dict[str, Any] | None:
 def build(runs: Path) -> _Report:
     r = _Report(runs)
     r.h(1, "kinodyn study report")
-    r.p(f"Rebuilt from the run folders in `{runs}` by `kinodyn report {runs}`. Units: m, rad, s, N, N·m.")
+    r.p(
+        f"Rebuilt from the run folders in `{runs}` by `kinodyn report {runs}`. Units: m, rad, s, N, N·m."
+    )
     metrics = {n: _load(runs, n) for n in ("ik", *TRACKING, "impedance-push")}
     _summary(r, metrics)
     _ik(r, metrics["ik"])
@@ -77,19 +85,32 @@ def _summary(r: _Report, m: dict[str, Any]) -> None:
         if x is None:
             rows.append([name, "not run", "", "", "", ""])
             continue
-        rows.append([
-            name,
-            r.num(f"{name}.ee_error_rms_m", 1e3 * x["ee_error_rms_m"], ".3f"),
-            r.num(f"{name}.ee_error_max_m", 1e3 * x["ee_error_max_m"], ".3f"),
-            r.num(f"{name}.joint_error_rms_rad", x["joint_error_rms_rad"], ".4f"),
-            f"{x['goals_reached']}/{x['goals_total']}",
-            "yes" if x["complete"] else "NO",
-        ])
-    r.table(["experiment", "RMS hand error [mm]", "max hand error [mm]",
-             "RMS joint error vs IK plan [rad]", "goals reached (≤ 1 mm)", "complete"], rows)
-    r.p("For the Cartesian controllers the joint error is measured against the joint-space plan "
+        rows.append(
+            [
+                name,
+                r.num(f"{name}.ee_error_rms_m", 1e3 * x["ee_error_rms_m"], ".3f"),
+                r.num(f"{name}.ee_error_max_m", 1e3 * x["ee_error_max_m"], ".3f"),
+                r.num(f"{name}.joint_error_rms_rad", x["joint_error_rms_rad"], ".4f"),
+                f"{x['goals_reached']}/{x['goals_total']}",
+                "yes" if x["complete"] else "NO",
+            ]
+        )
+    r.table(
+        [
+            "experiment",
+            "RMS hand error [mm]",
+            "max hand error [mm]",
+            "RMS joint error vs IK plan [rad]",
+            "goals reached (≤ 1 mm)",
+            "complete",
+        ],
+        rows,
+    )
+    r.p(
+        "For the Cartesian controllers the joint error is measured against the joint-space plan "
         "(quintic between IK solutions), which they do not follow: it shows how differently they move "
-        "the joints, not a tracking failure.")
+        "the joints, not a tracking failure."
+    )
 
 
 def _ik(r: _Report, m: dict[str, Any] | None) -> None:
@@ -102,21 +123,42 @@ def _ik(r: _Report, m: dict[str, Any] | None) -> None:
     table = []
     for g in sorted({x["goal"] for x in rows}):
         a, b = by[(g, "plain")], by[(g, "nullspace")]
-        table.append([
-            str(g), f"{a['x']:.2f}, {a['y']:.2f}, {a['z']:.2f}",
-            r.num(f"ik.{g}.plain.error_m", a["error_m"], ".3e"), "yes" if a["converged"] else "no",
-            r.num(f"ik.{g}.plain.rest_distance_rad", a["rest_distance_rad"], ".3f"),
-            r.num(f"ik.{g}.nullspace.error_m", b["error_m"], ".3e"), "yes" if b["converged"] else "no",
-            r.num(f"ik.{g}.nullspace.rest_distance_rad", b["rest_distance_rad"], ".3f"),
-        ])
-    r.table(["goal", "x, y, z [m]", "error [m]", "reached", "‖q − θ̄‖ [rad]",
-             "error, nullspace [m]", "reached", "‖q − θ̄‖, nullspace [rad]"], table)
+        table.append(
+            [
+                str(g),
+                f"{a['x']:.2f}, {a['y']:.2f}, {a['z']:.2f}",
+                r.num(f"ik.{g}.plain.error_m", a["error_m"], ".3e"),
+                "yes" if a["converged"] else "no",
+                r.num(f"ik.{g}.plain.rest_distance_rad", a["rest_distance_rad"], ".3f"),
+                r.num(f"ik.{g}.nullspace.error_m", b["error_m"], ".3e"),
+                "yes" if b["converged"] else "no",
+                r.num(f"ik.{g}.nullspace.rest_distance_rad", b["rest_distance_rad"], ".3f"),
+            ]
+        )
+    r.table(
+        [
+            "goal",
+            "x, y, z [m]",
+            "error [m]",
+            "reached",
+            "‖q − θ̄‖ [rad]",
+            "error, nullspace [m]",
+            "reached",
+            "‖q − θ̄‖, nullspace [rad]",
+        ],
+        table,
+    )
     p = m["plain"]
-    r.p(f"Reachable goals {p['reachable_goals']} converge to ε = {m['epsilon_m']:g} m; goals "
+    r.p(
+        f"Reachable goals {p['reachable_goals']} converge to ε = {m['epsilon_m']:g} m; goals "
         f"{p['unreachable_goals']} cannot be reached and the error column is the distance of the "
-        "closest configuration found (checked against an independent multi-start search in the tests).")
+        "closest configuration found (checked against an independent multi-start search in the tests)."
+    )
     for f in sorted((r.runs / "ik" / "figures").glob("*.png")):
-        r.fig(f, f"IK solutions, {f.stem.replace('_', ' ')}: without (left) and with (right) the nullspace projector")
+        r.fig(
+            f,
+            f"IK solutions, {f.stem.replace('_', ' ')}: without (left) and with (right) the nullspace projector",
+        )
 
 
 def _tracking(r: _Report, m: dict[str, Any]) -> None:
@@ -152,16 +194,23 @@ def _push(r: _Report, m: dict[str, Any] | None) -> None:
         return
     rows = []
     for i, c in enumerate(m["cases"]):
-        rows.append([
-            c["label"], r.num(f"push.{i}.deflection_m", 1e3 * c["deflection_m"], ".3f"),
-            r.num(f"push.{i}.expected_m", 1e3 * c["expected_m"], ".3f"),
-            r.num(f"push.{i}.relative_error", 100 * c["relative_error"], ".3f"),
-        ])
+        rows.append(
+            [
+                c["label"],
+                r.num(f"push.{i}.deflection_m", 1e3 * c["deflection_m"], ".3f"),
+                r.num(f"push.{i}.expected_m", 1e3 * c["expected_m"], ".3f"),
+                r.num(f"push.{i}.relative_error", 100 * c["relative_error"], ".3f"),
+            ]
+        )
     r.table(["case", "measured deflection [mm]", "predicted [mm]", "difference [%]"], rows)
-    r.p("Impedance: predicted = F/P, the commanded compliance. Resolved-rate: predicted = "
+    r.p(
+        "Impedance: predicted = F/P, the commanded compliance. Resolved-rate: predicted = "
         "(JJᵀ + λI)F/(D·P), the stiffness its velocity loop implies; with the seed's gains "
-        "(P = 30 /s, D = 4 N·m·s/rad) it is posture-dependent and of the order of the impedance gains.")
-    r.fig(r.runs / "impedance-push" / "figures" / "push_deflection.png", "deflection along the push")
+        "(P = 30 /s, D = 4 N·m·s/rad) it is posture-dependent and of the order of the impedance gains."
+    )
+    r.fig(
+        r.runs / "impedance-push" / "figures" / "push_deflection.png", "deflection along the push"
+    )
 
 
 def _comparisons(r: _Report, m: dict[str, Any]) -> None:
@@ -231,7 +280,11 @@ def _md(r: _Report, out: Path) -> str:
             lines.append("")
         elif kind == "fig":
             path, caption = data
-            lines += [f"![{caption}]({path.relative_to(out.parent).as_posix()})", f"*{caption}*", ""]
+            lines += [
+                f"![{caption}]({path.relative_to(out.parent).as_posix()})",
+                f"*{caption}*",
+                "",
+            ]
     return "\n".join(lines)
 
 
@@ -259,14 +312,21 @@ def _html(r: _Report) -> str:
             parts.append(f"<p>{_inline_md(data)}</p>")
         elif kind == "table":
             header, rows = data
-            parts.append("<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header) + "</tr>")
-            parts += ["<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows]
+            parts.append(
+                "<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header) + "</tr>"
+            )
+            parts += [
+                "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>"
+                for row in rows
+            ]
             parts.append("</table>")
         elif kind == "fig":
             path, caption = data
             b64 = base64.b64encode(path.read_bytes()).decode()
-            parts.append(f"<figure><img alt='{html.escape(caption)}' src='data:image/png;base64,{b64}'>"
-                         f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+            parts.append(
+                f"<figure><img alt='{html.escape(caption)}' src='data:image/png;base64,{b64}'>"
+                f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+            )
     parts.append("</body></html>")
     return "\n".join(parts)
 

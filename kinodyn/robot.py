@@ -102,7 +102,7 @@ class JointLimits:
         """Whether ``q`` (shape (nq,) or (N, nq)) is inside [lower - tol, upper + tol]."""
         q = np.asarray(q)
         inside = (q >= self.lower - tol) & (q <= self.upper + tol)
-        return bool(inside.all()) if q.ndim == 1 else inside.all(axis=-1)
+        return bool(inside.all()) if q.ndim == 1 else np.asarray(inside.all(axis=-1))
 
 
 class RobotModel:
@@ -147,7 +147,9 @@ class RobotModel:
         locked_positions = dict(locked_positions or {})
         unknown = sorted(set(locked_positions) - set(names))
         if unknown:
-            raise InvalidInputError(f"locked_positions names unknown joints {unknown}; joints: {names}")
+            raise InvalidInputError(
+                f"locked_positions names unknown joints {unknown}; joints: {names}"
+            )
         q_full = pin.neutral(full)
         lock_ids = []
         for name in names:
@@ -158,7 +160,9 @@ class RobotModel:
             if name in locked_positions:
                 q_full[full.joints[jid].idx_q] = float(locked_positions[name])
         self.locked_positions = {
-            n: float(q_full[full.joints[full.getJointId(n)].idx_q]) for n in names if n not in arm_joints
+            n: float(q_full[full.joints[full.getJointId(n)].idx_q])
+            for n in names
+            if n not in arm_joints
         }
         self.model = pin.buildReducedModel(full, lock_ids, q_full) if lock_ids else full
         if list(self.model.names)[1:] != list(arm_joints):

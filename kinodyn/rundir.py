@@ -67,7 +67,15 @@ def _jsonable(value: Any) -> Any:
 def versions() -> dict[str, str]:
     """Versions of Python, the platform and the packages a result depends on."""
     out = {"python": platform.python_version(), "platform": platform.platform()}
-    for dist in ("kinodyn", "pin", "pybullet", "numpy", "numba", "example-robot-data", "matplotlib"):
+    for dist in (
+        "kinodyn",
+        "pin",
+        "pybullet",
+        "numpy",
+        "numba",
+        "example-robot-data",
+        "matplotlib",
+    ):
         try:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:

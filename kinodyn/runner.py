@@ -96,7 +96,11 @@ def run_closed_loop(
                     if f is not None:
                         fext[i] = f
                 plant._step(tau, s.dq)
-                cmd[i], mot[i], app[i] = plant.last_tau_cmd, plant.last_tau_motor, plant.last_tau_applied
+                cmd[i], mot[i], app[i] = (
+                    plant.last_tau_cmd,
+                    plant.last_tau_motor,
+                    plant.last_tau_applied,
+                )
                 done = i + 1
                 if on_tick is not None:
                     on_tick(i, plant)

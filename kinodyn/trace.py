@@ -33,9 +33,19 @@ import numpy as np
 from .errors import InvalidInputError
 
 UNITS: dict[str, str] = {
-    "t": "s", "q": "rad", "dq": "rad/s", "q_d": "rad", "dq_d": "rad/s",
-    "tau_cmd": "N·m", "tau_motor": "N·m", "tau_applied": "N·m",
-    "x": "m", "dx": "m/s", "x_d": "m", "dx_d": "m/s", "f_ext": "N",
+    "t": "s",
+    "q": "rad",
+    "dq": "rad/s",
+    "q_d": "rad",
+    "dq_d": "rad/s",
+    "tau_cmd": "N·m",
+    "tau_motor": "N·m",
+    "tau_applied": "N·m",
+    "x": "m",
+    "dx": "m/s",
+    "x_d": "m",
+    "dx_d": "m/s",
+    "f_ext": "N",
 }
 JOINT_ARRAYS = ("q", "dq", "q_d", "dq_d", "tau_cmd", "tau_motor", "tau_applied")
 CARTESIAN_ARRAYS = ("x", "dx", "x_d", "dx_d", "f_ext")
@@ -87,7 +97,7 @@ class Trace:
         fd, tmp = tempfile.mkstemp(prefix=".trace-", suffix=".npz", dir=path.parent)
         try:
             with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(fh, __meta__=np.array(json.dumps(meta)), **self.arrays)
+                np.savez_compressed(fh, __meta__=np.array(json.dumps(meta)), **self.arrays)  # type: ignore[arg-type]
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

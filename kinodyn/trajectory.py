@@ -107,7 +107,9 @@ class GoalSequence:
         wp = check_array("waypoints", self.waypoints, (None, len(start)))
         if len(wp) == 0:
             raise InvalidInputError("waypoints: expected at least one goal, received none")
-        check_scalar("segment_duration", self.segment_duration, low=0.0, low_inclusive=False, unit="s")
+        check_scalar(
+            "segment_duration", self.segment_duration, low=0.0, low_inclusive=False, unit="s"
+        )
         check_scalar("hold", self.hold, low=0.0, unit="s")
         object.__setattr__(self, "start", start)
         object.__setattr__(self, "waypoints", wp)

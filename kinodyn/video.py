@@ -41,6 +41,7 @@ class VideoRecorder:
 
             path = stem.with_suffix(".gif")
             images = [Image.fromarray(f) for f in self.frames]
-            images[0].save(path, save_all=True, append_images=images[1:],
-                           duration=int(1000 / self.fps), loop=0)
+            images[0].save(
+                path, save_all=True, append_images=images[1:], duration=int(1000 / self.fps), loop=0
+            )
             return path

@@ -32,16 +32,28 @@ def ik_out(tmp_path_factory):
     [
         (["run", "nope"], "unknown experiment 'nope'; known experiments: ik, joint-space"),
         (["run", "ik", "--set", "ik.lambda=1e-6"], "unknown key 'lambda'; valid keys: alpha"),
-        (["run", "ik", "--set", "ik.epsilon=small"], "ik.epsilon: expected float, received 'small'"),
+        (
+            ["run", "ik", "--set", "ik.epsilon=small"],
+            "ik.epsilon: expected float, received 'small'",
+        ),
         (["run", "ik", "--set", "ik.epsilon=0"], "ik.epsilon: must be > 0"),
-        (["run", "joint-space", "--set", "trajectory.segment_duration=0"], "segment_duration: must be > 0"),
-        (["run", "joint-space", "--set", "trajectory.segment_duration=-5"], "segment_duration: must be > 0"),
+        (
+            ["run", "joint-space", "--set", "trajectory.segment_duration=0"],
+            "segment_duration: must be > 0",
+        ),
+        (
+            ["run", "joint-space", "--set", "trajectory.segment_duration=-5"],
+            "segment_duration: must be > 0",
+        ),
         (["run", "ik", "--set", "plantjoint_damping"], "expected key=value"),
         (["run", "ik", "--set", "ik.damping=1.0"], "damping: expected <= 0.0001"),
         (["run", "--config", "/does/not/exist.toml"], "cannot read config '/does/not/exist.toml'"),
         (["run", "ik", "--goals", "/no/goals.csv"], "--goals '/no/goals.csv': no such file"),
         (["run", "impedance", "--set", "controller.stiffnes=800"], "unknown key 'stiffnes'"),
-        (["run", "impedance", "--set", "controller.type='pid'"], "controller.type: expected one of"),
+        (
+            ["run", "impedance", "--set", "controller.type='pid'"],
+            "controller.type: expected one of",
+        ),
         (["plot", "/tmp"], "is not a run folder"),
     ],
 )

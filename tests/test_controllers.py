@@ -24,8 +24,9 @@ def _state(robot, q, dq):
 def _ref(robot, q, dq=None, p=None, dp=None):
     n = robot.nq
     dq = np.zeros(n) if dq is None else dq
-    return Reference(q, dq, np.zeros(n), robot.position(q) if p is None else p,
-                     np.zeros(3) if dp is None else dp)
+    return Reference(
+        q, dq, np.zeros(n), robot.position(q) if p is None else p, np.zeros(3) if dp is None else dp
+    )
 
 
 def test_impedance_with_zero_gains_is_exactly_gravity(robot, rng):
@@ -52,7 +53,9 @@ def test_impedance_law_is_jt_force_plus_gravity(robot, rng):
 def test_impedance_nullspace_torque_exerts_no_hand_force(robot, rng):
     """The posture torque lies in the range of I − JᵀJ^{T†}: J M⁻¹-free check via J^{T†}."""
     base = ImpedanceController(robot)
-    null = ImpedanceController(robot, nullspace_stiffness=20.0, nullspace_damping=2.0, pinv_damping=1e-12)
+    null = ImpedanceController(
+        robot, nullspace_stiffness=20.0, nullspace_damping=2.0, pinv_damping=1e-12
+    )
     for q in robot.random_configurations(rng, 20, margin=0.3):
         s = _state(robot, q, rng.normal(size=7))
         ref = _ref(robot, robot.q_ready)
@@ -115,7 +118,10 @@ def test_default_joint_damping_is_inside_the_discrete_stability_margin(robot, rn
 @pytest.mark.parametrize(
     "build, match",
     [
-        (lambda r: ImpedanceController(r, stiffness=[[1, 2, 0], [0, 1, 0], [0, 0, 1]]), "symmetric"),
+        (
+            lambda r: ImpedanceController(r, stiffness=[[1, 2, 0], [0, 1, 0], [0, 0, 1]]),
+            "symmetric",
+        ),
         (lambda r: ImpedanceController(r, stiffness=-5.0), "semi-definite"),
         (lambda r: ImpedanceController(r, damping=[1.0, np.nan, 1.0]), "finite"),
         (lambda r: JointSpaceController(r, kp=[1.0] * 6), "kp"),

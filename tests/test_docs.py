@@ -16,9 +16,19 @@ ROOT = Path(__file__).resolve().parent.parent
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 BLOCK = re.compile(r"^```(\w+)\n(.*?)^```", re.S | re.M)
 SHORT = [  # short settings so that CLI examples run in seconds
-    "--quiet", "--set", "trajectory.segment_duration=0.4", "--set", "trajectory.hold=0.0",
-    "--set", "push.settle=0.1", "--set", "push.duration=0.3", "--set", "push.average=0.1",
-    "--set", "push.release=0.1",
+    "--quiet",
+    "--set",
+    "trajectory.segment_duration=0.4",
+    "--set",
+    "trajectory.hold=0.0",
+    "--set",
+    "push.settle=0.1",
+    "--set",
+    "push.duration=0.3",
+    "--set",
+    "push.average=0.1",
+    "--set",
+    "push.release=0.1",
 ]
 SKIP = ("pip ", "python -m pytest", "mkdocs ", "python3 -m venv", ". .venv")
 
@@ -71,7 +81,9 @@ def test_cli_examples_run(page, tmp_path):
             if args[0] == "bench":
                 args += ["--quick"]
             cmd = [sys.executable, "-m", "kinodyn.cli", *args]
-        out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, env=env, timeout=600)
+        out = subprocess.run(
+            cmd, cwd=tmp_path, capture_output=True, text=True, env=env, timeout=600
+        )
         assert out.returncode == 0, f"{' '.join(cmd)}\n{out.stderr}"
 
 
@@ -79,7 +91,9 @@ def test_documentation_builds_strictly(tmp_path):
     pytest.importorskip("mkdocs")
     out = subprocess.run(
         [sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-d", str(tmp_path / "site")],
-        cwd=ROOT, capture_output=True, text=True,
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
     )
     assert out.returncode == 0, out.stderr
     assert "WARNING" not in out.stderr, out.stderr

@@ -51,7 +51,12 @@ def test_ik_study_table(ik_run):
         metrics["nullspace"]["mean_rest_distance_reachable_rad"]
         < metrics["plain"]["mean_rest_distance_reachable_rad"]
     )
-    for name in ("table.md", "table.csv", "figures/ik_reachable_goal2.png", "figures/ik_unreachable_goal1.png"):
+    for name in (
+        "table.md",
+        "table.csv",
+        "figures/ik_reachable_goal2.png",
+        "figures/ik_unreachable_goal1.png",
+    ):
         assert (folder / name).stat().st_size > 100
     md = (folder / "table.md").read_text()
     assert md.count("\n") == 12 and "| 1 | 1.10, 0.10, 0.45 |" in md
@@ -80,7 +85,10 @@ def test_figures_regenerate_from_the_folder_alone(joint_space_ff):
         png.unlink()
     paths = replot(folder)
     assert {p.name for p in paths} == {
-        "joint_positions.png", "joint_velocities.png", "ee_positions.png", "ee_velocities.png"
+        "joint_positions.png",
+        "joint_velocities.png",
+        "ee_positions.png",
+        "ee_velocities.png",
     }
     assert all(p.stat().st_size > 10_000 for p in paths)
 
@@ -90,8 +98,12 @@ def rr_runs(runs):
     return {
         "plain": _run("resolved-rate", runs)[0],
         "nullspace": _run("resolved-rate-nullspace", runs)[0],
-        "seed": _run("resolved-rate", runs, "controller.gravity_compensation=false",
-                     out_name="resolved-rate-seed")[0],
+        "seed": _run(
+            "resolved-rate",
+            runs,
+            "controller.gravity_compensation=false",
+            out_name="resolved-rate-seed",
+        )[0],
     }
 
 
@@ -110,8 +122,11 @@ def test_resolved_rate_nullspace_keeps_tracking_and_nears_the_posture(rr_runs):
 
 def test_resolved_rate_near_an_unreachable_goal_stays_bounded(runs):
     m, folder = _run(
-        "resolved-rate", runs, "goals.positions=[[0.45, 0.25, 0.45], [1.10, 0.10, 0.45]]",
-        "goals.select='all'", out_name="rr-edge",
+        "resolved-rate",
+        runs,
+        "goals.positions=[[0.45, 0.25, 0.45], [1.10, 0.10, 0.45]]",
+        "goals.select='all'",
+        out_name="rr-edge",
     )
     trace = load_trace(folder)
     assert m["complete"] and np.all(np.isfinite(trace.q)) and np.all(np.isfinite(trace.tau_cmd))
@@ -138,12 +153,19 @@ def test_impedance_without_damping_wanders_in_the_nullspace(impedance_runs):
 
 
 @pytest.mark.parametrize("nullspace_damping", [0.0, 2.0])
-def test_impedance_at_an_unreachable_goal_settles_at_the_workspace_edge(runs, robot, nullspace_damping):
+def test_impedance_at_an_unreachable_goal_settles_at_the_workspace_edge(
+    runs, robot, nullspace_damping
+):
     goal = [1.10, 0.10, 0.45]
     m, folder = _run(
-        "impedance", runs, f"goals.positions=[{goal}]", "goals.select='all'",
-        "trajectory.segment_duration=3.0", "trajectory.hold=4.0",
-        f"controller.nullspace_damping={nullspace_damping}", out_name=f"imp-edge-{nullspace_damping}",
+        "impedance",
+        runs,
+        f"goals.positions=[{goal}]",
+        "goals.select='all'",
+        "trajectory.segment_duration=3.0",
+        "trajectory.hold=4.0",
+        f"controller.nullspace_damping={nullspace_damping}",
+        out_name=f"imp-edge-{nullspace_damping}",
     )
     trace = load_trace(folder)
     assert m["complete"] and not m["goals"][0]["reached"]

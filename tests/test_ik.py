@@ -58,8 +58,14 @@ def _true_min_distance(robot, goal, starts=120):
     bounds = list(zip(robot.limits.lower, robot.limits.upper))
     best = np.inf
     for q0 in robot.random_configurations(np.random.default_rng(11), starts):
-        out = minimize(f, q0, jac=True, bounds=bounds, method="L-BFGS-B",
-                       options={"ftol": 1e-15, "gtol": 1e-12})
+        out = minimize(
+            f,
+            q0,
+            jac=True,
+            bounds=bounds,
+            method="L-BFGS-B",
+            options={"ftol": 1e-15, "gtol": 1e-12},
+        )
         best = min(best, float(np.sqrt(out.fun)))
     return best
 

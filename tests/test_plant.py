@@ -45,7 +45,11 @@ def _kinetic(robot, s):
 
 @pytest.mark.parametrize(
     "q0",
-    [PANDA_READY_Q, np.array([0.5, 0.3, -0.4, -1.8, 0.6, 2.2, -0.3]), np.array([-1, -1, 1, -2.5, -1, 1, 1.0])],
+    [
+        PANDA_READY_Q,
+        np.array([0.5, 0.3, -0.4, -1.8, 0.6, 2.2, -0.3]),
+        np.array([-1, -1, 1, -2.5, -1, 1, 1.0]),
+    ],
 )
 def test_gravity_compensation_holds_the_arm_still(robot, plant, q0):
     plant.joint_damping = 0.0

@@ -18,8 +18,16 @@ def short_plan(robot):
     from kinodyn.ik import IKSolver
 
     q = IKSolver(robot).solve_batch(goals).q
-    return Plan.build(robot, robot.q_ready, q, goals, space="cartesian", time_step=1e-3,
-                      segment_duration=0.6, hold=0.1)
+    return Plan.build(
+        robot,
+        robot.q_ready,
+        q,
+        goals,
+        space="cartesian",
+        time_step=1e-3,
+        segment_duration=0.6,
+        hold=0.1,
+    )
 
 
 def test_same_inputs_give_a_bit_identical_trace(robot, plant, short_plan):
@@ -48,7 +56,13 @@ class _Faulty:
     """Delegates to a real controller, then misbehaves at tick ``at``."""
 
     def __init__(self, robot, at, mode):
-        self.robot, self.inner, self.at, self.mode, self.n = robot, JointSpaceController(robot), at, mode, 0
+        self.robot, self.inner, self.at, self.mode, self.n = (
+            robot,
+            JointSpaceController(robot),
+            at,
+            mode,
+            0,
+        )
 
     def torque(self, state, ref):
         self.n += 1

@@ -45,7 +45,9 @@ class ImpedanceController:
     def __post_init__(self) -> None:
         self.stiffness = check_gain("stiffness", self.stiffness, 3, unit="N/m")
         self.damping = check_gain("damping", self.damping, 3, unit="N·s/m")
-        self.nullspace_stiffness = check_scalar("nullspace_stiffness", self.nullspace_stiffness, low=0.0)
+        self.nullspace_stiffness = check_scalar(
+            "nullspace_stiffness", self.nullspace_stiffness, low=0.0
+        )
         self.nullspace_damping = check_scalar("nullspace_damping", self.nullspace_damping, low=0.0)
         self.pinv_damping = check_scalar("pinv_damping", self.pinv_damping, low=0.0, unit="m^2")
         rest = self.robot.q_ready if self.rest_posture is None else self.rest_posture
@@ -53,7 +55,9 @@ class ImpedanceController:
 
     def force(self, state: ArmState, reference: Reference) -> np.ndarray:
         """The commanded hand force F_E_W = P(p_d − p) + D(ṗ_d − ṗ) [N], world axes, (3,)."""
-        return self.stiffness @ (reference.p - state.p_WE) + self.damping @ (reference.dp - state.v_WE)
+        return self.stiffness @ (reference.p - state.p_WE) + self.damping @ (
+            reference.dp - state.v_WE
+        )
 
     def torque(self, state: ArmState, reference: Reference) -> np.ndarray:
         J = state.J_WE
@@ -62,7 +66,10 @@ class ImpedanceController:
             tau = tau + pin.computeGeneralizedGravity(self.robot.model, self.robot.data, state.q)
         if self.nullspace_stiffness > 0.0 or self.nullspace_damping > 0.0:
             assert self.rest_posture is not None
-            tau0 = self.nullspace_stiffness * (self.rest_posture - state.q) - self.nullspace_damping * state.dq
+            tau0 = (
+                self.nullspace_stiffness * (self.rest_posture - state.q)
+                - self.nullspace_damping * state.dq
+            )
             J_pinv = damped_pinv(J, self.pinv_damping)  # (n, 3); J^{T†} = J†ᵀ
             tau = tau + tau0 - J.T @ (J_pinv.T @ tau0)
         return tau

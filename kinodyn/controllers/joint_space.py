@@ -1,7 +1,7 @@
 """Joint-space PD with gravity compensation, optionally with inverse-dynamics feedforward.
 
-    τ = Kp(θ_d − θ) + Kd(θ̇_d − θ̇) + G(θ)                         (default)
-    τ = Kp(θ_d − θ) + Kd(θ̇_d − θ̇) + M(θ)θ̈_d + C(θ, θ̇)θ̇ + G(θ)     (feedforward=True)
+τ = Kp(θ_d − θ) + Kd(θ̇_d − θ̇) + G(θ)                         (default)
+τ = Kp(θ_d − θ) + Kd(θ̇_d − θ̇) + M(θ)θ̈_d + C(θ, θ̇)θ̇ + G(θ)     (feedforward=True)
 """
 
 from __future__ import annotations

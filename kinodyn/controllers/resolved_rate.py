@@ -45,7 +45,9 @@ class ResolvedRateController:
         self.p_gain = check_scalar("p_gain", self.p_gain, low=0.0, unit="1/s")
         self.d_gain = check_scalar("d_gain", self.d_gain, low=0.0, unit="N·m·s/rad")
         self.damping = check_scalar("damping", self.damping, low=0.0, unit="m^2")
-        self.nullspace_gain = check_scalar("nullspace_gain", self.nullspace_gain, low=0.0, unit="1/s")
+        self.nullspace_gain = check_scalar(
+            "nullspace_gain", self.nullspace_gain, low=0.0, unit="1/s"
+        )
         rest = self.robot.q_ready if self.rest_posture is None else self.rest_posture
         self.rest_posture = check_array("rest_posture", rest, (self.robot.nq,))
 

@@ -30,7 +30,9 @@ def _registry() -> dict[str, Callable[..., dict[str, Any]]]:
     return {"ik": ik_study.run, "tracking": tracking.run, "push": push.run}
 
 
-def run_experiment(config: ExperimentConfig, runs_dir: str | Path, options: RunOptions | None = None) -> dict[str, Any]:
+def run_experiment(
+    config: ExperimentConfig, runs_dir: str | Path, options: RunOptions | None = None
+) -> dict[str, Any]:
     """Run ``config`` and write its folder ``runs_dir/<config.name>``; returns its metrics."""
     return _registry()[config.kind](config, Path(runs_dir) / config.name, options or RunOptions())
 

@@ -26,8 +26,13 @@ def goals_of(cfg: ExperimentConfig, goals_file: str | None = None) -> np.ndarray
 def ik_options(cfg: ExperimentConfig, nullspace: bool) -> IKOptions:
     ik = cfg.ik
     return IKOptions(
-        alpha=ik.alpha, epsilon=ik.epsilon, damping=ik.damping, max_iterations=ik.max_iterations,
-        restarts=ik.restarts, seed=cfg.seed, nullspace_gain=ik.nullspace_gain if nullspace else 0.0,
+        alpha=ik.alpha,
+        epsilon=ik.epsilon,
+        damping=ik.damping,
+        max_iterations=ik.max_iterations,
+        restarts=ik.restarts,
+        seed=cfg.seed,
+        nullspace_gain=ik.nullspace_gain if nullspace else 0.0,
     )
 
 
@@ -41,14 +46,22 @@ def make_plant(cfg: ExperimentConfig, robot: RobotModel, **kwargs: Any) -> Any:
     from ..plant import PyBulletPlant
 
     return PyBulletPlant(
-        robot.urdf_path, time_step=cfg.plant.time_step, joint_damping=cfg.plant.joint_damping,
-        gravity=cfg.plant.gravity, **kwargs,
+        robot.urdf_path,
+        time_step=cfg.plant.time_step,
+        joint_damping=cfg.plant.joint_damping,
+        gravity=cfg.plant.gravity,
+        **kwargs,
     )
 
 
 def base_meta(cfg: ExperimentConfig) -> dict[str, Any]:
-    return {"experiment": cfg.name, "kind": cfg.kind, "seed": cfg.seed, "config": cfg.to_dict(),
-            "versions": versions()}
+    return {
+        "experiment": cfg.name,
+        "kind": cfg.kind,
+        "seed": cfg.seed,
+        "config": cfg.to_dict(),
+        "versions": versions(),
+    }
 
 
 def require(condition: bool, message: str) -> None:

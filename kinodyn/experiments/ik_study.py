@@ -32,13 +32,21 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
         solver = IKSolver(robot, ik_options(cfg, use_null))
         for k, goal in enumerate(goals):
             r = solver.solve(goal, robot.q_ready)  # same start for both variants
-            rows.append({
-                "goal": k + 1, "variant": variant, "x": goal[0], "y": goal[1], "z": goal[2],
-                "error_m": r.error, "iterations": r.iterations, "converged": r.converged,
-                "restarts": r.restarts,
-                "rest_distance_rad": float(np.linalg.norm(r.q - robot.q_ready)),
-                "q": r.q.tolist(),
-            })
+            rows.append(
+                {
+                    "goal": k + 1,
+                    "variant": variant,
+                    "x": goal[0],
+                    "y": goal[1],
+                    "z": goal[2],
+                    "error_m": r.error,
+                    "iterations": r.iterations,
+                    "converged": r.converged,
+                    "restarts": r.restarts,
+                    "rest_distance_rad": float(np.linalg.norm(r.q - robot.q_ready)),
+                    "q": r.q.tolist(),
+                }
+            )
     metrics = summarise(rows, cfg)
     with RunFolder(out) as folder:
         folder.write_json("config.json", {**cfg.to_dict(), "goals_used": goals.tolist()})
@@ -64,7 +72,9 @@ def summarise(rows: list[dict[str, Any]], cfg: ExperimentConfig) -> dict[str, An
             "mean_rest_distance_reachable_rad": (
                 float(np.mean([r["rest_distance_rad"] for r in reach])) if reach else None
             ),
-            "mean_iterations_reachable": float(np.mean([r["iterations"] for r in reach])) if reach else None,
+            "mean_iterations_reachable": float(np.mean([r["iterations"] for r in reach]))
+            if reach
+            else None,
         }
     return out
 
@@ -74,8 +84,18 @@ def _fmt_err(e: float) -> str:
 
 
 def write_tables(rows: list[dict[str, Any]], folder: Path) -> None:
-    cols = ["goal", "variant", "x", "y", "z", "error_m", "iterations", "converged", "restarts",
-            "rest_distance_rad"]
+    cols = [
+        "goal",
+        "variant",
+        "x",
+        "y",
+        "z",
+        "error_m",
+        "iterations",
+        "converged",
+        "restarts",
+        "rest_distance_rad",
+    ]
     with open(folder / "table.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
         w.writeheader()
@@ -111,7 +131,9 @@ def plot(run_dir: Path) -> list[Path]:
     run_dir = Path(run_dir)
     rows = json.loads((run_dir / "table.json").read_text())
     reach = next((r["goal"] for r in rows if r["variant"] == "plain" and r["converged"]), None)
-    unreach = next((r["goal"] for r in rows if r["variant"] == "plain" and not r["converged"]), None)
+    unreach = next(
+        (r["goal"] for r in rows if r["variant"] == "plain" and not r["converged"]), None
+    )
     by = {(r["goal"], r["variant"]): r for r in rows}
     paths = []
     with PyBulletPlant(floor=True) as plant:
@@ -125,9 +147,15 @@ def plot(run_dir: Path) -> list[Path]:
                 plant.show_marker([r["x"], r["y"], r["z"]])
                 images.append(plant.camera_image(520, 400, distance=1.35, target=(0.3, 0.0, 0.35)))
                 label = "without nullspace" if variant == "plain" else "with nullspace projector"
-                titles.append(f"{label}: error {_fmt_err(r['error_m'])} m, ‖q−θ̄‖ = {r['rest_distance_rad']:.2f} rad")
-            paths.append(image_grid(
-                images, titles, run_dir / "figures" / f"ik_{kind}_goal{goal}.png",
-                f"IK solution for goal {goal} ({kind}); red sphere = goal",
-            ))
+                titles.append(
+                    f"{label}: error {_fmt_err(r['error_m'])} m, ‖q−θ̄‖ = {r['rest_distance_rad']:.2f} rad"
+                )
+            paths.append(
+                image_grid(
+                    images,
+                    titles,
+                    run_dir / "figures" / f"ik_{kind}_goal{goal}.png",
+                    f"IK solution for goal {goal} ({kind}); red sphere = goal",
+                )
+            )
     return paths

@@ -46,27 +46,51 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
     q0 = robot.q_ready
     p0 = robot.position(q0)
     plan = Plan.hold_position(robot, q0, time_step=cfg.plant.time_step, duration=total)
-    gains = cfg.controller.gains if isinstance(cfg.controller.gains, ImpedanceConfig) else ImpedanceConfig()
+    gains = (
+        cfg.controller.gains
+        if isinstance(cfg.controller.gains, ImpedanceConfig)
+        else ImpedanceConfig()
+    )
     cases: list[tuple[str, Any, float | None, np.ndarray]] = []
     for force in pc.forces:
         f = np.array(force, dtype=float)
         for k in pc.stiffnesses:
             ctrl = ImpedanceController(robot, **{**controller_kwargs(gains, robot), "stiffness": k})
             cases.append((f"impedance P={k:g} N/m, F={_fstr(f)}", ctrl, k, f))
-        cases.append((f"resolved-rate, F={_fstr(f)}", ResolvedRateController(robot, **controller_kwargs(ResolvedRateConfig(), robot)), None, f))
+        cases.append(
+            (
+                f"resolved-rate, F={_fstr(f)}",
+                ResolvedRateController(robot, **controller_kwargs(ResolvedRateConfig(), robot)),
+                None,
+                f,
+            )
+        )
     results, traces = [], {}
     with make_plant(cfg, robot) as plant:
-        for i, (label, ctrl, k, f) in enumerate(cases):
-            meta = {**base_meta(cfg), "case": label, "force_N": f.tolist(), "stiffness_N_per_m": k,
-                    "push_window_s": [pc.settle, pc.settle + pc.duration], "p0_m": p0.tolist(),
-                    "switch_times": [0.0, pc.settle, pc.settle + pc.duration], "space": "cartesian",
-                    "goals": [p0.tolist()]}
+        for i, (label, ctrl, stiffness, f) in enumerate(cases):
+            meta = {
+                **base_meta(cfg),
+                "case": label,
+                "force_N": f.tolist(),
+                "stiffness_N_per_m": stiffness,
+                "push_window_s": [pc.settle, pc.settle + pc.duration],
+                "p0_m": p0.tolist(),
+                "switch_times": [0.0, pc.settle, pc.settle + pc.duration],
+                "space": "cartesian",
+                "goals": [p0.tolist()],
+            }
             trace = run_closed_loop(
-                plant, ctrl, plan, q0=q0, meta=meta, progress=opts.progress, label=f"push {i + 1}/{len(cases)}",
+                plant,
+                ctrl,
+                plan,
+                q0=q0,
+                meta=meta,
+                progress=opts.progress,
+                label=f"push {i + 1}/{len(cases)}",
                 external_force=_force_schedule(f, pc.settle, pc.settle + pc.duration),
             )
             traces[f"case{i}"] = trace
-            results.append(measure(trace, cfg, f, k, p0, label, robot))
+            results.append(measure(trace, cfg, f, stiffness, p0, label, robot))
     imp = [r for r in results if r["controller"] == "impedance"]
     rr = [r for r in results if r["controller"] == "resolved-rate"]
     metrics = {
@@ -91,8 +115,15 @@ def _fstr(f: np.ndarray) -> str:
     return "(" + ", ".join(f"{v:g}" for v in f) + ") N"
 
 
-def measure(trace: Trace, cfg: ExperimentConfig, f: np.ndarray, k: float | None, p0: np.ndarray,
-            label: str, robot: RobotModel) -> dict[str, Any]:
+def measure(
+    trace: Trace,
+    cfg: ExperimentConfig,
+    f: np.ndarray,
+    k: float | None,
+    p0: np.ndarray,
+    label: str,
+    robot: RobotModel,
+) -> dict[str, Any]:
     """Steady deflection: the mean over the last ``average`` seconds of the push.
 
     For impedance the expected deflection is P⁻¹F. For resolved-rate the torque balance
@@ -104,10 +135,13 @@ def measure(trace: Trace, cfg: ExperimentConfig, f: np.ndarray, k: float | None,
     end = pc.settle + pc.duration
     window = (t >= end - pc.average) & (t < end)
     delta = trace.x[window].mean(axis=0) - p0  # (3,)
-    after = (t >= end + pc.release - pc.average)
+    after = t >= end + pc.release - pc.average
     row: dict[str, Any] = {
-        "label": label, "controller": "impedance" if k is not None else "resolved-rate",
-        "force": _fstr(f), "force_N": f.tolist(), "stiffness_N_per_m": k,
+        "label": label,
+        "controller": "impedance" if k is not None else "resolved-rate",
+        "force": _fstr(f),
+        "force_N": f.tolist(),
+        "stiffness_N_per_m": k,
         "deflection_vector_m": delta.tolist(),
         "deflection_m": float(np.linalg.norm(delta)),
         "residual_after_release_m": float(np.linalg.norm(trace.x[after].mean(axis=0) - p0)),
@@ -136,8 +170,14 @@ def plot(run_dir: Path) -> list[Path]:
         f = np.array(case["force_N"])
         u = f / np.linalg.norm(f)
         expected = float(np.array(case["expected_vector_m"]) @ u)
-        runs.append({"t": trace.t, "deflection": deflection(trace, f, np.array(trace.meta["p0_m"])),
-                     "expected": expected, "label": case["label"]})
+        runs.append(
+            {
+                "t": trace.t,
+                "deflection": deflection(trace, f, np.array(trace.meta["p0_m"])),
+                "expected": expected,
+                "label": case["label"],
+            }
+        )
     paths = [push_figure(runs, run_dir / "figures" / "push_deflection.png")]
     paths += tracking_figures(load_trace(run_dir / "trace.npz"), run_dir / "figures")
     return paths

@@ -31,14 +31,24 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
     require(bool(keep.any()), f"{cfg.name}: none of the {len(goals)} goals is reachable")
     space = "joint" if cfg.controller.type == "joint-space" else "cartesian"
     plan = Plan.build(
-        robot, robot.q_ready, ik.q[keep], goals[keep], space=space, time_step=cfg.plant.time_step,
-        segment_duration=cfg.trajectory.segment_duration, hold=cfg.trajectory.hold,
+        robot,
+        robot.q_ready,
+        ik.q[keep],
+        goals[keep],
+        space=space,
+        time_step=cfg.plant.time_step,
+        segment_duration=cfg.trajectory.segment_duration,
+        hold=cfg.trajectory.hold,
     )
     controller = cfg.controller.build(robot)
     meta = {
-        **base_meta(cfg), "space": space, "switch_times": plan.switch_times.tolist(),
-        "goals": goals[keep].tolist(), "goal_numbers": (np.flatnonzero(keep) + 1).tolist(),
-        "ik_errors_m": ik.error[keep].tolist(), "controller": cfg.controller.type,
+        **base_meta(cfg),
+        "space": space,
+        "switch_times": plan.switch_times.tolist(),
+        "goals": goals[keep].tolist(),
+        "goal_numbers": (np.flatnonzero(keep) + 1).tolist(),
+        "ik_errors_m": ik.error[keep].tolist(),
+        "controller": cfg.controller.type,
     }
     recorder = None
     with make_plant(cfg, robot, floor=opts.video) as plant:
@@ -49,8 +59,15 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
             recorder = VideoRecorder(v.fps, v.width, v.height, cfg.plant.time_step)
         failure: RunInterrupted | None = None
         try:
-            trace = run_closed_loop(plant, controller, plan, meta=meta, progress=opts.progress,
-                                    label=cfg.name, on_tick=recorder)
+            trace = run_closed_loop(
+                plant,
+                controller,
+                plan,
+                meta=meta,
+                progress=opts.progress,
+                label=cfg.name,
+                on_tick=recorder,
+            )
         except RunInterrupted as exc:
             trace, failure = exc.trace, exc
         metrics = tracking_metrics(trace, cfg.controller.rest_posture(robot), robot.limits.effort)
@@ -76,4 +93,6 @@ def plot(run_dir: Path, trace: Trace | None = None) -> list[Path]:
     from ..plots import tracking_figures
 
     run_dir = Path(run_dir)
-    return tracking_figures(trace if trace is not None else load_trace(run_dir), run_dir / "figures")
+    return tracking_figures(
+        trace if trace is not None else load_trace(run_dir), run_dir / "figures"
+    )

@@ -98,6 +98,9 @@ class Trace:
         try:
             with os.fdopen(fd, "wb") as fh:
                 np.savez_compressed(fh, __meta__=np.array(json.dumps(meta)), **self.arrays)  # type: ignore[arg-type]
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600; give it a normal file's mode
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

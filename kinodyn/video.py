@@ -12,8 +12,8 @@ import numpy as np
 class VideoRecorder:
     """Grab a frame every ``1/fps`` seconds of simulated time (use as ``on_tick``).
 
-    Rendering uses PyBullet's TinyRenderer on the CPU: about 10-30 ms a frame at 480x360,
-    so a 30 s run at 25 fps adds ~10-20 s.
+    Rendering uses PyBullet's TinyRenderer on the CPU: about 70 ms a frame at 480x360 on a
+    2-core machine, so a 31 s run at 25 fps (775 frames) adds about a minute.
     """
 
     def __init__(self, fps: int, width: int, height: int, time_step: float) -> None:

@@ -93,3 +93,25 @@ def test_console_script_runs_as_a_subprocess(tmp_path):
         [sys.executable, "-m", "kinodyn.cli", "run", "nope"], capture_output=True, text=True
     )
     assert out.returncode == 2 and out.stderr.count("\n") == 1
+
+
+def test_video_of_a_short_run(tmp_path):
+    args = [
+        "run",
+        "impedance",
+        "--video",
+        "--out",
+        str(tmp_path),
+        "--quiet",
+        "--set",
+        "trajectory.segment_duration=0.2",
+        "--set",
+        "trajectory.hold=0.0",
+        "--set",
+        "video.width=96",
+        "--set",
+        "video.height=72",
+    ]
+    assert main(args) == 0
+    video = next((tmp_path / "impedance").glob("video.*"))
+    assert video.suffix in (".mp4", ".gif") and video.stat().st_size > 1000

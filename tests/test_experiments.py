@@ -190,3 +190,50 @@ def test_push_deflection_matches_the_commanded_compliance(runs):
     for c in (c for c in m["cases"] if c["controller"] == "resolved-rate"):
         assert c["relative_error"] <= 0.01, c["label"]  # its predicted stiffness D·P·(JJᵀ+λI)⁻¹
     assert (folder / "figures" / "push_deflection.png").is_file()
+
+
+def _md_rows(text: str, header_start: str) -> list[list[str]]:
+    """Rows of the Markdown table whose header starts with ``header_start``."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(header_start))
+    rows = []
+    for line in lines[start + 2 :]:
+        if not line.startswith("|"):
+            break
+        rows.append([c.strip() for c in line.strip("|").split("|")])
+    return rows
+
+
+def test_report_numbers_are_the_runs_metrics(runs, ik_run, rr_runs, impedance_runs):
+    from kinodyn.report import write_report
+
+    _run("joint-space", runs)
+    _run("impedance-push", runs)
+    md, page = write_report(runs)
+    text = md.read_text()
+    summary = _md_rows(text, "| experiment |")
+    assert [r[0] for r in summary] == list(
+        (
+            "joint-space",
+            "resolved-rate",
+            "resolved-rate-nullspace",
+            "impedance",
+            "impedance-no-damping",
+        )
+    )
+    for row in summary:
+        m = json.loads((runs / row[0] / "metrics.json").read_text())
+        assert float(row[1]) == pytest.approx(1e3 * m["ee_error_rms_m"], abs=6e-4)
+        assert float(row[2]) == pytest.approx(1e3 * m["ee_error_max_m"], abs=6e-4)
+        assert row[4] == f"{m['goals_reached']}/{m['goals_total']}"
+    table = json.loads((runs / "ik" / "table.json").read_text())
+    plain = {r["goal"]: r for r in table if r["variant"] == "plain"}
+    for row in _md_rows(text, "| goal |"):
+        assert float(row[2]) == pytest.approx(plain[int(row[0])]["error_m"], rel=1e-3, abs=1e-12)
+    push = json.loads((runs / "impedance-push" / "metrics.json").read_text())
+    for row, case in zip(_md_rows(text, "| case |"), push["cases"], strict=True):
+        assert row[0] == case["label"]
+        assert float(row[1]) == pytest.approx(1e3 * case["deflection_m"], abs=6e-4)
+    html = page.read_text()
+    assert html.count("data:image/png;base64,") >= 20  # self-contained: figures embedded
+    assert "src='ik/" not in html

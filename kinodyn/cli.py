@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .errors import KinodynError
+from .errors import KinodynError, RunStoppedError
 
 EXIT_USAGE = 2
 
@@ -66,6 +66,9 @@ def main(argv: list[str] | None = None) -> int:
         return {"list": _list, "run": _run, "plot": _plot, "report": _report, "bench": _bench}[
             args.command
         ](args)
+    except RunStoppedError as exc:
+        print(f"kinodyn: {exc}", file=sys.stderr)
+        return 130 if exc.interrupted else 1
     except KinodynError as exc:
         print(f"kinodyn: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -46,3 +46,16 @@ class SimulationError(KinodynError, RuntimeError):
 
 class BackendError(KinodynError, RuntimeError):
     """A robotics backend (Pinocchio or PyBullet) failed or is unsupported for a model."""
+
+
+class RunStoppedError(KinodynError, RuntimeError):
+    """A run stopped midway; what it completed was kept, marked incomplete.
+
+    Attributes:
+        interrupted: True when the user pressed Ctrl-C.
+        folder: the run folder holding the partial results.
+    """
+
+    def __init__(self, message: str, *, interrupted: bool, folder: str) -> None:
+        super().__init__(message)
+        self.interrupted, self.folder = interrupted, folder

@@ -76,10 +76,10 @@ def _grid(
 
 
 def tracking_figures(trace: Trace, out_dir: str | Path) -> list[Path]:
-    """The four desired-vs-actual figures of a run (the seed's Figures 5-8 and kin).
+    """The four desired-vs-actual figures of a run (the seed's Figures 5-8 and kin), and the path.
 
-    Writes ``joint_positions.png``, ``joint_velocities.png``, ``ee_positions.png`` and
-    ``ee_velocities.png`` in ``out_dir`` and returns their paths.
+    Writes ``joint_positions.png``, ``joint_velocities.png``, ``ee_positions.png``,
+    ``ee_velocities.png`` and ``hand_path.png`` in ``out_dir`` and returns their paths.
     """
     out = Path(out_dir)
     name = trace.meta.get("experiment", "run")
@@ -131,7 +131,40 @@ def tracking_figures(trace: Trace, out_dir: str | Path) -> list[Path]:
             switch,
             out / "ee_velocities.png",
         ),
+        hand_path_figure(trace, out / "hand_path.png"),
     ]
+
+
+def hand_path_figure(trace: Trace, path: str | Path) -> Path:
+    """The hand's path seen from above (x-y) and from the side (x-z), goals numbered.
+
+    Straight Cartesian segments show as straight lines here; a joint-space plan shows curves.
+    """
+    plt = _plt()
+    name = trace.meta.get("experiment", "run")
+    goals = np.asarray(trace.meta.get("goals", []), dtype=float).reshape(-1, 3)
+    numbers = trace.meta.get("goal_numbers", list(range(1, len(goals) + 1)))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
+    for ax, (i, j), title in zip(axes, ((0, 1), (0, 2)), ("top view", "side view")):
+        ax.plot(trace.x_d[:, i], trace.x_d[:, j], **DESIRED)
+        ax.plot(trace.x[:, i], trace.x[:, j], **ACTUAL)
+        ax.plot(trace.x[0, i], trace.x[0, j], "o", color="0.3", label="start")
+        ax.plot(goals[:, i], goals[:, j], "s", color="#009E73", markersize=7, label="goals")
+        for g, k in zip(goals, numbers):
+            ax.annotate(str(k), (g[i], g[j]), textcoords="offset points", xytext=(6, 4))
+        ax.set_xlabel(f"{'xyz'[i]} [m]")
+        ax.set_ylabel(f"{'xyz'[j]} [m]")
+        ax.set_title(title)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="best", fontsize=8)
+    fig.suptitle(f"{name}: hand path in the world frame (goals numbered as in the ik study)", x=0.02, ha="left")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def image_grid(

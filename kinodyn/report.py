@@ -29,6 +29,7 @@ FIGURES = (
     ("joint_velocities.png", "desired and actual joint velocities"),
     ("ee_positions.png", "desired and actual end-effector positions"),
     ("ee_velocities.png", "desired and actual end-effector velocities"),
+    ("hand_path.png", "hand path seen from above and from the side"),
 )
 
 

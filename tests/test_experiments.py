@@ -89,6 +89,7 @@ def test_figures_regenerate_from_the_folder_alone(joint_space_ff):
         "joint_velocities.png",
         "ee_positions.png",
         "ee_velocities.png",
+        "hand_path.png",
     }
     assert all(p.stat().st_size > 10_000 for p in paths)
 
@@ -237,3 +238,35 @@ def test_report_numbers_are_the_runs_metrics(runs, ik_run, rr_runs, impedance_ru
     html = page.read_text()
     assert html.count("data:image/png;base64,") >= 20  # self-contained: figures embedded
     assert "src='ik/" not in html
+
+
+@pytest.mark.parametrize("mode", ["error", "ctrl-c"])
+def test_a_run_that_fails_midway_keeps_its_partial_trace(tmp_path, monkeypatch, capsys, mode):
+    from kinodyn.cli import main
+    from kinodyn.config import ControllerConfig
+
+    real_build = ControllerConfig.build
+
+    class Breaks:
+        def __init__(self, inner):
+            self.inner, self.robot, self.n = inner, inner.robot, 0
+
+        def torque(self, state, ref):
+            self.n += 1
+            if self.n > 700:
+                raise KeyboardInterrupt if mode == "ctrl-c" else RuntimeError("solver exploded")
+            return self.inner.torque(state, ref)
+
+    monkeypatch.setattr(
+        ControllerConfig, "build", lambda self, robot: Breaks(real_build(self, robot))
+    )
+    code = main(["run", "impedance", "--out", str(tmp_path), "--quiet"])
+    assert code == (130 if mode == "ctrl-c" else 1)
+    err = capsys.readouterr().err
+    assert "partial trace is kept" in err and "\n" == err[-1] and err.count("\n") == 1
+    trace = load_trace(tmp_path / "impedance")
+    assert len(trace) == 700 and not trace.complete
+    metrics = json.loads((tmp_path / "impedance" / "metrics.json").read_text())
+    assert metrics["complete"] is False and metrics["ticks"] == 700
+    assert (tmp_path / "impedance" / "figures" / "ee_positions.png").is_file()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]

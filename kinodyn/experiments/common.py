@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..config import ExperimentConfig, load_goals
-from ..errors import ConfigError
+from ..errors import ConfigError, RunStoppedError
 from ..ik import IKBatchResult, IKOptions, IKSolver
 from ..robot import RobotModel
 from ..rundir import versions
@@ -67,3 +67,18 @@ def base_meta(cfg: ExperimentConfig) -> dict[str, Any]:
 def require(condition: bool, message: str) -> None:
     if not condition:
         raise ConfigError(message)
+
+
+def stopped(name: str, failure: Any, ticks: int, folder: Path) -> RunStoppedError:
+    """The error that tells the user a run stopped and where its partial results are."""
+    interrupted = isinstance(failure.cause, KeyboardInterrupt)
+    why = (
+        "interrupted"
+        if interrupted
+        else f"stopped by {type(failure.cause).__name__}: {failure.cause}"
+    )
+    return RunStoppedError(
+        f"{name} {why} after {ticks} ticks; the partial trace is kept in {folder} (complete: false)",
+        interrupted=interrupted,
+        folder=str(folder),
+    )

@@ -145,7 +145,10 @@ def plot(run_dir: Path) -> list[Path]:
                 r = by[(goal, variant)]
                 plant.reset(np.array(r["q"]))
                 plant.show_marker([r["x"], r["y"], r["z"]])
-                images.append(plant.camera_image(520, 400, distance=1.35, target=(0.3, 0.0, 0.35)))
+                center, goal_p = np.array([0.25, 0.0, 0.4]), np.array([r["x"], r["y"], r["z"]])
+                target = 0.5 * (center + goal_p)  # frame both the arm and the goal
+                distance = max(1.35, 1.3 * float(np.linalg.norm(goal_p - center)) + 0.6)
+                images.append(plant.camera_image(520, 400, distance=distance, target=tuple(target)))
                 label = "without nullspace" if variant == "plain" else "with nullspace projector"
                 titles.append(
                     f"{label}: error {_fmt_err(r['error_m'])} m, ‖q−θ̄‖ = {r['rest_distance_rad']:.2f} rad"

@@ -20,10 +20,10 @@ from ..controllers import ImpedanceController, ResolvedRateController
 from ..plan import Plan
 from ..robot import RobotModel
 from ..rundir import RunFolder
-from ..runner import run_closed_loop
+from ..runner import RunInterrupted, run_closed_loop
 from ..trace import Trace, load_trace
 from . import RunOptions
-from .common import base_meta, make_plant
+from .common import base_meta, make_plant, stopped
 
 
 def _force_schedule(force: np.ndarray, start: float, stop: float):  # type: ignore[no-untyped-def]
@@ -66,6 +66,7 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
             )
         )
     results, traces = [], {}
+    failure: RunInterrupted | None = None
     with make_plant(cfg, robot) as plant:
         for i, (label, ctrl, stiffness, f) in enumerate(cases):
             meta = {
@@ -79,25 +80,32 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
                 "space": "cartesian",
                 "goals": [p0.tolist()],
             }
-            trace = run_closed_loop(
-                plant,
-                ctrl,
-                plan,
-                q0=q0,
-                meta=meta,
-                progress=opts.progress,
-                label=f"push {i + 1}/{len(cases)}",
-                external_force=_force_schedule(f, pc.settle, pc.settle + pc.duration),
-            )
+            try:
+                trace = run_closed_loop(
+                    plant,
+                    ctrl,
+                    plan,
+                    q0=q0,
+                    meta=meta,
+                    progress=opts.progress,
+                    label=f"push {i + 1}/{len(cases)}",
+                    external_force=_force_schedule(f, pc.settle, pc.settle + pc.duration),
+                )
+            except RunInterrupted as exc:
+                trace, failure = exc.trace, exc
             traces[f"case{i}"] = trace
+            if failure is not None:
+                break
             results.append(measure(trace, cfg, f, stiffness, p0, label, robot))
     imp = [r for r in results if r["controller"] == "impedance"]
     rr = [r for r in results if r["controller"] == "resolved-rate"]
     metrics = {
         "complete": all(t.complete for t in traces.values()),
         "cases": results,
-        "max_relative_error_impedance": max(r["relative_error"] for r in imp),
-        "max_relative_error_resolved_rate_model": max(r["relative_error"] for r in rr),
+        "max_relative_error_impedance": max((r["relative_error"] for r in imp), default=None),
+        "max_relative_error_resolved_rate_model": max(
+            (r["relative_error"] for r in rr), default=None
+        ),
         "resolved_rate_deflection_m": {r["force"]: r["deflection_m"] for r in rr},
     }
     with RunFolder(out) as folder:
@@ -108,6 +116,8 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
         folder.write_json("metrics.json", metrics)
         plot(folder.path)
         folder.commit()
+    if failure is not None:
+        raise stopped(cfg.name, failure, len(traces[f"case{len(traces) - 1}"]), out)
     return metrics
 
 

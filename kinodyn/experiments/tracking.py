@@ -12,7 +12,6 @@ from typing import Any
 import numpy as np
 
 from ..config import ExperimentConfig
-from ..errors import KinodynError
 from ..metrics import tracking_metrics
 from ..plan import Plan
 from ..robot import RobotModel
@@ -20,7 +19,7 @@ from ..rundir import RunFolder
 from ..runner import RunInterrupted, run_closed_loop
 from ..trace import Trace, load_trace
 from . import RunOptions
-from .common import base_meta, goals_of, make_plant, require, solve_goals
+from .common import base_meta, goals_of, make_plant, require, solve_goals, stopped
 
 
 def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
@@ -80,12 +79,7 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
                 recorder.save(folder.path / "video")
             folder.commit()
     if failure is not None:
-        if isinstance(failure.cause, KeyboardInterrupt):
-            raise failure.cause
-        raise KinodynError(
-            f"{cfg.name} stopped after {len(trace)} ticks ({failure}); the partial trace is kept in "
-            f"{out} and marked incomplete"
-        )
+        raise stopped(cfg.name, failure, len(trace), out)
     return metrics
 
 

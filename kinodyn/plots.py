@@ -158,7 +158,11 @@ def hand_path_figure(trace: Trace, path: str | Path) -> Path:
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc="best", fontsize=8)
-    fig.suptitle(f"{name}: hand path in the world frame (goals numbered as in the ik study)", x=0.02, ha="left")
+    fig.suptitle(
+        f"{name}: hand path in the world frame (goals numbered as in the ik study)",
+        x=0.02,
+        ha="left",
+    )
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

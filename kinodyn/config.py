@@ -227,6 +227,21 @@ def _check_values(cfg: ExperimentConfig) -> None:
     positive("trajectory.segment_duration", cfg.trajectory.segment_duration)
     non_negative("trajectory.hold", cfg.trajectory.hold)
     positive("ik.epsilon", cfg.ik.epsilon)
+    from .ik import IKOptions
+
+    ik = cfg.ik
+    try:  # the IK options' own checks (λ range, α in (0, 1], ...), before anything runs
+        IKOptions(
+            alpha=ik.alpha,
+            epsilon=ik.epsilon,
+            damping=ik.damping,
+            max_iterations=ik.max_iterations,
+            restarts=ik.restarts,
+            nullspace_gain=ik.nullspace_gain,
+            seed=cfg.seed,
+        )
+    except InvalidInputError as exc:
+        raise ConfigError(f"ik.{exc}") from None
     for key in ("settle", "duration", "release", "average"):
         positive(f"push.{key}", getattr(cfg.push, key))
     if cfg.push.average > cfg.push.duration:

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
+import tempfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,6 +58,42 @@ def _quiet_stdout() -> Iterator[None]:
 with _quiet_stdout():
     import pybullet
     from pybullet_utils import bullet_client
+
+
+_MESH = re.compile(r'filename="([^"]+)"')
+
+
+def _with_absolute_mesh_paths(urdf: Path, tmp: Path) -> Path:
+    """A copy of ``urdf`` in ``tmp`` whose mesh paths are absolute.
+
+    PyBullet finds ``package://NAME/...`` meshes only by walking up from the URDF's own folder,
+    so a URDF copied elsewhere loses them. Here ``package://NAME`` resolves to the nearest
+    ancestor folder called NAME, else to ``NAME`` in example-robot-data's share folder; relative
+    paths resolve against the URDF's folder. Unresolvable paths are left as they are.
+    """
+    text = urdf.read_text()
+    try:
+        share: Path | None = find_share_dir()
+    except Exception:  # a user URDF may not need example-robot-data
+        share = None
+
+    def absolute(match: re.Match[str]) -> str:
+        name = match.group(1)
+        if name.startswith("package://"):
+            package, _, rest = name[len("package://") :].partition("/")
+            roots = [a for a in urdf.parents if a.name == package]
+            if share is not None:
+                roots.append(share / package)
+            for root in roots:
+                if (root / rest).exists():
+                    return f'filename="{root / rest}"'
+            return match.group(0)
+        path = Path(name)
+        return f'filename="{path if path.is_absolute() else urdf.parent / path}"'
+
+    out = tmp / urdf.name
+    out.write_text(_MESH.sub(absolute, text))
+    return out
 
 
 @dataclass(frozen=True)
@@ -117,19 +155,16 @@ class PyBulletPlant:
                 connection_mode=pybullet.GUI if mode == "gui" else pybullet.DIRECT
             )
         p = self._p
-        try:
-            p.setAdditionalSearchPath(str(find_share_dir()))
-        except Exception:  # a user URDF may not need example-robot-data
-            pass
-        p.setAdditionalSearchPath(str(self.urdf_path.parent))
         p.setGravity(0.0, 0.0, self.gravity_z)
         p.setTimeStep(self.time_step)
-        try:
-            self.body = p.loadURDF(
-                str(self.urdf_path), useFixedBase=True, flags=pybullet.URDF_USE_INERTIA_FROM_FILE
-            )
-        except pybullet.error as exc:
-            raise BackendError(f"PyBullet could not load {self.urdf_path}: {exc}") from exc
+        with tempfile.TemporaryDirectory(prefix="kinodyn-urdf-") as tmp:
+            resolved = _with_absolute_mesh_paths(self.urdf_path, Path(tmp))
+            try:
+                self.body = p.loadURDF(
+                    str(resolved), useFixedBase=True, flags=pybullet.URDF_USE_INERTIA_FROM_FILE
+                )
+            except pybullet.error as exc:
+                raise BackendError(f"PyBullet could not load {self.urdf_path}: {exc}") from exc
         self._links: dict[str, int] = {p.getBodyInfo(self.body)[0].decode(): -1}
         joints: dict[str, int] = {}
         movable: list[int] = []

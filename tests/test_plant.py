@@ -123,3 +123,13 @@ def test_bad_plant_input_is_rejected(plant, tmp_path):
         plant.step([0, 0, np.nan, 0, 0, 0, 0])
     with pytest.raises(FrameNotFoundError, match="panda_hand_tcp"):
         plant.set_external_force([1, 0, 0], frame="wrist")
+
+
+def test_plant_from_another_urdf_path(robot, tmp_path):
+    copy = tmp_path / "my_panda.urdf"
+    copy.write_text(robot.urdf_path.read_text())
+    with PyBulletPlant(copy) as other:
+        other.reset(PANDA_READY_Q)
+        np.testing.assert_allclose(other.frame_position(), robot.position(PANDA_READY_Q), atol=1e-6)
+    with pytest.raises(InvalidInputError, match="arm joints"):
+        PyBulletPlant(copy, arm_joints=["panda_joint1", "elbow"])

@@ -58,6 +58,20 @@ class IKConfig:
     nullspace_gain: float = 0.1
     use_nullspace: bool = False
 
+    def options(self, seed: int, nullspace: bool) -> Any:
+        """The :class:`~kinodyn.ik.IKOptions` (posture term on when ``nullspace``)."""
+        from .ik import IKOptions
+
+        return IKOptions(
+            alpha=self.alpha,
+            epsilon=self.epsilon,
+            damping=self.damping,
+            max_iterations=self.max_iterations,
+            restarts=self.restarts,
+            seed=seed,
+            nullspace_gain=self.nullspace_gain if nullspace else 0.0,
+        )
+
 
 @dataclass(frozen=True)
 class PlantConfig:
@@ -227,19 +241,8 @@ def _check_values(cfg: ExperimentConfig) -> None:
     positive("trajectory.segment_duration", cfg.trajectory.segment_duration)
     non_negative("trajectory.hold", cfg.trajectory.hold)
     positive("ik.epsilon", cfg.ik.epsilon)
-    from .ik import IKOptions
-
-    ik = cfg.ik
     try:  # the IK options' own checks (λ range, α in (0, 1], ...), before anything runs
-        IKOptions(
-            alpha=ik.alpha,
-            epsilon=ik.epsilon,
-            damping=ik.damping,
-            max_iterations=ik.max_iterations,
-            restarts=ik.restarts,
-            nullspace_gain=ik.nullspace_gain,
-            seed=cfg.seed,
-        )
+        cfg.ik.options(cfg.seed, nullspace=True)
     except InvalidInputError as exc:
         raise ConfigError(f"ik.{exc}") from None
     for key in ("settle", "duration", "release", "average"):

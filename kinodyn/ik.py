@@ -26,7 +26,7 @@ import numpy as np
 from ._validation import check_array, check_positive_int, check_scalar
 from .errors import InvalidInputError
 from .kinematic_chain import KinematicChain, fk_jacobian
-from .linalg import cholesky_solve
+from .linalg import cholesky_solve, damped_gram
 from .robot import RobotModel
 
 LAMBDA_RANGE = (1e-8, 1e-4)
@@ -223,6 +223,12 @@ class IKSolver:
             ]
         )
 
+    def _shared(self, is_pose: bool) -> tuple[np.ndarray, ...]:
+        """The kernel arguments common to every target: restarts, limits, θ̄, options, chain."""
+        c = self.chain
+        prm = self._prm_pose if is_pose else self._prm_pos
+        return (self._starts, self._lo, self._hi, self._rest, prm, c.placements, c.axes, c.tip)
+
     # ------------------------------------------------------------------ solving
     def solve(self, target: object, q0: object | None = None) -> IKResult:
         """Solve for one target: a position p_WE [m] (3,) or a pose X_WE (4, 4).
@@ -244,22 +250,7 @@ class IKSolver:
         q = self._ready if q0 is None else self._starts_for(q0, 1)[0]
         q_out = np.empty(self.robot.nq)
         st = np.empty(5)
-        c = self.chain
-        _solve_one(
-            p,
-            R,
-            q,
-            self._starts,
-            self._lo,
-            self._hi,
-            self._rest,
-            self._prm_pose if is_pose else self._prm_pos,
-            c.placements,
-            c.axes,
-            c.tip,
-            q_out,
-            st,
-        )
+        _solve_one(p, R, q, *self._shared(is_pose), q_out, st)  # type: ignore[call-arg]
         return IKResult(
             q_out, float(st[0]), float(st[1]), int(st[2]), bool(st[3] > 0.5), int(st[4])
         )
@@ -280,22 +271,7 @@ class IKSolver:
         q_out = np.empty((n_t, n))
         stats = np.empty((n_t, 5))
         kernel = _solve_many_parallel if parallel and n_t > 1 else _solve_many
-        c = self.chain
-        kernel(
-            p,
-            R,
-            q0,
-            self._starts,
-            self._lo,
-            self._hi,
-            self._rest,
-            self._prm_pose if is_pose else self._prm_pos,
-            c.placements,
-            c.axes,
-            c.tip,
-            q_out,
-            stats,
-        )
+        kernel(p, R, q0, *self._shared(is_pose), q_out, stats)  # type: ignore[call-arg]
         return IKBatchResult(
             q=q_out,
             error=stats[:, 0].copy(),
@@ -462,14 +438,7 @@ def _descend(p_d, R_d, q, lo, hi, rest, prm, placements, axes, tip, q_best):  # 
                 for r in range(m):
                     J[r, k] = 0.0
         # A = J Jᵀ + λ I ;  Δθ = Jᵀ A⁻¹ e
-        for r in range(m):
-            for c in range(r + 1):
-                s = 0.0
-                for k in range(n):
-                    s += J[r, k] * J[c, k]
-                A[r, c] = s
-                A[c, r] = s
-            A[r, r] += lam
+        damped_gram(J, m, lam, A)
         cholesky_solve(A, e, m, y)
         for k in range(n):
             s = 0.0

@@ -68,14 +68,7 @@ def _damped_pinv(J: np.ndarray, lam: float, out: np.ndarray) -> None:
     """out = Jᵀ(JJᵀ + λI)⁻¹ for J of shape (m <= 6, n): one Cholesky solve per column of Jᵀ."""
     m, n = J.shape
     A = np.empty((m, m))
-    for r in range(m):
-        for c in range(r + 1):
-            s = 0.0
-            for k in range(n):
-                s += J[r, k] * J[c, k]
-            A[r, c] = s
-            A[c, r] = s
-        A[r, r] += lam
+    damped_gram(J, m, lam, A)
     b = np.empty(m)
     x = np.empty(m)
     for k in range(n):  # row k of Jᵀ A⁻¹ is (A⁻¹ J[:, k])ᵀ since A is symmetric
@@ -84,3 +77,17 @@ def _damped_pinv(J: np.ndarray, lam: float, out: np.ndarray) -> None:
         cholesky_solve(A, b, m, x)
         for r in range(m):
             out[k, r] = x[r]
+
+
+@nb.njit(cache=True)
+def damped_gram(J: np.ndarray, m: int, lam: float, A: np.ndarray) -> None:
+    """A[:m, :m] = J[:m] J[:m]ᵀ + λI, the matrix the damped pseudo-inverse inverts."""
+    n = J.shape[1]
+    for r in range(m):
+        for c in range(r + 1):
+            s = 0.0
+            for k in range(n):
+                s += J[r, k] * J[c, k]
+            A[r, c] = s
+            A[c, r] = s
+        A[r, r] += lam

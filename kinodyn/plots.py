@@ -26,6 +26,16 @@ def _plt() -> Any:
     return plt
 
 
+def _save(fig: Any, path: str | Path, dpi: int = 110, rect: Any = None) -> Path:
+    """Lay out, write ``path`` (creating its folder) and release the figure."""
+    fig.tight_layout(rect=rect)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    _plt().close(fig)
+    return path
+
+
 def _mark_switches(ax: Any, switch_times: list[float]) -> None:
     for s in switch_times[1:]:
         ax.axvline(s, color="0.6", linestyle=":", linewidth=0.9)
@@ -68,11 +78,7 @@ def _grid(
     handles, lbls = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, lbls, loc="upper right", ncol=2, frameon=False)
     fig.suptitle(title, x=0.02, ha="left")
-    fig.tight_layout(rect=(0, 0, 1, 0.96))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, rect=(0, 0, 1, 0.96))
 
 
 def tracking_figures(trace: Trace, out_dir: str | Path) -> list[Path]:
@@ -163,12 +169,7 @@ def hand_path_figure(trace: Trace, path: str | Path) -> Path:
         x=0.02,
         ha="left",
     )
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=110)
 
 
 def image_grid(
@@ -187,12 +188,7 @@ def image_grid(
             ax.set_title(titles[k], fontsize=10)
     if suptitle:
         fig.suptitle(suptitle)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=100)
 
 
 def push_figure(runs: list[dict[str, Any]], path: str | Path) -> Path:
@@ -210,9 +206,4 @@ def push_figure(runs: list[dict[str, Any]], path: str | Path) -> Path:
     ax.set_title("Hand pushed by an external force (dashed: predicted deflection)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, ncol=2)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=110)

@@ -24,16 +24,7 @@ def goals_of(cfg: ExperimentConfig, goals_file: str | None = None) -> np.ndarray
 
 
 def ik_options(cfg: ExperimentConfig, nullspace: bool) -> IKOptions:
-    ik = cfg.ik
-    return IKOptions(
-        alpha=ik.alpha,
-        epsilon=ik.epsilon,
-        damping=ik.damping,
-        max_iterations=ik.max_iterations,
-        restarts=ik.restarts,
-        seed=cfg.seed,
-        nullspace_gain=ik.nullspace_gain if nullspace else 0.0,
-    )
+    return cfg.ik.options(cfg.seed, nullspace)  # type: ignore[no-any-return]
 
 
 def solve_goals(robot: RobotModel, cfg: ExperimentConfig, goals: np.ndarray) -> IKBatchResult:

@@ -136,35 +136,41 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
         hi = list(plant._full(robot.limits.upper))
         ranges = [h - lo_ for h, lo_ in zip(hi, lo)]
         rest = plant._full(robot.q_ready)
-        pb_times = np.empty(n)
-        pb_ok = np.empty(n, bool)
-        pb_err = np.empty(n)
-        for i in range(n):
-            plant.reset(robot.q_ready)
-            t0 = time.perf_counter()
-            sol = p.calculateInverseKinematics(
-                body,
-                link,
-                targets[i].tolist(),
-                lowerLimits=lo,
-                upperLimits=hi,
-                jointRanges=ranges,
-                restPoses=rest,
-                maxNumIterations=200,
-                residualThreshold=eps,
+        peers = {}
+        for variant, limits in (("with_limits", True), ("without_limits", False)):
+            kwargs = (
+                {"lowerLimits": lo, "upperLimits": hi, "jointRanges": ranges, "restPoses": rest}
+                if limits
+                else {}
             )
-            pb_times[i] = time.perf_counter() - t0
-            q = np.array(sol[:movable])[plant._arm_in_movable]
-            pb_err[i] = np.linalg.norm(robot.position(q) - targets[i])
-            pb_ok[i] = pb_err[i] <= eps and bool(robot.limits.contains(q))
-    out["peer_pybullet"] = {
-        "success_rate": float(pb_ok.mean()),
-        "success_rate_within_1mm": float((pb_err <= 1e-3).mean()),
-        "median_us": float(np.median(pb_times) * 1e6),
-        "p95_us": float(np.percentile(pb_times, 95) * 1e6),
-    }
+            pb_times = np.empty(n)
+            pb_ok = np.empty(n, bool)
+            pb_err = np.empty(n)
+            for i in range(n):
+                plant.reset(robot.q_ready)
+                t0 = time.perf_counter()
+                sol = p.calculateInverseKinematics(
+                    body,
+                    link,
+                    targets[i].tolist(),
+                    maxNumIterations=200,
+                    residualThreshold=eps,
+                    **kwargs,
+                )
+                pb_times[i] = time.perf_counter() - t0
+                q = np.array(sol[:movable])[plant._arm_in_movable]
+                pb_err[i] = np.linalg.norm(robot.position(q) - targets[i])
+                pb_ok[i] = pb_err[i] <= eps and bool(robot.limits.contains(q))
+            peers[variant] = {
+                "success_rate": float(pb_ok.mean()),
+                "success_rate_within_1mm": float((pb_err <= 1e-3).mean()),
+                "median_error_m": float(np.median(pb_err)),
+                "median_us": float(np.median(pb_times) * 1e6),
+                "p95_us": float(np.percentile(pb_times, 95) * 1e6),
+            }
+    out["peer_pybullet"] = peers
     out["ratios"] = {
-        "median_time_vs_pybullet": out["kinodyn"]["median_us"] / out["peer_pybullet"]["median_us"],
+        "median_time_vs_pybullet": out["kinodyn"]["median_us"] / peers["with_limits"]["median_us"],
         "batch_parallel_vs_serial": t_ser / t_par,
     }
     return out

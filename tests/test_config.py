@@ -12,9 +12,9 @@ from kinodyn.config import (
     config_from_dict,
     experiment_names,
     load_config,
-    load_goals,
 )
 from kinodyn.errors import ConfigError, InvalidInputError
+from kinodyn.goals import load_goals
 
 
 @pytest.mark.parametrize("name", RUN_ORDER)

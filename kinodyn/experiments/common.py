@@ -7,8 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from ..config import ExperimentConfig, load_goals
+from ..config import ExperimentConfig
 from ..errors import ConfigError, RunStoppedError
+from ..goals import load_goals
 from ..ik import IKBatchResult, IKOptions, IKSolver
 from ..robot import RobotModel
 from ..rundir import versions

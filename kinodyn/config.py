@@ -185,7 +185,7 @@ class PushConfig:
 
 @dataclass(frozen=True)
 class VideoConfig:
-    """Video of a run from the plant's camera (``--video``)."""
+    """Video of a tracking run from the plant's camera (``enabled`` or ``--video``)."""
 
     enabled: bool = False
     fps: int = 25

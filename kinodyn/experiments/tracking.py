@@ -50,8 +50,9 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
         "controller": cfg.controller.type,
     }
     recorder = None
-    with make_plant(cfg, robot, floor=opts.video) as plant:
-        if opts.video:
+    video = opts.video or cfg.video.enabled
+    with make_plant(cfg, robot, floor=video) as plant:
+        if video:
             from ..video import VideoRecorder
 
             v = cfg.video

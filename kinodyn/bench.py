@@ -211,9 +211,12 @@ def bench_control(quick: bool = False) -> dict[str, Any]:
         ref = plan.at(len(plan) // 2)
         controller_us = _median_us(functools.partial(ctrl.torque, state, ref), 10_000)
         run_closed_loop(plant, ctrl, plan)  # warm-up
-        t0 = time.perf_counter()
-        run_closed_loop(plant, ctrl, plan)
-        tick_us = (time.perf_counter() - t0) / len(plan) * 1e6
+        runs = []
+        for _ in range(3):  # the median of three whole runs: one run is at the mercy of noise
+            t0 = time.perf_counter()
+            run_closed_loop(plant, ctrl, plan)
+            runs.append((time.perf_counter() - t0) / len(plan) * 1e6)
+        tick_us = float(np.median(runs))
         out[name] = {
             "controller_us": controller_us,
             "tick_us": tick_us,

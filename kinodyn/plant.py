@@ -12,13 +12,13 @@ PyBullet's hidden damping is removed; the only dissipation is an explicit viscou
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import re
 import tempfile
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
@@ -96,8 +96,7 @@ def _with_absolute_mesh_paths(urdf: Path, tmp: Path) -> Path:
     return out
 
 
-@dataclass(frozen=True)
-class PlantState:
+class PlantState(NamedTuple):
     """Measured state of the arm at time ``t``.
 
     Attributes:
@@ -198,6 +197,20 @@ class PyBulletPlant:
         self._hold_other_joints()
         if floor:
             p.loadURDF(str(URDF_DIR / "floor.urdf"), useFixedBase=True)
+        # The hot-loop calls, bound once: BulletClient wraps every attribute access in a new
+        # functools.partial (~1 µs each, a tenth of a step).
+        cid = p._client
+        self._get_states = functools.partial(
+            pybullet.getJointStates, self.body, self._arm, physicsClientId=cid
+        )
+        self._set_torques = functools.partial(
+            pybullet.setJointMotorControlArray,
+            self.body,
+            self._arm,
+            pybullet.TORQUE_CONTROL,
+            physicsClientId=cid,
+        )
+        self._step_simulation = functools.partial(pybullet.stepSimulation, physicsClientId=cid)
         self._marker: int | None = None
         self._t = 0.0
         self._force: tuple[int, np.ndarray] | None = None
@@ -258,7 +271,7 @@ class PyBulletPlant:
 
     def state(self) -> PlantState:
         """The measured state (t, q, q̇)."""
-        states = self._p.getJointStates(self.body, self._arm)
+        states = self._get_states()
         q = np.fromiter((s[0] for s in states), float, self.nq)
         dq = np.fromiter((s[1] for s in states), float, self.nq)
         return PlantState(self._t, q, dq)
@@ -280,15 +293,13 @@ class PyBulletPlant:
         """:meth:`step` without input checks, for the runner (which checks finiteness)."""
         tau_motor = np.minimum(np.maximum(tau_cmd, self._neg_limit), self.effort_limit)
         tau_applied = tau_motor - self._b * dq
-        p = self._p
-        p.setJointMotorControlArray(
-            self.body, self._arm, pybullet.TORQUE_CONTROL, forces=tau_applied.tolist()
-        )
+        self._set_torques(forces=tau_applied.tolist())
         if self._force is not None:
+            p = self._p
             link, force = self._force
             pos = p.getLinkState(self.body, link, computeForwardKinematics=True)[4]
             p.applyExternalForce(self.body, link, force.tolist(), pos, pybullet.WORLD_FRAME)
-        p.stepSimulation()
+        self._step_simulation()
         self._t += self.time_step
         self.last_tau_cmd, self.last_tau_motor, self.last_tau_applied = (
             tau_cmd,

@@ -270,3 +270,13 @@ def test_a_run_that_fails_midway_keeps_its_partial_trace(tmp_path, monkeypatch, 
     assert metrics["complete"] is False and metrics["ticks"] == 700
     assert (tmp_path / "impedance" / "figures" / "ee_positions.png").is_file()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_same_config_and_seed_give_a_bit_identical_trace(tmp_path):
+    short = ("trajectory.segment_duration=0.5", "trajectory.hold=0.0")
+    _, a = _run("resolved-rate-nullspace", tmp_path / "a", *short)
+    _, b = _run("resolved-rate-nullspace", tmp_path / "b", *short)
+    ta, tb = load_trace(a), load_trace(b)
+    assert ta.arrays.keys() == tb.arrays.keys()
+    for name in ta.arrays:
+        assert np.array_equal(ta.arrays[name], tb.arrays[name]), name

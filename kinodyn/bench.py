@@ -169,11 +169,56 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
                 "p95_us": float(np.percentile(pb_times, 95) * 1e6),
             }
     out["peer_pybullet"] = peers
+    rtb = _bench_rtb(robot, targets[:n], eps)
+    if rtb is not None:
+        out["peer_roboticstoolbox_ik_LM"] = rtb
     out["ratios"] = {
         "median_time_vs_pybullet": out["kinodyn"]["median_us"] / peers["with_limits"]["median_us"],
         "batch_parallel_vs_serial": t_ser / t_par,
     }
+    if rtb is not None:
+        out["ratios"]["median_time_vs_roboticstoolbox"] = (
+            out["kinodyn"]["median_us"] / rtb["median_us"]
+        )
     return out
+
+
+def _bench_rtb(robot: RobotModel, targets: np.ndarray, eps: float) -> dict[str, Any] | None:
+    """roboticstoolbox-python's C++ ``ets().ik_LM`` on the same URDF, when it is installed
+    (``pip install -e ".[peers]"``); None otherwise."""
+    try:
+        import warnings
+
+        import xacrodoc.packages
+
+        from .robot import find_share_dir
+
+        xacrodoc.packages.update_package_cache(
+            {"example-robot-data": str(find_share_dir() / "example-robot-data")}
+        )
+        import roboticstoolbox as rtb
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            ets = rtb.Robot.URDF(str(robot.urdf_path)).ets(end=robot.ee_frame)
+    except Exception:  # not installed, or a version whose loaders differ
+        return None
+    mask = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])  # position only
+    X = np.eye(4)
+    times = np.empty(len(targets))
+    ok = np.empty(len(targets), bool)
+    for i, p_d in enumerate(targets):
+        X[:3, 3] = p_d
+        t0 = time.perf_counter()
+        sol = ets.ik_LM(X, q0=robot.q_ready, mask=mask, joint_limits=True, tol=1e-12)
+        times[i] = time.perf_counter() - t0
+        q = np.asarray(sol.q, dtype=float)
+        ok[i] = bool(np.linalg.norm(robot.position(q) - p_d) <= eps and robot.limits.contains(q))
+    return {
+        "success_rate": float(ok.mean()),
+        "median_us": float(np.median(times) * 1e6),
+        "p95_us": float(np.percentile(times, 95) * 1e6),
+    }
 
 
 def bench_control(quick: bool = False) -> dict[str, Any]:

@@ -14,5 +14,6 @@ nav:
       - Impedance control: experiments/impedance.md
       - Compliance (push): experiments/impedance-push.md
   - Library API: api.md
+  - Benchmarks: benchmarks.md
 exclude_docs: |
   make_figures.py

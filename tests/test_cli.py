@@ -116,3 +116,19 @@ def test_video_of_a_short_run(tmp_path):
     assert main(args) == 0
     video = next((tmp_path / "impedance").glob("video.*"))
     assert video.suffix in (".mp4", ".gif") and video.stat().st_size > 1000
+
+
+def test_a_users_own_experiment_file(tmp_path, capsys):
+    (tmp_path / "mine.csv").write_text("0.5,0.0,0.4\n0.4,0.2,0.5\n")
+    cfg = tmp_path / "my-impedance.toml"
+    cfg.write_text(
+        'kind = "tracking"\ndescription = "mine"\n'
+        '[goals]\nfile = "mine.csv"\n'  # relative to the config file
+        "[trajectory]\nsegment_duration = 1.0\nhold = 0.5\n"
+        '[controller]\ntype = "impedance"\nstiffness = 1200.0\n'
+    )
+    assert main(["run", "--config", str(cfg), "--out", str(tmp_path / "runs"), "--quiet"]) == 0
+    metrics = json.loads((tmp_path / "runs" / "my-impedance" / "metrics.json").read_text())
+    assert metrics["complete"] and metrics["goals_total"] == 2
+    saved = json.loads((tmp_path / "runs" / "my-impedance" / "config.json").read_text())
+    assert saved["controller"]["stiffness"] == 1200.0 and saved["name"] == "my-impedance"

@@ -30,6 +30,16 @@ Vector3 = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
+class RobotConfig:
+    """Which robot: a URDF (empty: the Panda of example-robot-data; a relative path is relative
+    to the config file), the end-effector frame, and the arm joints (empty: the Panda's 7)."""
+
+    urdf: str = ""
+    ee_frame: str = "panda_hand_tcp"
+    arm_joints: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class GoalsConfig:
     """Goal positions of the end-effector (world frame, metres).
 
@@ -201,6 +211,7 @@ class ExperimentConfig:
     kind: Literal["ik", "tracking", "push"]
     description: str = ""
     seed: int = 0
+    robot: RobotConfig = field(default_factory=RobotConfig)
     goals: GoalsConfig = field(default_factory=GoalsConfig)
     ik: IKConfig = field(default_factory=IKConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
@@ -211,12 +222,26 @@ class ExperimentConfig:
     source: str = ""  # the file it was loaded from (set by the loader)
 
     def to_dict(self) -> dict[str, Any]:
+        """The resolved config as plain data (paths made absolute), as stored in run folders."""
         d = dataclasses.asdict(self)
+        if self.robot.urdf:
+            d["robot"]["urdf"] = str(self.resolve(self.robot.urdf).resolve())
         d["controller"] = {
             "type": self.controller.type,
             **dataclasses.asdict(self.controller.gains),
         }
         return d
+
+    def build_robot(self) -> Any:
+        """The :class:`~kinodyn.robot.RobotModel` this experiment runs on."""
+        from .robot import PANDA_ARM_JOINTS, RobotModel
+
+        r = self.robot
+        return RobotModel(
+            self.resolve(r.urdf) if r.urdf else None,
+            ee_frame=r.ee_frame,
+            arm_joints=r.arm_joints or PANDA_ARM_JOINTS,
+        )
 
     def resolve(self, relative: str) -> Path:
         """A path in the config, relative to the config file's folder."""

@@ -126,9 +126,18 @@ def test_a_users_own_experiment_file(tmp_path, capsys):
         '[goals]\nfile = "mine.csv"\n'  # relative to the config file
         "[trajectory]\nsegment_duration = 1.0\nhold = 0.5\n"
         '[controller]\ntype = "impedance"\nstiffness = 1200.0\n'
+        f'[robot]\nurdf = "{tmp_path / "panda_copy.urdf"}"\nee_frame = "panda_hand_tcp"\n'
     )
+    from kinodyn.robot import panda_urdf_path
+
+    (tmp_path / "panda_copy.urdf").write_text(panda_urdf_path().read_text())
     assert main(["run", "--config", str(cfg), "--out", str(tmp_path / "runs"), "--quiet"]) == 0
     metrics = json.loads((tmp_path / "runs" / "my-impedance" / "metrics.json").read_text())
     assert metrics["complete"] and metrics["goals_total"] == 2
     saved = json.loads((tmp_path / "runs" / "my-impedance" / "config.json").read_text())
     assert saved["controller"]["stiffness"] == 1200.0 and saved["name"] == "my-impedance"
+    assert saved["robot"]["urdf"] == str(tmp_path / "panda_copy.urdf")
+    bad = cfg.read_text().replace("panda_hand_tcp", "gripper")
+    cfg.write_text(bad)
+    assert main(["run", "--config", str(cfg), "--out", str(tmp_path / "runs"), "--quiet"]) == 2
+    assert "frame 'gripper' is not in the model" in capsys.readouterr().err

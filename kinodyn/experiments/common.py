@@ -39,6 +39,7 @@ def make_plant(cfg: ExperimentConfig, robot: RobotModel, **kwargs: Any) -> Any:
 
     return PyBulletPlant(
         robot.urdf_path,
+        arm_joints=robot.joint_names,
         time_step=cfg.plant.time_step,
         joint_damping=cfg.plant.joint_damping,
         gravity=cfg.plant.gravity,

@@ -16,7 +16,6 @@ import numpy as np
 
 from ..config import ExperimentConfig
 from ..ik import IKSolver
-from ..robot import RobotModel
 from ..rundir import RunFolder
 from . import RunOptions
 from .common import base_meta, goals_of, ik_options
@@ -25,7 +24,7 @@ VARIANTS = (("plain", False), ("nullspace", True))
 
 
 def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
-    robot = RobotModel()
+    robot = cfg.build_robot()
     goals = goals_of(cfg, opts.goals_file)
     rows: list[dict[str, Any]] = []
     for variant, use_null in VARIANTS:
@@ -136,7 +135,9 @@ def plot(run_dir: Path) -> list[Path]:
     )
     by = {(r["goal"], r["variant"]): r for r in rows}
     paths = []
-    with PyBulletPlant(floor=True) as plant:
+    robot_cfg = json.loads((run_dir / "config.json").read_text()).get("robot", {})
+    kwargs = {"arm_joints": robot_cfg["arm_joints"]} if robot_cfg.get("arm_joints") else {}
+    with PyBulletPlant(robot_cfg.get("urdf") or None, floor=True, **kwargs) as plant:
         for goal, kind in ((reach, "reachable"), (unreach, "unreachable")):
             if goal is None:
                 continue

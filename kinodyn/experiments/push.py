@@ -40,7 +40,7 @@ def deflection(trace: Trace, force: np.ndarray, p0: np.ndarray) -> np.ndarray:
 
 
 def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
-    robot = RobotModel()
+    robot = cfg.build_robot()
     pc = cfg.push
     total = pc.settle + pc.duration + pc.release
     q0 = robot.q_ready

@@ -14,7 +14,6 @@ import numpy as np
 from ..config import ExperimentConfig
 from ..metrics import tracking_metrics
 from ..plan import Plan
-from ..robot import RobotModel
 from ..rundir import RunFolder
 from ..runner import RunInterrupted, run_closed_loop
 from ..trace import Trace, load_trace
@@ -23,7 +22,7 @@ from .common import base_meta, goals_of, make_plant, require, solve_goals, stopp
 
 
 def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
-    robot = RobotModel()
+    robot = cfg.build_robot()
     goals = goals_of(cfg, opts.goals_file)
     ik = solve_goals(robot, cfg, goals)
     keep = ik.converged if cfg.goals.select == "reachable" else np.ones(len(goals), bool)

@@ -3,7 +3,6 @@ and the documentation builds in strict mode."""
 
 from __future__ import annotations
 
-import os
 import re
 import shlex
 import subprocess
@@ -66,13 +65,17 @@ def _commands(page: Path) -> list[list[str]]:
 
 
 @pytest.mark.parametrize("page", PAGES, ids=_ids(PAGES))
-def test_cli_examples_run(page, tmp_path):
+def test_cli_examples_run(page, tmp_path, monkeypatch, capsys):
+    """``kinodyn`` lines run in-process (the console script is ``kinodyn.cli:main``, tested as a
+    subprocess in test_cli.py); other lines such as ``cat`` run in a shell."""
+    from kinodyn.cli import main
+
     cmds = _commands(page)
     if not cmds:
         pytest.skip("no CLI examples")
     (tmp_path / "experiments").symlink_to(ROOT / "experiments")
     (tmp_path / "my_goals.csv").write_text("x,y,z\n0.5,0.0,0.4\n")
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    monkeypatch.chdir(tmp_path)
     for cmd in cmds:
         if cmd[0] == "kinodyn":
             args = cmd[1:]
@@ -80,11 +83,11 @@ def test_cli_examples_run(page, tmp_path):
                 args += SHORT
             if args[0] == "bench":
                 args += ["--quick"]
-            cmd = [sys.executable, "-m", "kinodyn.cli", *args]
-        out = subprocess.run(
-            cmd, cwd=tmp_path, capture_output=True, text=True, env=env, timeout=600
-        )
-        assert out.returncode == 0, f"{' '.join(cmd)}\n{out.stderr}"
+            code = main(args)
+            assert code == 0, f"{' '.join(cmd)}: exit {code}\n{capsys.readouterr().err}"
+        else:
+            out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+            assert out.returncode == 0, f"{' '.join(cmd)}\n{out.stderr}"
 
 
 def test_documentation_builds_strictly(tmp_path):

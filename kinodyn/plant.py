@@ -217,7 +217,9 @@ class PyBulletPlant:
         self.last_tau_cmd = np.zeros(self.nq)
         self.last_tau_motor = np.zeros(self.nq)
         self.last_tau_applied = np.zeros(self.nq)
-        self.reset(np.zeros(self.nq))
+        lower = np.array([p.getJointInfo(self.body, j)[8] for j in self._arm])
+        upper = np.array([p.getJointInfo(self.body, j)[9] for j in self._arm])
+        self.reset(np.clip(np.zeros(self.nq), lower, np.maximum(lower, upper)))  # inside limits
 
     # ------------------------------------------------------------------ configuration
     @property

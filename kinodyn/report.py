@@ -155,10 +155,13 @@ def _ik(r: _Report, m: dict[str, Any] | None) -> None:
         f"{p['unreachable_goals']} cannot be reached and the error column is the distance of the "
         "closest configuration found (checked against an independent multi-start search in the tests)."
     )
-    for f in sorted((r.runs / "ik" / "figures").glob("*.png")):
+    for f in sorted((r.runs / "ik" / "figures").glob("ik_*_goal*.png")):
+        kind, goal = f.stem.split("_")[1], f.stem.rsplit("goal", 1)[1]
+        article = "an" if kind == "unreachable" else "a"
         r.fig(
             f,
-            f"IK solutions, {f.stem.replace('_', ' ')}: without (left) and with (right) the nullspace projector",
+            f"IK solution for {article} {kind} goal (goal {goal}): without (left) and with "
+            "(right) the nullspace projector",
         )
 
 

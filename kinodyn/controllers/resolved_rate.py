@@ -4,7 +4,7 @@
     τ     = D(θ̇_des − θ̇) + G(θ)
 
 J is the translational LOCAL_WORLD_ALIGNED Jacobian of the end-effector. The seed writes
-τ = D(θ̇_des − θ̇) without G(θ); on the Panda that sags ~10 cm under gravity, so gravity
+τ = D(θ̇_des − θ̇) without G(θ); on the Panda that sags 10-20 cm under gravity, so gravity
 compensation is on by default (``gravity_compensation=False`` reproduces the seed).
 """
 

@@ -461,6 +461,7 @@ RUN_ORDER = (
     "joint-space",
     "resolved-rate",
     "resolved-rate-nullspace",
+    "resolved-rate-no-gravity",
     "impedance",
     "impedance-no-damping",
     "impedance-push",

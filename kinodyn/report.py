@@ -21,6 +21,7 @@ TRACKING = (
     "joint-space",
     "resolved-rate",
     "resolved-rate-nullspace",
+    "resolved-rate-no-gravity",
     "impedance",
     "impedance-no-damping",
 )
@@ -170,6 +171,7 @@ def _tracking(r: _Report, m: dict[str, Any]) -> None:
         "joint-space": "2. Quintic joint trajectories, joint-space control",
         "resolved-rate": "3. Resolved-rate control",
         "resolved-rate-nullspace": "3.4 Resolved-rate control with the nullspace posture term",
+        "resolved-rate-no-gravity": "3.5 Resolved-rate control with the seed's law, no gravity compensation",
         "impedance": "4. Cartesian impedance control (joint damping b = 0.1)",
         "impedance-no-damping": "4.3 Cartesian impedance control without joint damping",
     }
@@ -238,6 +240,16 @@ def _comparisons(r: _Report, m: dict[str, Any]) -> None:
             f"{r.num('rrn.posture', rn['posture_distance_mean_rad'], '.3f')} rad, while the RMS hand error "
             f"goes {r.num('rr.rms', 1e3 * rr['ee_error_rms_m'], '.3f')} → "
             f"{r.num('rrn.rms', 1e3 * rn['ee_error_rms_m'], '.3f')} mm."
+        )
+    ng = m["resolved-rate-no-gravity"]
+    if rr and ng:
+        items.append(
+            "**Resolved-rate, gravity compensation vs the seed's law.** Without G(θ) the velocity "
+            f"loop alone holds the arm up, and the hand sags: RMS hand error "
+            f"{r.num('rr.rms3', 1e3 * rr['ee_error_rms_m'], '.3f')} mm with G, "
+            f"{r.num('rrng.rms', 1e3 * ng['ee_error_rms_m'], '.1f')} mm without (largest "
+            f"{r.num('rrng.max', 1e3 * ng['ee_error_max_m'], '.1f')} mm); goals reached "
+            f"{rr['goals_reached']}/{rr['goals_total']} vs {ng['goals_reached']}/{ng['goals_total']}."
         )
     im, nd = m["impedance"], m["impedance-no-damping"]
     if im and nd:

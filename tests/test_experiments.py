@@ -99,12 +99,7 @@ def rr_runs(runs):
     return {
         "plain": _run("resolved-rate", runs)[0],
         "nullspace": _run("resolved-rate-nullspace", runs)[0],
-        "seed": _run(
-            "resolved-rate",
-            runs,
-            "controller.gravity_compensation=false",
-            out_name="resolved-rate-seed",
-        )[0],
+        "seed": _run("resolved-rate-no-gravity", runs)[0],
     }
 
 
@@ -218,6 +213,7 @@ def test_report_numbers_are_the_runs_metrics(runs, ik_run, rr_runs, impedance_ru
             "joint-space",
             "resolved-rate",
             "resolved-rate-nullspace",
+            "resolved-rate-no-gravity",
             "impedance",
             "impedance-no-damping",
         )

@@ -47,6 +47,7 @@ def _quiet_stdout() -> Iterator[None]:
         return
     try:
         with open(os.devnull, "w") as null:
+            _flush_c_stdout()  # what was printed before goes where it was going
             os.dup2(null.fileno(), 1)
             yield
             _flush_c_stdout()

@@ -64,7 +64,7 @@ class IKConfig:
     epsilon: float = 1e-5
     damping: float = 1e-6
     max_iterations: int = 200
-    restarts: int = 10
+    restarts: int = 30
     nullspace_gain: float = 0.1
     use_nullspace: bool = False
 

@@ -95,7 +95,7 @@ def test_full_pose_targets(robot, solver):
     q = robot.random_configurations(rng, 50, margin=0.2)
     poses = np.array([robot.pose(qi) for qi in q])
     res = solver.solve_batch(poses)
-    assert res.converged.mean() >= 0.95
+    assert res.converged.mean() >= 0.98
     for i in np.flatnonzero(res.converged):
         X = robot.pose(res.q[i])
         assert np.linalg.norm(X[:3, 3] - poses[i][:3, 3]) <= solver.options.epsilon

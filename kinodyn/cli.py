@@ -106,14 +106,20 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--goals {args.goals!r}: no such file")
     opts = RunOptions(progress=not args.quiet, video=args.video, goals_file=args.goals)
     out = Path(args.out)
-    summary = {}
     start = time.perf_counter()
+    stopped: list[RunStoppedError] = []
     for cfg in configs:
         t0 = time.perf_counter()
         if not args.quiet:
             print(f"running {cfg.name} ...", file=sys.stderr, flush=True)
-        metrics = run_experiment(cfg, out, opts)
-        summary[cfg.name] = metrics
+        try:
+            metrics = run_experiment(cfg, out, opts)
+        except RunStoppedError as exc:  # its partial folder is kept; the others still run
+            if exc.interrupted or len(configs) == 1:
+                raise
+            print(f"kinodyn: {exc}; going on with the others", file=sys.stderr)
+            stopped.append(exc)
+            continue
         print(
             f"{cfg.name:<26} {_headline(metrics)}  ({time.perf_counter() - t0:.1f} s) -> {out / cfg.name}"
         )
@@ -123,6 +129,13 @@ def _run(args: argparse.Namespace) -> int:
         md, html = write_report(out)
         print(f"report: {md} and {html}")
     print(f"done in {time.perf_counter() - start:.1f} s")
+    if stopped:
+        folders = ", ".join(e.folder for e in stopped)
+        print(
+            f"kinodyn: {len(stopped)} run(s) stopped midway, partial results in {folders}",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 

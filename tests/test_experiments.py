@@ -276,3 +276,32 @@ def test_same_config_and_seed_give_a_bit_identical_trace(tmp_path):
     assert ta.arrays.keys() == tb.arrays.keys()
     for name in ta.arrays:
         assert np.array_equal(ta.arrays[name], tb.arrays[name]), name
+
+
+def test_one_run_stopping_midway_does_not_stop_the_others(tmp_path, monkeypatch, capsys):
+    from kinodyn.cli import main
+    from kinodyn.config import ControllerConfig
+
+    real_build = ControllerConfig.build
+
+    class Explodes:
+        def __init__(self, inner):
+            self.inner, self.robot, self.n = inner, inner.robot, 0
+
+        def torque(self, state, ref):
+            self.n += 1
+            if self.n > 100:
+                raise RuntimeError("solver exploded")
+            return self.inner.torque(state, ref)
+
+    def build(self, robot):
+        ctrl = real_build(self, robot)
+        return Explodes(ctrl) if self.type == "impedance" else ctrl
+
+    monkeypatch.setattr(ControllerConfig, "build", build)
+    short = ["--set", "trajectory.segment_duration=0.3", "--set", "trajectory.hold=0.0"]
+    code = main(["run", "impedance", "joint-space", "--out", str(tmp_path), "--quiet", *short])
+    assert code == 1
+    assert "going on with the others" in capsys.readouterr().err
+    assert load_trace(tmp_path / "impedance").meta["complete"] is False
+    assert load_trace(tmp_path / "joint-space").meta["complete"] is True

@@ -474,10 +474,16 @@ def find_experiment(name: str, folder: Path = EXPERIMENTS_DIR) -> Path:
     Raises:
         ConfigError: no such experiment; the message lists the known ones.
     """
+    if not folder.is_dir():
+        raise ConfigError(
+            f"the experiments folder {folder} does not exist: the shipped experiments live in "
+            "kinodyn's source tree, so install from a clone with `pip install -e .`, or run your "
+            "own file with `kinodyn run --config FILE`"
+        )
     path = folder / f"{name}.toml"
     if not path.is_file():
         known = experiment_names(folder)
         raise ConfigError(
-            f"unknown experiment {name!r}; known experiments: {', '.join(known) or '(none found in ' + str(folder) + ')'}"
+            f"unknown experiment {name!r}; known experiments: {', '.join(known) or '(none)'}"
         )
     return path

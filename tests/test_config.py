@@ -109,3 +109,13 @@ def test_goals_from_csv_and_json(tmp_path):
         csv.write_text(text)
         with pytest.raises(InvalidInputError, match=match):
             load_goals(csv)
+
+
+def test_a_missing_experiments_folder_says_how_to_install(tmp_path):
+    from kinodyn.config import find_experiment
+
+    with pytest.raises(ConfigError, match="pip install -e"):
+        find_experiment("ik", tmp_path / "nowhere")
+    with pytest.raises(ConfigError, match="known experiments: ik"):
+        (tmp_path / "ik.toml").write_text('kind = "ik"\n')
+        find_experiment("nope", tmp_path)

@@ -7,6 +7,7 @@ import re
 import shlex
 import subprocess
 import sys
+import types
 from pathlib import Path
 
 import pytest
@@ -46,9 +47,10 @@ def test_python_examples_run(page, tmp_path, monkeypatch):
     if not blocks:
         pytest.skip("no Python examples")
     monkeypatch.chdir(tmp_path)
-    namespace: dict = {"__name__": "__docs__"}
+    module = types.ModuleType("kinodyn_docs_example")  # a real module: dataclasses need one
+    monkeypatch.setitem(sys.modules, module.__name__, module)
     for code in blocks:
-        exec(compile(code, str(page), "exec"), namespace)  # noqa: S102
+        exec(compile(code, str(page), "exec"), module.__dict__)  # noqa: S102
 
 
 def _commands(page: Path) -> list[list[str]]:

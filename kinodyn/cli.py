@@ -75,6 +75,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("kinodyn: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `kinodyn list | head`: the reader left; leave quietly
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 def _list(args: argparse.Namespace) -> int:

@@ -23,8 +23,9 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-#: Folder of the experiment TOMLs shipped with the repository.
-EXPERIMENTS_DIR = Path(__file__).resolve().parent.parent / "experiments"
+#: Folder of the shipped experiment TOMLs (``experiments/`` at the top of the repository is a
+#: link to it, so that a wheel carries them too).
+EXPERIMENTS_DIR = Path(__file__).resolve().parent / "data" / "experiments"
 
 Vector3 = tuple[float, float, float]
 
@@ -476,9 +477,8 @@ def find_experiment(name: str, folder: Path = EXPERIMENTS_DIR) -> Path:
     """
     if not folder.is_dir():
         raise ConfigError(
-            f"the experiments folder {folder} does not exist: the shipped experiments live in "
-            "kinodyn's source tree, so install from a clone with `pip install -e .`, or run your "
-            "own file with `kinodyn run --config FILE`"
+            f"the experiments folder {folder} does not exist (an incomplete install? "
+            "reinstall kinodyn), or run your own file with `kinodyn run --config FILE`"
         )
     path = folder / f"{name}.toml"
     if not path.is_file():

@@ -27,7 +27,7 @@ from .errors import BackendError, FrameNotFoundError, InvalidInputError
 from .robot import PANDA_ARM_JOINTS, find_share_dir, resolve_urdf
 
 #: Folder of the URDFs this project owns (floor, goal marker).
-URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
+URDF_DIR = Path(__file__).resolve().parent / "data" / "urdf"
 
 
 def _flush_c_stdout() -> None:

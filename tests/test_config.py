@@ -111,10 +111,10 @@ def test_goals_from_csv_and_json(tmp_path):
             load_goals(csv)
 
 
-def test_a_missing_experiments_folder_says_how_to_install(tmp_path):
+def test_a_missing_experiments_folder_is_a_clear_error(tmp_path):
     from kinodyn.config import find_experiment
 
-    with pytest.raises(ConfigError, match="pip install -e"):
+    with pytest.raises(ConfigError, match="does not exist.*--config FILE"):
         find_experiment("ik", tmp_path / "nowhere")
     with pytest.raises(ConfigError, match="known experiments: ik"):
         (tmp_path / "ik.toml").write_text('kind = "ik"\n')

@@ -34,7 +34,8 @@ class VideoRecorder:
             import imageio_ffmpeg  # noqa: F401  (the encoder binary ships in this wheel)
 
             path = stem.with_suffix(".mp4")
-            imageio.mimwrite(path, np.stack(self.frames), fps=self.fps, macro_block_size=8)
+            frames: list[Any] = list(self.frames)
+            imageio.mimwrite(path, frames, fps=self.fps, macro_block_size=8)
             return path
         except ImportError:
             from PIL import Image

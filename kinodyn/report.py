@@ -15,16 +15,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .config import RUN_ORDER
 from .errors import InvalidInputError
 
-TRACKING = (
-    "joint-space",
-    "resolved-rate",
-    "resolved-rate-nullspace",
-    "resolved-rate-no-gravity",
-    "impedance",
-    "impedance-no-damping",
-)
+#: The tracking experiments, in run order (every experiment but the ik study and the push).
+TRACKING = tuple(n for n in RUN_ORDER if n not in ("ik", "impedance-push"))
 FIGURES = (
     ("joint_positions.png", "desired and actual joint positions"),
     ("joint_velocities.png", "desired and actual joint velocities"),

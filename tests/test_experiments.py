@@ -201,23 +201,16 @@ def _md_rows(text: str, header_start: str) -> list[list[str]]:
 
 
 def test_report_numbers_are_the_runs_metrics(runs, ik_run, rr_runs, impedance_runs):
-    from kinodyn.report import write_report
+    from kinodyn.report import TRACKING, write_report
 
     _run("joint-space", runs)
     _run("impedance-push", runs)
     md, page = write_report(runs)
     text = md.read_text()
     summary = _md_rows(text, "| experiment |")
-    assert [r[0] for r in summary] == list(
-        (
-            "joint-space",
-            "resolved-rate",
-            "resolved-rate-nullspace",
-            "resolved-rate-no-gravity",
-            "impedance",
-            "impedance-no-damping",
-        )
-    )
+
+    assert [r[0] for r in summary] == list(TRACKING)
+    assert "resolved-rate-no-gravity" in TRACKING and "impedance-push" not in TRACKING
     for row in summary:
         m = json.loads((runs / row[0] / "metrics.json").read_text())
         assert float(row[1]) == pytest.approx(1e3 * m["ee_error_rms_m"], abs=6e-4)

@@ -25,7 +25,10 @@ EXIT_USAGE = 2
 
 
 def _parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     p = argparse.ArgumentParser(prog="kinodyn", description=__doc__.split("\n\n")[0])
+    p.add_argument("--version", action="version", version=f"kinodyn {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     sub.add_parser("list", help="list the experiments")
     run = sub.add_parser("run", help="run experiments and store traces, metrics and figures")

@@ -141,3 +141,14 @@ def test_a_users_own_experiment_file(tmp_path, capsys):
     cfg.write_text(bad)
     assert main(["run", "--config", str(cfg), "--out", str(tmp_path / "runs"), "--quiet"]) == 2
     assert "frame 'gripper' is not in the model" in capsys.readouterr().err
+
+
+def test_version(capsys):
+    import kinodyn
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert (
+        exit_.value.code == 0
+        and capsys.readouterr().out.strip() == f"kinodyn {kinodyn.__version__}"
+    )

@@ -152,3 +152,11 @@ def test_version(capsys):
         exit_.value.code == 0
         and capsys.readouterr().out.strip() == f"kinodyn {kinodyn.__version__}"
     )
+
+
+def test_version_agrees_with_the_package_metadata():
+    from importlib import metadata
+
+    import kinodyn
+
+    assert metadata.version("kinodyn") == kinodyn.__version__

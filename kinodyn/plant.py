@@ -15,6 +15,7 @@ import contextlib
 import functools
 import os
 import re
+import sys
 import tempfile
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -30,7 +31,7 @@ from .robot import PANDA_ARM_JOINTS, find_share_dir, resolve_urdf
 URDF_DIR = Path(__file__).resolve().parent / "data" / "urdf"
 
 
-def _flush_c_stdout() -> None:
+def _flush_c_streams() -> None:
     with contextlib.suppress(Exception):
         import ctypes
 
@@ -38,25 +39,30 @@ def _flush_c_stdout() -> None:
 
 
 @contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Silence C-level stdout (PyBullet prints banners from C on import and connect)."""
+def _quiet_c_output() -> Iterator[None]:
+    """Silence what C code writes to fds 1 and 2 (PyBullet's start-up banner goes to stderr)."""
     try:
-        fd = os.dup(1)
-    except OSError:  # no stdout at all
+        saved = [os.dup(1), os.dup(2)]
+    except OSError:  # no such descriptors
         yield
         return
     try:
         with open(os.devnull, "w") as null:
-            _flush_c_stdout()  # what was printed before goes where it was going
+            _flush_c_streams()  # what was printed before goes where it was going
+            sys.stdout.flush()
+            sys.stderr.flush()
             os.dup2(null.fileno(), 1)
+            os.dup2(null.fileno(), 2)
             yield
-            _flush_c_stdout()
+            _flush_c_streams()
     finally:
-        os.dup2(fd, 1)
-        os.close(fd)
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved:
+            os.close(fd)
 
 
-with _quiet_stdout():
+with _quiet_c_output():
     import pybullet
     from pybullet_utils import bullet_client
 
@@ -150,7 +156,7 @@ class PyBulletPlant:
         self.gravity_z = check_scalar("gravity", gravity, unit="m/s^2")
         self.nq = len(arm_joints)
         self.joint_damping = joint_damping  # validated by the setter
-        with _quiet_stdout():
+        with _quiet_c_output():
             self._p = bullet_client.BulletClient(
                 connection_mode=pybullet.GUI if mode == "gui" else pybullet.DIRECT
             )

@@ -298,3 +298,25 @@ def test_one_run_stopping_midway_does_not_stop_the_others(tmp_path, monkeypatch,
     assert "going on with the others" in capsys.readouterr().err
     assert load_trace(tmp_path / "impedance").meta["complete"] is False
     assert load_trace(tmp_path / "joint-space").meta["complete"] is True
+
+
+def test_ik_and_push_figures_regenerate_from_their_folders(ik_run, runs):
+    _, ik_folder = ik_run
+    names = {p.name for p in replot(ik_folder)}
+    assert names == {"ik_reachable_goal2.png", "ik_unreachable_goal1.png"}
+    _, push_folder = _run(
+        "impedance-push",
+        runs,
+        "push.duration=0.3",
+        "push.average=0.1",
+        "push.settle=0.1",
+        "push.release=0.1",
+        "push.stiffnesses=[850.0]",
+        "push.forces=[[0.0, 0.0, -5.0]]",
+        out_name="push-short",
+    )
+    for png in (push_folder / "figures").glob("*.png"):
+        png.unlink()
+    paths = replot(push_folder)
+    assert "push_deflection.png" in {p.name for p in paths}
+    assert all(p.is_file() for p in paths)

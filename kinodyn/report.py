@@ -54,9 +54,16 @@ class _Report:
         return format(value, fmt)
 
 
+class _Metrics(dict):  # type: ignore[type-arg]
+    """metrics.json of a run; a number an incomplete run never produced reads as NaN."""
+
+    def __missing__(self, key: str) -> float:
+        return float("nan")
+
+
 def _load(runs: Path, name: str) -> dict[str, Any] | None:
     path = runs / name / "metrics.json"
-    return json.loads(path.read_text()) if path.is_file() else None
+    return _Metrics(json.loads(path.read_text())) if path.is_file() else None
 
 
 def build(runs: Path) -> _Report:

@@ -259,6 +259,10 @@ def test_a_run_that_fails_midway_keeps_its_partial_trace(tmp_path, monkeypatch, 
     assert metrics["complete"] is False and metrics["ticks"] == 700
     assert (tmp_path / "impedance" / "figures" / "ee_positions.png").is_file()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    from kinodyn.report import write_report
+
+    md, _ = write_report(tmp_path)  # a report over an incomplete run says so, it does not crash
+    assert "| impedance |" in md.read_text() and "| NO |" in md.read_text()
 
 
 def test_same_config_and_seed_give_a_bit_identical_trace(tmp_path):

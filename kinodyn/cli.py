@@ -16,12 +16,25 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from .errors import KinodynError, RunStoppedError
 
 EXIT_USAGE = 2
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a whole number >= 1, received {text!r}"
+        ) from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, received {value}")
+    return value
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -52,6 +65,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--goals", metavar="FILE", help="goal positions from a CSV or JSON file")
     run.add_argument("--video", action="store_true", help="also write a video of each tracking run")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument(
+        "--jobs",
+        type=_positive_int,
+        default=1,
+        metavar="N",
+        help="run experiments in N processes at once (default 1)",
+    )
     run.add_argument("--no-report", action="store_true", help="with 'all': skip the report")
     plot = sub.add_parser("plot", help="re-make the figures of a run folder")
     plot.add_argument("run_dir")
@@ -97,7 +117,7 @@ def _list(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from .config import experiment_names, find_experiment, load_config
     from .errors import ConfigError
-    from .experiments import RunOptions, run_experiment
+    from .experiments import RunOptions
 
     names = list(args.names)
     if not names and not args.config:
@@ -116,21 +136,14 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     start = time.perf_counter()
     stopped: list[RunStoppedError] = []
-    for cfg in configs:
-        t0 = time.perf_counter()
-        if not args.quiet:
-            print(f"running {cfg.name} ...", file=sys.stderr, flush=True)
-        try:
-            metrics = run_experiment(cfg, out, opts)
-        except RunStoppedError as exc:  # its partial folder is kept; the others still run
-            if exc.interrupted or len(configs) == 1:
-                raise
-            print(f"kinodyn: {exc}; going on with the others", file=sys.stderr)
-            stopped.append(exc)
+    for cfg, outcome, seconds in _execute(configs, out, opts, args.jobs, args.quiet):
+        if isinstance(outcome, RunStoppedError):  # its partial folder is kept; the others run
+            if outcome.interrupted or len(configs) == 1:
+                raise outcome
+            print(f"kinodyn: {outcome}; going on with the others", file=sys.stderr)
+            stopped.append(outcome)
             continue
-        print(
-            f"{cfg.name:<26} {_headline(metrics)}  ({time.perf_counter() - t0:.1f} s) -> {out / cfg.name}"
-        )
+        print(f"{cfg.name:<26} {_headline(outcome)}  ({seconds:.1f} s) -> {out / cfg.name}")
     if run_all and not args.no_report:
         from .report import write_report
 
@@ -145,6 +158,58 @@ def _run(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
+
+
+def _execute(
+    configs: list[Any], out: Path, opts: Any, jobs: int, quiet: bool
+) -> Iterator[tuple[Any, Any, float]]:
+    """Run the experiments, one by one or in ``jobs`` processes; yield (config, metrics or the
+    RunStoppedError, seconds) as each finishes. Other errors propagate."""
+    from .experiments import run_experiment
+
+    if jobs <= 1 or len(configs) == 1:
+        for cfg in configs:
+            t0 = time.perf_counter()
+            if not quiet:
+                print(f"running {cfg.name} ...", file=sys.stderr, flush=True)
+            try:
+                outcome: Any = run_experiment(cfg, out, opts)
+            except RunStoppedError as exc:
+                outcome = exc
+            yield cfg, outcome, time.perf_counter() - t0
+        return
+    import dataclasses
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    quiet_opts = dataclasses.replace(opts, progress=False)  # bars would interleave
+    context = multiprocessing.get_context("spawn")  # no fork after PyBullet and numba loaded
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        futures = {pool.submit(_run_in_worker, cfg, out, quiet_opts): cfg for cfg in configs}
+        if not quiet:
+            names = ", ".join(c.name for c in configs)
+            print(f"running {names} in {jobs} processes ...", file=sys.stderr, flush=True)
+        for future in as_completed(futures):
+            kind, payload, seconds = future.result()
+            if kind == "error":
+                raise KinodynError(payload)
+            if kind == "stopped":
+                message, interrupted, folder = payload
+                payload = RunStoppedError(message, interrupted=interrupted, folder=folder)
+            yield futures[future], payload, seconds
+
+
+def _run_in_worker(cfg: Any, out: Path, opts: Any) -> tuple[str, Any, float]:
+    """One experiment in a worker process; errors come back as data (they may not pickle)."""
+    from .experiments import run_experiment
+
+    t0 = time.perf_counter()
+    try:
+        return "ok", run_experiment(cfg, out, opts), time.perf_counter() - t0
+    except RunStoppedError as exc:
+        return "stopped", (str(exc), exc.interrupted, exc.folder), time.perf_counter() - t0
+    except KinodynError as exc:
+        return "error", str(exc), time.perf_counter() - t0
 
 
 def _headline(m: dict[str, Any]) -> str:

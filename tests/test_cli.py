@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from kinodyn.cli import main
@@ -160,3 +161,22 @@ def test_version_agrees_with_the_package_metadata():
     import kinodyn
 
     assert metadata.version("kinodyn") == kinodyn.__version__
+
+
+def test_parallel_runs_give_the_same_results_as_sequential(tmp_path):
+    from kinodyn.trace import load_trace
+
+    short = ["--quiet", "--set", "trajectory.segment_duration=0.4", "--set", "trajectory.hold=0.0"]
+    names = ["joint-space", "impedance"]
+    assert main(["run", *names, "--out", str(tmp_path / "seq"), *short]) == 0
+    assert main(["run", *names, "--jobs", "2", "--out", str(tmp_path / "par"), *short]) == 0
+    for name in names:
+        a, b = load_trace(tmp_path / "seq" / name), load_trace(tmp_path / "par" / name)
+        for key in a.arrays:
+            assert np.array_equal(a.arrays[key], b.arrays[key]), (name, key)
+
+
+def test_jobs_must_be_positive(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["run", "ik", "--jobs", "0"])
+    assert exit_.value.code == 2 and "expected a whole number >= 1" in capsys.readouterr().err

@@ -232,23 +232,9 @@ def test_report_numbers_are_the_runs_metrics(runs, ik_run, rr_runs, impedance_ru
 @pytest.mark.parametrize("mode", ["error", "ctrl-c"])
 def test_a_run_that_fails_midway_keeps_its_partial_trace(tmp_path, monkeypatch, capsys, mode):
     from kinodyn.cli import main
-    from kinodyn.config import ControllerConfig
 
-    real_build = ControllerConfig.build
-
-    class Breaks:
-        def __init__(self, inner):
-            self.inner, self.robot, self.n = inner, inner.robot, 0
-
-        def torque(self, state, ref):
-            self.n += 1
-            if self.n > 700:
-                raise KeyboardInterrupt if mode == "ctrl-c" else RuntimeError("solver exploded")
-            return self.inner.torque(state, ref)
-
-    monkeypatch.setattr(
-        ControllerConfig, "build", lambda self, robot: Breaks(real_build(self, robot))
-    )
+    error = KeyboardInterrupt() if mode == "ctrl-c" else RuntimeError("solver exploded")
+    _break_controllers(monkeypatch, 700, error)
     code = main(["run", "impedance", "--out", str(tmp_path), "--quiet"])
     assert code == (130 if mode == "ctrl-c" else 1)
     err = capsys.readouterr().err
@@ -277,25 +263,8 @@ def test_same_config_and_seed_give_a_bit_identical_trace(tmp_path):
 
 def test_one_run_stopping_midway_does_not_stop_the_others(tmp_path, monkeypatch, capsys):
     from kinodyn.cli import main
-    from kinodyn.config import ControllerConfig
 
-    real_build = ControllerConfig.build
-
-    class Explodes:
-        def __init__(self, inner):
-            self.inner, self.robot, self.n = inner, inner.robot, 0
-
-        def torque(self, state, ref):
-            self.n += 1
-            if self.n > 100:
-                raise RuntimeError("solver exploded")
-            return self.inner.torque(state, ref)
-
-    def build(self, robot):
-        ctrl = real_build(self, robot)
-        return Explodes(ctrl) if self.type == "impedance" else ctrl
-
-    monkeypatch.setattr(ControllerConfig, "build", build)
+    _break_controllers(monkeypatch, 100, RuntimeError("solver exploded"), only="impedance")
     short = ["--set", "trajectory.segment_duration=0.3", "--set", "trajectory.hold=0.0"]
     code = main(["run", "impedance", "joint-space", "--out", str(tmp_path), "--quiet", *short])
     assert code == 1
@@ -324,3 +293,29 @@ def test_ik_and_push_figures_regenerate_from_their_folders(ik_run, runs):
     paths = replot(push_folder)
     assert "push_deflection.png" in {p.name for p in paths}
     assert all(p.is_file() for p in paths)
+
+
+class _BreaksAfter:
+    """Wraps a real controller and raises ``error`` from tick ``ticks + 1`` on."""
+
+    def __init__(self, inner, ticks, error):
+        self.inner, self.robot, self.ticks, self.error, self.n = inner, inner.robot, ticks, error, 0
+
+    def torque(self, state, ref):
+        self.n += 1
+        if self.n > self.ticks:
+            raise self.error
+        return self.inner.torque(state, ref)
+
+
+def _break_controllers(monkeypatch, ticks, error, only=None):
+    """Make ControllerConfig.build wrap controllers (of type ``only``, or all) in _BreaksAfter."""
+    from kinodyn.config import ControllerConfig
+
+    real_build = ControllerConfig.build
+
+    def build(self, robot):
+        ctrl = real_build(self, robot)
+        return _BreaksAfter(ctrl, ticks, error) if only in (None, self.type) else ctrl
+
+    monkeypatch.setattr(ControllerConfig, "build", build)

@@ -52,6 +52,7 @@ class ImpedanceController:
         self.pinv_damping = check_scalar("pinv_damping", self.pinv_damping, low=0.0, unit="m^2")
         rest = self.robot.q_ready if self.rest_posture is None else self.rest_posture
         self.rest_posture = check_array("rest_posture", rest, (self.robot.nq,))
+        self._rest: np.ndarray = self.rest_posture  # validated, never None from here on
 
     def force(self, state: ArmState, reference: Reference) -> np.ndarray:
         """The commanded hand force F_E_W = P(p_d − p) + D(ṗ_d − ṗ) [N], world axes, (3,)."""
@@ -65,9 +66,8 @@ class ImpedanceController:
         if self.gravity_compensation:
             tau = tau + pin.computeGeneralizedGravity(self.robot.model, self.robot.data, state.q)
         if self.nullspace_stiffness > 0.0 or self.nullspace_damping > 0.0:
-            assert self.rest_posture is not None
             tau0 = (
-                self.nullspace_stiffness * (self.rest_posture - state.q)
+                self.nullspace_stiffness * (self._rest - state.q)
                 - self.nullspace_damping * state.dq
             )
             J_pinv = damped_pinv(J, self.pinv_damping)  # (n, 3); J^{T†} = J†ᵀ

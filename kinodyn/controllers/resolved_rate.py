@@ -50,6 +50,7 @@ class ResolvedRateController:
         )
         rest = self.robot.q_ready if self.rest_posture is None else self.rest_posture
         self.rest_posture = check_array("rest_posture", rest, (self.robot.nq,))
+        self._rest: np.ndarray = self.rest_posture  # validated, never None from here on
 
     def joint_velocity(self, state: ArmState, reference: Reference) -> np.ndarray:
         """θ̇_des [rad/s], (n,)."""
@@ -58,9 +59,8 @@ class ResolvedRateController:
         v = self.p_gain * (reference.p - state.p_WE) + reference.dp
         dq_des = J_pinv @ v
         if self.nullspace_gain > 0.0:
-            assert self.rest_posture is not None
             N = nullspace_projector(J, J_pinv)
-            dq_des = dq_des + N @ (self.nullspace_gain * (self.rest_posture - state.q))
+            dq_des = dq_des + N @ (self.nullspace_gain * (self._rest - state.q))
         return dq_des
 
     def torque(self, state: ArmState, reference: Reference) -> np.ndarray:

@@ -114,6 +114,13 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
     solver.solve_batch(targets, parallel=False)
     t_ser = time.perf_counter() - t0
     batch_ok = batch.converged & robot.limits.contains(batch.q)
+    # Full-pose targets (position + orientation) from the same random configurations: how
+    # often a descent from the ready pose converges, with the default restarts and with 10.
+    poses = np.array([robot.pose(q) for q in robot.random_configurations(rng, n)])
+    pose_rates = {
+        k: float(solver.with_options(restarts=k).solve_batch(poses).converged.mean())
+        for k in (10, solver.options.restarts)
+    }
     out: dict[str, Any] = {
         "targets": n,
         "epsilon_m": eps,
@@ -125,6 +132,7 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
             "batch_success_rate": float(batch_ok.mean()),
             "batch_solves_per_s": n_batch / t_par,
             "batch_serial_solves_per_s": n_batch / t_ser,
+            "pose_success_rate_by_restarts": pose_rates,
         },
     }
     # Peer: PyBullet's damped least-squares IK (null-space variant, with the URDF limits).

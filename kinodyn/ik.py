@@ -50,7 +50,8 @@ class IKOptions:
         rest_posture: θ̄ [rad], shape (7,); the Panda's ready pose when ``None``.
         restarts: how many seeded random restarts after a stalled attempt. Position targets
             rarely need one; full poses from the ready pose need some 30 % of the time, and 30
-            restarts solve 99.9 % of random reachable poses (10 restarts: 98.9 %).
+            restarts solve 99.9-100 % of random reachable poses, 10 restarts ~99 %
+            (``kinodyn bench ik``: ``pose_success_rate_by_restarts``).
         seed: seed of the restart configurations (same seed, same answers).
         stall_iterations: an attempt stalls when the best error improved by less than
             ``stall_ratio`` over this many iterations.

@@ -338,7 +338,12 @@ class PyBulletPlant:
         return full.tolist()
 
     def translational_jacobian(self, q: object, frame: str = "panda_hand_tcp") -> np.ndarray:
-        """PyBullet's ``calculateJacobian`` at the link frame origin, arm columns, (3, nq)."""
+        """PyBullet's ``calculateJacobian``, arm columns, (3, nq); resets the plant to ``q``.
+
+        PyBullet takes the point in the link's centre-of-mass frame: this is the Jacobian of the
+        link frame origin only for links whose inertial origin is the frame origin, such as the
+        massless ``panda_hand_tcp`` (what the tests compare).
+        """
         q = check_array("q", q, (self.nq,))
         self.reset(q)
         zero = [0.0] * len(self._movable)

@@ -29,6 +29,16 @@ def quintic(t: np.ndarray | float, duration: float) -> tuple[np.ndarray, np.ndar
     return s, ds, dds
 
 
+def _interpolate(
+    start: np.ndarray, goal: np.ndarray, t: np.ndarray, duration: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x = start + s·(goal − start) and its derivatives at local times ``t``; ``start`` and
+    ``goal`` are (n,) or one row per time, (N, n). Returns three (N, n) arrays."""
+    s, ds, dds = quintic(t, duration)
+    d = goal - start
+    return start + s[:, None] * d, ds[:, None] * d, dds[:, None] * d
+
+
 @dataclass(frozen=True)
 class JointSegment:
     """θ(t) = θ_s + s(t/T)(θ_g − θ_s): a rest-to-rest joint motion.
@@ -52,9 +62,7 @@ class JointSegment:
 
     def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(θ, θ̇, θ̈) at times ``t`` [s] (shape (N,)), each (N, n)."""
-        s, ds, dds = quintic(np.atleast_1d(t), self.duration)
-        d = self.q_goal - self.q_start
-        return self.q_start + s[:, None] * d, ds[:, None] * d, dds[:, None] * d
+        return _interpolate(self.q_start, self.q_goal, np.atleast_1d(t), self.duration)
 
 
 @dataclass(frozen=True)
@@ -78,9 +86,7 @@ class CartesianSegment:
 
     def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(p [m], ṗ [m/s], p̈ [m/s²]) at times ``t`` [s], each (N, 3)."""
-        s, ds, dds = quintic(np.atleast_1d(t), self.duration)
-        d = self.p_goal - self.p_start
-        return self.p_start + s[:, None] * d, ds[:, None] * d, dds[:, None] * d
+        return _interpolate(self.p_start, self.p_goal, np.atleast_1d(t), self.duration)
 
 
 @dataclass(frozen=True)
@@ -135,6 +141,4 @@ class GoalSequence:
         starts = np.vstack([self.start, self.waypoints[:-1]])
         k = self.segment_index(t)
         local = t - k * self.segment_duration
-        s, ds, dds = quintic(local, self.segment_duration)
-        d = self.waypoints[k] - starts[k]
-        return starts[k] + s[:, None] * d, ds[:, None] * d, dds[:, None] * d
+        return _interpolate(starts[k], self.waypoints[k], local, self.segment_duration)

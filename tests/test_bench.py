@@ -23,6 +23,8 @@ def test_bench_ik_solves_and_compares_with_pybullet():
     out = bench.run("ik", quick=True)
     assert out["kinodyn"]["success_rate"] >= 0.99 and out["kinodyn"]["batch_success_rate"] >= 0.999
     assert set(out["peer_pybullet"]) == {"with_limits", "without_limits"}
+    rates = out["kinodyn"]["pose_success_rate_by_restarts"]
+    assert rates[30] >= rates[10] >= 0.9
     assert 0.0 <= out["peer_pybullet"]["with_limits"]["success_rate"] <= 1.0
 
 

@@ -12,7 +12,7 @@ from kinodyn.controllers import (
     Reference,
     ResolvedRateController,
 )
-from kinodyn.controllers.joint_space import DEFAULT_KD
+from kinodyn.controllers.joint_space import DEFAULT_KD, FRANKA_KD
 from kinodyn.errors import InvalidInputError
 from kinodyn.linalg import damped_pinv, nullspace_projector
 
@@ -106,13 +106,20 @@ def test_joint_space_law_and_feedforward(robot, rng):
 
 
 def test_default_joint_damping_is_inside_the_discrete_stability_margin(robot, rng):
-    """dt·λ_max(M⁻¹Kd) < 1 at 1 kHz everywhere: the claim made for DEFAULT_KD."""
-    Kd = np.diag(DEFAULT_KD)
-    worst = max(
-        np.linalg.eigvals(np.linalg.solve(robot.mass_matrix(q), Kd)).real.max()
-        for q in robot.random_configurations(rng, 1500)
-    )
-    assert worst * 1e-3 < 1.0
+    """dt·λ_max(M⁻¹Kd) at 1 kHz: < 1 everywhere for DEFAULT_KD, beyond the bound of 2 for
+    Franka's own Kd near θ2 = 0 (the claims made in joint_space.py and the docs)."""
+
+    def worst(kd, configurations):
+        Kd = np.diag(kd)
+        return 1e-3 * max(
+            np.linalg.eigvals(np.linalg.solve(robot.mass_matrix(q), Kd)).real.max()
+            for q in configurations
+        )
+
+    assert worst(DEFAULT_KD, robot.random_configurations(rng, 1500)) < 1.0
+    shoulder_aligned = robot.q_ready.copy()
+    shoulder_aligned[1] = 0.0  # θ2 = 0: joints 1 and 3 collinear
+    assert worst(FRANKA_KD, [shoulder_aligned]) > 2.0
 
 
 @pytest.mark.parametrize(

@@ -18,12 +18,13 @@ from .base import ArmState, Reference
 
 #: Default gains. Kp is Franka's joint-impedance stiffness (franka_ros
 #: ``joint_impedance_example``): stiff on the heavy shoulder and elbow, soft on the light wrist.
-#: Kd is *not* Franka's (50, 50, 50, 20, 20, 20, 10): the real robot's motors add rotor inertia
+#: Kd is *not* Franka's (``FRANKA_KD``): the real robot's motors add rotor inertia
 #: that the URDF lacks, and on the URDF alone a torque loop at 1 kHz is stable only while
 #: dt·λ_max(M(q)⁻¹Kd) < 2. Near θ2 = 0 joints 1 and 3 are collinear and the mode q1 − q3 has
-#: ~0.04 kg·m² of inertia, so Franka's Kd gives dt·λ_max = 3.5 and the shoulder chatters into
-#: saturation. These Kd keep dt·λ_max <= 0.9 over 3,000 random configurations (see
-#: ``tests/test_controllers.py``) while damping the heavy joints.
+#: ~0.04 kg·m² of inertia, so Franka's Kd gives dt·λ_max = 2.7 (ready pose with θ2 = 0) and the shoulder chatters into
+#: saturation. These Kd keep dt·λ_max ≈ 0.9 at worst over random configurations while damping
+#: the heavy joints; ``tests/test_controllers.py`` checks both margins (< 1 here, > 2 for Franka's).
+FRANKA_KD = (50.0, 50.0, 50.0, 20.0, 20.0, 20.0, 10.0)
 DEFAULT_KP = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)
 DEFAULT_KD = (15.0, 40.0, 10.0, 30.0, 5.0, 5.0, 1.0)
 

@@ -10,7 +10,7 @@ import numpy as np
 from ..config import ExperimentConfig
 from ..errors import ConfigError, RunStoppedError
 from ..goals import load_goals
-from ..ik import IKBatchResult, IKOptions, IKSolver
+from ..ik import IKBatchResult, IKSolver
 from ..robot import RobotModel
 from ..rundir import versions
 
@@ -24,13 +24,9 @@ def goals_of(cfg: ExperimentConfig, goals_file: str | None = None) -> np.ndarray
     return np.array(load_goals(cfg.resolve(cfg.goals.file)))
 
 
-def ik_options(cfg: ExperimentConfig, nullspace: bool) -> IKOptions:
-    return cfg.ik.options(cfg.seed, nullspace)  # type: ignore[no-any-return]
-
-
 def solve_goals(robot: RobotModel, cfg: ExperimentConfig, goals: np.ndarray) -> IKBatchResult:
     """IK of every goal from the ready pose, as in the ik study (so both use the same θ_goal)."""
-    solver = IKSolver(robot, ik_options(cfg, cfg.ik.use_nullspace))
+    solver = IKSolver(robot, cfg.ik.options(cfg.seed, cfg.ik.use_nullspace))
     return solver.solve_batch(goals, robot.q_ready, parallel=False)
 
 

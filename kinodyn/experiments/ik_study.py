@@ -18,7 +18,7 @@ from ..config import ExperimentConfig
 from ..ik import IKSolver
 from ..rundir import RunFolder
 from . import RunOptions
-from .common import base_meta, goals_of, ik_options
+from .common import base_meta, goals_of
 
 VARIANTS = (("plain", False), ("nullspace", True))
 
@@ -28,7 +28,7 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
     goals = goals_of(cfg, opts.goals_file)
     rows: list[dict[str, Any]] = []
     for variant, use_null in VARIANTS:
-        solver = IKSolver(robot, ik_options(cfg, use_null))
+        solver = IKSolver(robot, cfg.ik.options(cfg.seed, use_null))
         for k, goal in enumerate(goals):
             r = solver.solve(goal, robot.q_ready)  # same start for both variants
             rows.append(

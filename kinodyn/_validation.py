@@ -25,13 +25,17 @@ def check_array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.ndar
     Raises:
         InvalidInputError: wrong shape, not numeric, or containing NaN / inf.
     """
+    bad = InvalidInputError(
+        f"{name}: expected a numeric array of shape {_shape_str(shape)}, "
+        f"received {_describe(value)}"
+    )
     try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InvalidInputError(
-            f"{name}: expected a numeric array of shape {_shape_str(shape)}, "
-            f"received {_describe(value)}"
-        ) from None
+        raw = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nested lists
+        raise bad from None
+    if raw.dtype.kind not in "fiu":  # no strings, bools, complex numbers or objects
+        raise bad
+    arr = np.array(raw, dtype=np.float64)
     if arr.ndim != len(shape) or any(
         want is not None and got != want for got, want in zip(arr.shape, shape)
     ):
@@ -103,9 +107,15 @@ def check_gain(name: str, value: Any, size: int, *, unit: str = "") -> np.ndarra
     Raises:
         InvalidInputError: wrong shape, non-finite, asymmetric or with a negative eigenvalue.
     """
-    arr = np.array(value, dtype=np.float64) if not isinstance(value, str) else None
-    if arr is None:
-        raise InvalidInputError(f"{name}: expected a number, vector or matrix, received {value!r}")
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):
+        raw = np.asarray(None)
+    if raw.dtype.kind not in "fiu":
+        raise InvalidInputError(
+            f"{name}: expected a number, vector or matrix, received {_describe(value)}"
+        )
+    arr = np.array(raw, dtype=np.float64)
     if arr.ndim == 0:
         arr = np.full(size, float(arr))
     if arr.ndim == 1:
@@ -122,3 +132,47 @@ def check_gain(name: str, value: Any, size: int, *, unit: str = "") -> np.ndarra
             f"{name}{suffix}: must be positive semi-definite, smallest eigenvalue is {eig_min:.6g}"
         )
     return mat
+
+
+#: Largest config or goal file read [bytes]: far above any real one, far below a mistake.
+MAX_INPUT_FILE_BYTES = 16 * 1024 * 1024
+
+
+def read_text_file(path: Any, what: str, *, limit: int = MAX_INPUT_FILE_BYTES) -> str:
+    """The text of a small, regular, UTF-8 file (a byte-order mark is allowed).
+
+    Devices, FIFOs and folders are refused without being opened (reading them could block
+    forever), and so is a file larger than ``limit`` bytes.
+
+    Raises:
+        InvalidInputError: missing, not a regular file, too large, unreadable or not UTF-8.
+    """
+    import os
+    import stat
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        info = os.stat(path)
+    except OSError as exc:
+        raise InvalidInputError(
+            f"cannot read {what} {str(path)!r}: {exc.strerror or exc}"
+        ) from None
+    if not stat.S_ISREG(info.st_mode):
+        raise InvalidInputError(f"{what} {str(path)!r} is not a regular file")
+    if info.st_size > limit:
+        raise InvalidInputError(
+            f"{what} {str(path)!r} is {info.st_size} bytes; the limit is {limit} bytes"
+        )
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InvalidInputError(
+            f"cannot read {what} {str(path)!r}: {exc.strerror or exc}"
+        ) from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InvalidInputError(
+            f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}: {data[exc.start : exc.start + 1]!r})"
+        ) from None

@@ -84,25 +84,42 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import signal
+
     args = _parser().parse_args(argv)
+    previous = signal.getsignal(signal.SIGTERM)
+    _terminate_as_interrupt()
+    try:
+        return _dispatch(args)
+    finally:
+        with _suppress_value_error():
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _dispatch(args: argparse.Namespace) -> int:
     try:
         return {"list": _list, "run": _run, "plot": _plot, "report": _report, "bench": _bench}[
             args.command
         ](args)
     except RunStoppedError as exc:
         print(f"kinodyn: {exc}", file=sys.stderr)
-        return 130 if exc.interrupted else 1
+        return _interrupted_status() if exc.interrupted else 1
     except KinodynError as exc:
         print(f"kinodyn: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("kinodyn: interrupted", file=sys.stderr)
-        return 130
+        print("kinodyn: interrupted; nothing unfinished was committed", file=sys.stderr)
+        return _interrupted_status()
     except BrokenPipeError:  # `kinodyn list | head`: the reader left; leave quietly
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+
+
+def _interrupted_status() -> int:
+    """130 after Ctrl-C (128 + SIGINT), 143 after SIGTERM (128 + SIGTERM)."""
+    return 143 if _TERMINATED else 130
 
 
 def _list(args: argparse.Namespace) -> int:
@@ -130,10 +147,27 @@ def _run(args: argparse.Namespace) -> int:
     # Load and check every config before running anything: a typo fails fast, nothing is written.
     configs = [load_config(find_experiment(n), args.overrides) for n in names]
     configs += [load_config(Path(c), args.overrides) for c in args.config]
-    if args.goals and not Path(args.goals).is_file():
-        raise ConfigError(f"--goals {args.goals!r}: no such file")
+    seen: dict[str, str] = {}
+    for cfg in configs:
+        if cfg.name in seen:
+            raise ConfigError(
+                f"two experiments are named {cfg.name!r} ({seen[cfg.name]} and {cfg.source}); "
+                "their run folders would overwrite each other: give one another `name`"
+            )
+        seen[cfg.name] = cfg.source
+    if args.goals:
+        from .goals import load_goals
+
+        load_goals(Path(args.goals))  # a bad goals file fails before anything runs
     opts = RunOptions(progress=not args.quiet, video=args.video, goals_file=args.goals)
-    out = Path(args.out)
+    from .experiments import check_experiment
+    from .rundir import check_output_dir
+
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise ConfigError(f"--out {args.out!r} is a file, not a folder")
+    for cfg in configs:  # robot, goals, reachability, size: all before the first run
+        check_experiment(cfg, opts)
+    out = check_output_dir(args.out)
     start = time.perf_counter()
     stopped: list[RunStoppedError] = []
     for cfg, outcome, seconds in _execute(configs, out, opts, args.jobs, args.quiet):
@@ -178,38 +212,138 @@ def _execute(
                 outcome = exc
             yield cfg, outcome, time.perf_counter() - t0
         return
+    yield from _execute_parallel(configs, out, opts, jobs, quiet)
+
+
+#: How long [s] the workers get, after Ctrl-C or SIGTERM, to write their partial folders.
+_WORKER_GRACE = 10.0
+
+
+def _execute_parallel(
+    configs: list[Any], out: Path, opts: Any, jobs: int, quiet: bool
+) -> Iterator[tuple[Any, Any, float]]:
+    """``_execute`` in ``jobs`` spawned processes, started one per experiment as slots free up.
+
+    On Ctrl-C or SIGTERM no further experiment starts; the running ones are asked to stop
+    (they keep their partial folders, as a serial run does) and are killed if they have not
+    within ``_WORKER_GRACE`` seconds; then the interruption propagates.
+    """
     import dataclasses
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    import queue
 
     quiet_opts = dataclasses.replace(opts, progress=False)  # bars would interleave
     context = multiprocessing.get_context("spawn")  # no fork after PyBullet and numba loaded
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-        futures = {pool.submit(_run_in_worker, cfg, out, quiet_opts): cfg for cfg in configs}
-        if not quiet:
-            names = ", ".join(c.name for c in configs)
-            print(f"running {names} in {jobs} processes ...", file=sys.stderr, flush=True)
-        for future in as_completed(futures):
-            kind, payload, seconds = future.result()
+    results: Any = context.Queue()
+    pending = list(enumerate(configs))
+    running: dict[int, Any] = {}
+    started: dict[int, float] = {}
+    done = 0
+    try:
+        while pending or running:
+            while pending and len(running) < jobs:
+                i, cfg = pending.pop(0)
+                proc = context.Process(
+                    target=_run_in_worker, args=(i, cfg, out, quiet_opts, results), daemon=True
+                )
+                proc.start()
+                running[i], started[i] = proc, time.perf_counter()
+                if not quiet:
+                    print(f"running {cfg.name} ...", file=sys.stderr, flush=True)
+            try:
+                i, kind, payload, seconds = results.get(timeout=0.2)
+            except queue.Empty:
+                for i, proc in list(running.items()):
+                    if not proc.is_alive() and proc.exitcode not in (0, None):
+                        running.pop(i)
+                        raise KinodynError(
+                            f"the worker running {configs[i].name} died (exit code {proc.exitcode})"
+                        ) from None
+                continue
+            running.pop(i).join()
+            done += 1
+            if not quiet:
+                print(
+                    f"[{done}/{len(configs)} done, {len(running)} running, {len(pending)} waiting]",
+                    file=sys.stderr,
+                    flush=True,
+                )
             if kind == "error":
                 raise KinodynError(payload)
             if kind == "stopped":
                 message, interrupted, folder = payload
                 payload = RunStoppedError(message, interrupted=interrupted, folder=folder)
-            yield futures[future], payload, seconds
+            yield configs[i], payload, seconds
+    finally:
+        pending.clear()
+        for proc in running.values():  # interrupted (or an error): stop the others cleanly
+            if proc.is_alive():
+                with _suppress_oserror():
+                    proc.terminate()  # SIGTERM: the worker stops as on Ctrl-C
+        deadline = time.perf_counter() + _WORKER_GRACE
+        for proc in running.values():
+            proc.join(max(0.0, deadline - time.perf_counter()))
+            if proc.is_alive():
+                proc.kill()
+                proc.join()
 
 
-def _run_in_worker(cfg: Any, out: Path, opts: Any) -> tuple[str, Any, float]:
-    """One experiment in a worker process; errors come back as data (they may not pickle)."""
+def _suppress_oserror() -> Any:
+    import contextlib
+
+    return contextlib.suppress(OSError)
+
+
+def _run_in_worker(i: int, cfg: Any, out: Path, opts: Any, results: Any) -> None:
+    """One experiment in a worker process; outcomes go back as data (errors may not pickle)."""
+    import signal
+
     from .experiments import run_experiment
 
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the parent, which tells us
+    _terminate_as_interrupt()
     t0 = time.perf_counter()
     try:
-        return "ok", run_experiment(cfg, out, opts), time.perf_counter() - t0
+        results.put((i, "ok", run_experiment(cfg, out, opts), time.perf_counter() - t0))
     except RunStoppedError as exc:
-        return "stopped", (str(exc), exc.interrupted, exc.folder), time.perf_counter() - t0
+        payload = (str(exc), exc.interrupted, exc.folder)
+        results.put((i, "stopped", payload, time.perf_counter() - t0))
     except KinodynError as exc:
-        return "error", str(exc), time.perf_counter() - t0
+        results.put((i, "error", str(exc), time.perf_counter() - t0))
+    except KeyboardInterrupt:  # stopped before the run loop started: nothing was written
+        results.put((i, "error", f"{cfg.name} interrupted", time.perf_counter() - t0))
+
+
+_TERMINATED = False  # set when SIGTERM arrived: exit 143 instead of 130
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``timeout``, CI cancellation, container stops), handled like Ctrl-C."""
+
+
+def _terminate_as_interrupt() -> None:
+    """Make SIGTERM raise :class:`Terminated` in the main thread, so it stops a run as Ctrl-C
+    does: the partial folder is kept and the exit status says so."""
+    import signal
+
+    def handler(signum: int, frame: Any) -> None:
+        global _TERMINATED
+        _TERMINATED = True
+        raise Terminated()
+
+    with _suppress_value_error():  # not the main thread: leave the default
+        signal.signal(signal.SIGTERM, handler)
+
+
+def _suppress_value_error() -> Any:
+    import contextlib
+
+    return contextlib.suppress(ValueError)
+
+
+def _fmt(value: Any, spec: str, scale: float = 1.0) -> str:
+    """A number for a headline, or "n/a" when the run did not produce it."""
+    return "n/a" if value is None else format(scale * value, spec)
 
 
 def _headline(m: dict[str, Any]) -> str:
@@ -217,11 +351,14 @@ def _headline(m: dict[str, Any]) -> str:
         p, n = m["plain"], m["nullspace"]
         return (
             f"{len(p['reachable_goals'])} reachable, {len(p['unreachable_goals'])} not; "
-            f"rest distance {p['mean_rest_distance_reachable_rad']:.2f} -> "
-            f"{n['mean_rest_distance_reachable_rad']:.2f} rad with nullspace"
+            f"rest distance {_fmt(p['mean_rest_distance_reachable_rad'], '.2f')} -> "
+            f"{_fmt(n['mean_rest_distance_reachable_rad'], '.2f')} rad with nullspace"
         )
     if "cases" in m:
-        return f"impedance deflection within {100 * m['max_relative_error_impedance']:.2f} % of F/P"
+        return (
+            "impedance deflection within "
+            f"{_fmt(m['max_relative_error_impedance'], '.2f', 100)} % of F/P"
+        )
     flag = "" if m.get("complete") else "  INCOMPLETE"
     return (
         f"RMS hand error {1e3 * m.get('ee_error_rms_m', float('nan')):.2f} mm, "

@@ -262,11 +262,22 @@ def _check_values(cfg: ExperimentConfig) -> None:
         if not value >= 0:
             raise ConfigError(f"{key}: must be >= 0, received {value}")
 
+    from .rundir import check_run_name
+
+    check_run_name(cfg.name, "name")  # it names the run folder: never a path
     positive("plant.time_step", cfg.plant.time_step)
     non_negative("plant.joint_damping", cfg.plant.joint_damping)
     positive("trajectory.segment_duration", cfg.trajectory.segment_duration)
     non_negative("trajectory.hold", cfg.trajectory.hold)
     positive("ik.epsilon", cfg.ik.epsilon)
+    dt = cfg.plant.time_step
+    if dt > 0.01:
+        raise ConfigError(f"plant.time_step: at most 0.01 s for a torque loop, received {dt} s")
+    if cfg.kind == "tracking" and dt * 10 > cfg.trajectory.segment_duration:
+        raise ConfigError(
+            f"trajectory.segment_duration: at least 10 time steps ({10 * dt:g} s), "
+            f"received {cfg.trajectory.segment_duration} s"
+        )
     try:  # the IK options' own checks (λ range, α in (0, 1], ...), before anything runs
         cfg.ik.options(cfg.seed, nullspace=True)
     except InvalidInputError as exc:
@@ -275,9 +286,19 @@ def _check_values(cfg: ExperimentConfig) -> None:
         positive(f"push.{key}", getattr(cfg.push, key))
     if cfg.push.average > cfg.push.duration:
         raise ConfigError("push.average: must not exceed push.duration")
+    if not cfg.push.stiffnesses:
+        raise ConfigError("push.stiffnesses: expected at least one stiffness [N/m], received []")
+    if not cfg.push.forces:
+        raise ConfigError("push.forces: expected at least one force [N], received []")
     for k in cfg.push.stiffnesses:
         positive("push.stiffnesses", k)
-    positive("video.fps", cfg.video.fps)
+    for f in cfg.push.forces:
+        if not any(f):
+            raise ConfigError("push.forces: a push force must not be zero, received [0, 0, 0]")
+    for key, low, high in (("fps", 1, 240), ("width", 16, 3840), ("height", 16, 2160)):
+        value = getattr(cfg.video, key)
+        if not low <= value <= high:
+            raise ConfigError(f"video.{key}: expected {low} to {high}, received {value}")
     g = cfg.controller.gains
     for name in (
         "p_gain",
@@ -411,14 +432,26 @@ def load_config(path: str | Path, overrides: typing.Sequence[str] = ()) -> Exper
     Raises:
         ConfigError: unreadable file, bad TOML, unknown key or bad value.
     """
+    from ._validation import read_text_file
+
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise ConfigError(f"cannot read config {str(path)!r}: {exc.strerror or exc}") from None
+        text = read_text_file(path, "config")
+    except InvalidInputError as exc:
+        raise ConfigError(str(exc)) from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-    data.setdefault("name", path.stem)
+    if "name" not in data:
+        from .rundir import RUN_NAME
+
+        if not RUN_NAME.fullmatch(path.stem):
+            raise ConfigError(
+                f"{path}: the file name {path.stem!r} is not a plain run folder name; "
+                'rename the file or set name = "..." in it'
+            )
+        data["name"] = path.stem
     for item in overrides:
         apply_override(data, item)
     return config_from_dict(data, str(path.resolve()))

@@ -31,6 +31,12 @@ from .robot import RobotModel
 LAMBDA_RANGE = (1e-8, 1e-4)
 
 
+#: Bounds that keep a solve's time and memory sane (1e5 restarts is 5.6 MB of starts and
+#: minutes of work per unreachable goal; no real problem needs more).
+MAX_ITERATIONS = 100_000
+MAX_RESTARTS = 100_000
+
+
 @dataclass(frozen=True)
 class IKOptions:
     """Parameters of the damped least-squares IK, validated on construction.
@@ -81,6 +87,11 @@ class IKOptions:
         )
         check_scalar("damping", self.damping, low=LAMBDA_RANGE[0], high=LAMBDA_RANGE[1], unit="m^2")
         check_positive_int("max_iterations", self.max_iterations)
+        if self.max_iterations > MAX_ITERATIONS or self.restarts > MAX_RESTARTS:
+            raise InvalidInputError(
+                f"max_iterations and restarts: at most {MAX_ITERATIONS} and {MAX_RESTARTS}, "
+                f"received {self.max_iterations} and {self.restarts}"
+            )
         check_scalar("nullspace_gain", self.nullspace_gain, low=0.0, high=1.0)
         check_positive_int("restarts", self.restarts, minimum=0)
         check_positive_int("seed", self.seed, minimum=0)

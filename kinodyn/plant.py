@@ -23,7 +23,7 @@ from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
-from ._validation import check_array, check_scalar
+from ._validation import check_array, check_positive_int, check_scalar
 from .errors import BackendError, FrameNotFoundError, InvalidInputError
 from .robot import PANDA_ARM_JOINTS, find_share_dir, resolve_urdf
 
@@ -154,6 +154,13 @@ class PyBulletPlant:
             "time_step", time_step, low=0.0, low_inclusive=False, unit="s"
         )
         self.gravity_z = check_scalar("gravity", gravity, unit="m/s^2")
+        if isinstance(arm_joints, str) or len(arm_joints) == 0:
+            raise InvalidInputError(f"arm_joints: expected joint names, received {arm_joints!r}")
+        if mode == "gui" and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+            raise BackendError(
+                "PyBullet's window needs a display and DISPLAY is not set; run on a desktop, "
+                "under a virtual display (xvfb-run kinodyn ...), or use mode='direct'"
+            )
         self.nq = len(arm_joints)
         self.joint_damping = joint_damping  # validated by the setter
         with _quiet_c_output():
@@ -269,6 +276,7 @@ class PyBulletPlant:
     # ------------------------------------------------------------------ state and stepping
     def reset(self, q: object, dq: object | None = None) -> PlantState:
         """Teleport the arm to ``q`` [rad] with velocity ``dq`` [rad/s] (0 when ``None``); t = 0."""
+        self._check_open()
         q = check_array("q", q, (self.nq,))
         dq = np.zeros(self.nq) if dq is None else check_array("dq", dq, (self.nq,))
         for j, qi, vi in zip(self._arm, q, dq):
@@ -278,8 +286,13 @@ class PyBulletPlant:
         self._force = None
         return self.state()
 
+    def _check_open(self) -> None:
+        if self._p is None:
+            raise BackendError("the plant is closed; make a new PyBulletPlant")
+
     def state(self) -> PlantState:
         """The measured state (t, q, q̇)."""
+        self._check_open()
         states = self._get_states()
         q = np.fromiter((s[0] for s in states), float, self.nq)
         dq = np.fromiter((s[1] for s in states), float, self.nq)
@@ -295,6 +308,7 @@ class PyBulletPlant:
         Raises:
             InvalidInputError: wrong shape or non-finite torque.
         """
+        self._check_open()
         tau_cmd = check_array("tau", tau, (self.nq,))
         self._step(tau_cmd, self.state().dq if dq is None else dq)
 
@@ -396,6 +410,15 @@ class PyBulletPlant:
 
         ``yaw`` and ``pitch`` are in degrees, ``distance`` in metres, ``target`` in world axes.
         """
+        self._check_open()
+        width = check_positive_int("width", width)
+        height = check_positive_int("height", height)
+        if width > 4096 or height > 4096:
+            raise InvalidInputError(
+                f"camera image: at most 4096 x 4096 pixels, received {width} x {height}"
+            )
+        for name, value in (("distance", distance), ("fov", fov)):
+            check_scalar(name, value, low=0.0, low_inclusive=False)
         p = self._p
         view = p.computeViewMatrixFromYawPitchRoll(list(target), distance, yaw, pitch, 0.0, 2)
         proj = p.computeProjectionMatrixFOV(fov, width / height, 0.05, 10.0)

@@ -17,6 +17,7 @@ from typing import Any
 
 from .config import RUN_ORDER
 from .errors import InvalidInputError
+from .rundir import dumps_json
 
 #: The tracking experiments, in run order (every experiment but the ik study and the push).
 TRACKING = tuple(n for n in RUN_ORDER if n not in ("ik", "impedance-push"))
@@ -63,7 +64,15 @@ class _Metrics(dict):  # type: ignore[type-arg]
 
 def _load(runs: Path, name: str) -> dict[str, Any] | None:
     path = runs / name / "metrics.json"
-    return _Metrics(json.loads(path.read_text())) if path.is_file() else None
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except (ValueError, OSError) as exc:
+        raise InvalidInputError(f"{path}: not readable JSON ({str(exc)[:120]})") from None
+    if not isinstance(data, dict):
+        raise InvalidInputError(f"{path}: expected a JSON table of metrics")
+    return _Metrics(data)
 
 
 def build(runs: Path) -> _Report:
@@ -360,9 +369,17 @@ def write_report(runs_dir: str | Path) -> tuple[Path, Path]:
         raise InvalidInputError(
             f"{str(runs)!r} holds no run folders; run experiments first (`kinodyn run all --out {runs}`)"
         )
-    r = build(runs)
+    try:
+        r = build(runs)
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+        if isinstance(exc, InvalidInputError):
+            raise
+        raise InvalidInputError(
+            f"{runs}: a run folder holds malformed results ({type(exc).__name__}: "
+            f"{str(exc)[:120]}); re-run it or move it out of the way"
+        ) from None
     md, page = runs / "report.md", runs / "report.html"
     md.write_text(_md(r, md))
     page.write_text(_html(r))
-    (runs / "report.json").write_text(json.dumps(r.numbers, indent=1) + "\n")
+    (runs / "report.json").write_text(dumps_json(r.numbers) + "\n")
     return md, page

@@ -67,6 +67,13 @@ def resolve_urdf(urdf_path: str | Path | None) -> Path:
     """
     if urdf_path is None:
         return panda_urdf_path()
+    import os
+
+    if not isinstance(urdf_path, (str, os.PathLike)):
+        raise InvalidInputError(
+            f"urdf_path: expected a path (str or pathlib.Path) or None, received "
+            f"{type(urdf_path).__name__} {urdf_path!r}"[:200]
+        )
     path = Path(urdf_path).expanduser()
     if not path.is_file():
         raise URDFNotFoundError(
@@ -134,6 +141,12 @@ class RobotModel:
         locked_positions: Mapping[str, float] | None = None,
     ) -> None:
         self.urdf_path = resolve_urdf(urdf_path)
+        if isinstance(arm_joints, str) or not all(isinstance(j, str) for j in arm_joints):
+            raise InvalidInputError(
+                f"arm_joints: expected a list of joint names, received {arm_joints!r}"[:200]
+            )
+        if len(arm_joints) == 0:
+            raise InvalidInputError("arm_joints: expected at least one joint name, received []")
         try:
             full = pin.buildModelFromUrdf(str(self.urdf_path))
         except Exception as exc:  # Pinocchio raises plain RuntimeError / ValueError

@@ -97,7 +97,7 @@ class Trace:
         fd, tmp = tempfile.mkstemp(prefix=".trace-", suffix=".npz", dir=path.parent)
         try:
             with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(fh, __meta__=np.array(json.dumps(meta)), **self.arrays)  # type: ignore[arg-type]
+                np.savez_compressed(fh, __meta__=np.array(_strict_json(meta)), **self.arrays)  # type: ignore[arg-type]
             umask = os.umask(0)
             os.umask(umask)
             os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600; give it a normal file's mode
@@ -108,11 +108,18 @@ class Trace:
         return path
 
 
+def _strict_json(meta: dict[str, Any]) -> str:
+    from .rundir import dumps_json
+
+    return dumps_json(meta)
+
+
 def load_trace(path: str | Path) -> Trace:
-    """Read a ``trace.npz`` (or the one inside a run folder).
+    """Read a ``trace.npz`` (or the one inside a run folder), trusting nothing in it.
 
     Raises:
-        InvalidInputError: the file is missing or is not a kinodyn trace.
+        InvalidInputError: the file is missing, truncated, not a kinodyn trace, or its arrays
+            disagree in length; the message names the file.
     """
     path = Path(path)
     if path.is_dir():
@@ -121,8 +128,28 @@ def load_trace(path: str | Path) -> Trace:
         raise InvalidInputError(f"no trace at {str(path)!r}: expected a run folder or trace.npz")
     try:
         with np.load(path, allow_pickle=False) as data:
+            if not hasattr(data, "files"):
+                raise ValueError("a single array, not an .npz archive")
             meta = json.loads(str(data["__meta__"]))
-            arrays = {k: data[k] for k in data.files if k != "__meta__"}
-    except (OSError, ValueError, KeyError) as exc:
-        raise InvalidInputError(f"{path} is not a kinodyn trace: {exc}") from exc
+            arrays = {k: np.asarray(data[k]) for k in data.files if k != "__meta__"}
+    except Exception as exc:  # untrusted bytes: zipfile, zlib, numpy and json all raise their own
+        if isinstance(exc, MemoryError):
+            raise
+        raise InvalidInputError(
+            f"{path} is not a readable kinodyn trace: {str(exc)[:160]}"
+        ) from None
+    if not isinstance(meta, dict):
+        raise InvalidInputError(f"{path} is not a kinodyn trace: its metadata is not a table")
+    t = arrays.get("t")
+    if t is None or t.ndim != 1:
+        raise InvalidInputError(f"{path} is not a kinodyn trace: no 1-D time array 't'")
+    for name, arr in arrays.items():
+        if arr.dtype.kind not in "fiub" or arr.ndim == 0 or len(arr) != len(t):
+            raise InvalidInputError(
+                f"{path} is not a consistent kinodyn trace: array {name!r} has shape "
+                f"{arr.shape} and dtype {arr.dtype}, the trace has {len(t)} ticks"
+            )
+    missing = [k for k in ("q", "dq", "x", "x_d") if k not in arrays]
+    if missing:
+        raise InvalidInputError(f"{path} is not a kinodyn trace: missing arrays {missing}")
     return Trace(arrays, meta)

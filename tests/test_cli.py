@@ -50,7 +50,7 @@ def ik_out(tmp_path_factory):
         (["run", "ik", "--set", "ik.damping=1.0"], "ik.damping: expected <= 0.0001"),
         (["run", "all", "--set", "ik.alpha=2"], "ik.alpha: expected <= 1.0"),
         (["run", "--config", "/does/not/exist.toml"], "cannot read config '/does/not/exist.toml'"),
-        (["run", "ik", "--goals", "/no/goals.csv"], "--goals '/no/goals.csv': no such file"),
+        (["run", "ik", "--goals", "/no/goals.csv"], "cannot read goals file '/no/goals.csv'"),
         (["run", "impedance", "--set", "controller.stiffnes=800"], "unknown key 'stiffnes'"),
         (
             ["run", "impedance", "--set", "controller.type='pid'"],
@@ -87,7 +87,7 @@ def test_goals_from_a_file(tmp_path, capsys):
     bad = tmp_path / "bad.csv"
     bad.write_text("x,y,z\n0.5,0.1\n")
     assert main(["run", "ik", "--goals", str(bad), "--out", str(tmp_path), "--quiet"]) == 2
-    assert "expected N rows of x, y, z" in capsys.readouterr().err
+    assert "bad.csv:2: expected 3 numbers x,y,z, received 2" in capsys.readouterr().err
 
 
 def test_console_script_runs_as_a_subprocess(tmp_path):

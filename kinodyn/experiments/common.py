@@ -53,19 +53,46 @@ def base_meta(cfg: ExperimentConfig) -> dict[str, Any]:
     }
 
 
+#: Largest run the loop allocates [bytes] (trace and plan arrays together).
+MAX_RUN_BYTES = 2 * 1024**3
+
+
+def check_run_size(name: str, n_ticks: int, nq: int, runs: int = 1) -> None:
+    """Refuse, before anything runs, a run whose arrays would not fit in memory.
+
+    Raises:
+        ConfigError: the estimate exceeds :data:`MAX_RUN_BYTES`; the message gives the numbers.
+    """
+    per_tick = 8 * ((1 + 7 * nq + 5 * 3) + (3 * nq + 2 * 3))  # trace + plan, float64
+    need = per_tick * n_ticks * runs
+    if need > MAX_RUN_BYTES:
+        raise ConfigError(
+            f"{name}: {runs} x {n_ticks} ticks would take {need / 1024**3:.1f} GiB of arrays "
+            f"(limit {MAX_RUN_BYTES / 1024**3:.0f} GiB); shorten the durations or use "
+            "fewer goals"
+        )
+
+
 def require(condition: bool, message: str) -> None:
     if not condition:
         raise ConfigError(message)
 
 
 def stopped(name: str, failure: Any, ticks: int, folder: Path) -> RunStoppedError:
-    """The error that tells the user a run stopped and where its partial results are."""
-    interrupted = isinstance(failure.cause, KeyboardInterrupt)
-    why = (
-        "interrupted"
-        if interrupted
-        else f"stopped by {type(failure.cause).__name__}: {failure.cause}"
-    )
+    """The error that tells the user a run stopped and where its partial results are.
+
+    ``failure`` is the :class:`~kinodyn.runner.RunInterrupted` that stopped the loop, or the
+    stop reason (a string) of a trace that ended early on a non-finite torque or state.
+    """
+    if isinstance(failure, str):
+        interrupted, why = False, f"stopped: {failure}"
+    else:
+        interrupted = isinstance(failure.cause, KeyboardInterrupt)
+        why = (
+            "interrupted"
+            if interrupted
+            else f"stopped by {type(failure.cause).__name__}: {failure.cause}"
+        )
     return RunStoppedError(
         f"{name} {why} after {ticks} ticks; the partial trace is kept in {folder} (complete: false)",
         interrupted=interrupted,

@@ -122,12 +122,14 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def plot(run_dir: Path) -> list[Path]:
-    """Figures of the arm at the solutions (needs the renderer, not a simulation)."""
+def plot(run_dir: Path, figures_dir: Path | None = None) -> list[Path]:
+    """Figures of the arm at the solutions (needs the renderer, not a simulation), drawn into
+    ``figures_dir`` (``run_dir/figures`` by default)."""
     from ..plant import PyBulletPlant
     from ..plots import image_grid
 
     run_dir = Path(run_dir)
+    figures = Path(figures_dir) if figures_dir is not None else run_dir / "figures"
     rows = json.loads((run_dir / "table.json").read_text())
     reach = next((r["goal"] for r in rows if r["variant"] == "plain" and r["converged"]), None)
     unreach = next(
@@ -158,7 +160,7 @@ def plot(run_dir: Path) -> list[Path]:
                 image_grid(
                     images,
                     titles,
-                    run_dir / "figures" / f"ik_{kind}_goal{goal}.png",
+                    figures / f"ik_{kind}_goal{goal}.png",
                     f"IK solution for goal {goal} ({kind}); red sphere = goal",
                 )
             )

@@ -23,7 +23,7 @@ from ..rundir import RunFolder
 from ..runner import RunInterrupted, run_closed_loop
 from ..trace import Trace, load_trace
 from . import RunOptions
-from .common import base_meta, make_plant, stopped
+from .common import base_meta, check_run_size, make_plant, stopped
 
 
 def _force_schedule(force: np.ndarray, start: float, stop: float):  # type: ignore[no-untyped-def]
@@ -45,6 +45,8 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
     total = pc.settle + pc.duration + pc.release
     q0 = robot.q_ready
     p0 = robot.position(q0)
+    n_cases = len(pc.forces) * (len(pc.stiffnesses) + 1)
+    check_run_size(cfg.name, int(total / cfg.plant.time_step), robot.nq, runs=n_cases)
     plan = Plan.hold_position(robot, q0, time_step=cfg.plant.time_step, duration=total)
     gains = (
         cfg.controller.gains
@@ -94,7 +96,7 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
             except RunInterrupted as exc:
                 trace, failure = exc.trace, exc
             traces[f"case{i}"] = trace
-            if failure is not None:
+            if failure is not None or not trace.complete:
                 break
             results.append(measure(trace, cfg, f, stiffness, p0, label, robot))
     imp = [r for r in results if r["controller"] == "impedance"]
@@ -116,8 +118,11 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
         folder.write_json("metrics.json", metrics)
         plot(folder.path)
         folder.commit()
+    last = traces[f"case{len(traces) - 1}"]
     if failure is not None:
-        raise stopped(cfg.name, failure, len(traces[f"case{len(traces) - 1}"]), out)
+        raise stopped(cfg.name, failure, len(last), out)
+    if not last.complete:  # ended on a non-finite torque or state
+        raise stopped(cfg.name, last.meta.get("stop_reason", "incomplete"), len(last), out)
     return metrics
 
 
@@ -169,10 +174,11 @@ def measure(
     return row
 
 
-def plot(run_dir: Path) -> list[Path]:
+def plot(run_dir: Path, figures_dir: Path | None = None) -> list[Path]:
     from ..plots import push_figure, tracking_figures
 
     run_dir = Path(run_dir)
+    figures = Path(figures_dir) if figures_dir is not None else run_dir / "figures"
     metrics = json.loads((run_dir / "metrics.json").read_text())
     runs = []
     for i, case in enumerate(metrics["cases"]):
@@ -188,6 +194,6 @@ def plot(run_dir: Path) -> list[Path]:
                 "label": case["label"],
             }
         )
-    paths = [push_figure(runs, run_dir / "figures" / "push_deflection.png")]
-    paths += tracking_figures(load_trace(run_dir / "trace.npz"), run_dir / "figures")
+    paths = [push_figure(runs, figures / "push_deflection.png")]
+    paths += tracking_figures(load_trace(run_dir / "trace.npz"), figures)
     return paths

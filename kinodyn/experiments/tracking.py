@@ -18,7 +18,15 @@ from ..rundir import RunFolder
 from ..runner import RunInterrupted, run_closed_loop
 from ..trace import Trace, load_trace
 from . import RunOptions
-from .common import base_meta, goals_of, make_plant, require, solve_goals, stopped
+from .common import (
+    base_meta,
+    check_run_size,
+    goals_of,
+    make_plant,
+    require,
+    solve_goals,
+    stopped,
+)
 
 
 def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
@@ -27,6 +35,9 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
     ik = solve_goals(robot, cfg, goals)
     keep = ik.converged if cfg.goals.select == "reachable" else np.ones(len(goals), bool)
     require(bool(keep.any()), f"{cfg.name}: none of the {len(goals)} goals is reachable")
+    tr = cfg.trajectory
+    seconds = tr.segment_duration * int(keep.sum()) + tr.hold
+    check_run_size(cfg.name, int(seconds / cfg.plant.time_step), robot.nq)
     space = "joint" if cfg.controller.type == "joint-space" else "cartesian"
     plan = Plan.build(
         robot,
@@ -80,13 +91,14 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
             folder.commit()
     if failure is not None:
         raise stopped(cfg.name, failure, len(trace), out)
+    if not trace.complete:  # ended on a non-finite torque or state
+        raise stopped(cfg.name, trace.meta.get("stop_reason", "incomplete"), len(trace), out)
     return metrics
 
 
-def plot(run_dir: Path, trace: Trace | None = None) -> list[Path]:
+def plot(run_dir: Path, trace: Trace | None = None, figures_dir: Path | None = None) -> list[Path]:
     from ..plots import tracking_figures
 
     run_dir = Path(run_dir)
-    return tracking_figures(
-        trace if trace is not None else load_trace(run_dir), run_dir / "figures"
-    )
+    figures = Path(figures_dir) if figures_dir is not None else run_dir / "figures"
+    return tracking_figures(trace if trace is not None else load_trace(run_dir), figures)

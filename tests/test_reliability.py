@@ -1,0 +1,374 @@
+"""No input loses data, every failure is one line, every stop is honest (exit status, folder)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kinodyn.cli import main
+from kinodyn.errors import KinodynError
+
+SHORT = ["--quiet", "--set", "trajectory.segment_duration=0.2", "--set", "trajectory.hold=0.0"]
+
+
+def _one_line_error(capsys, status: int, code: int = 2) -> str:
+    err = capsys.readouterr().err.strip()
+    assert status == code, err
+    assert "\n" not in err and "Traceback" not in err, err
+    return err
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {
+        str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()
+    }
+
+
+@pytest.fixture
+def runs(tmp_path):
+    """A runs folder with an earlier ik run, and a precious sibling folder."""
+    out = tmp_path / "runs"
+    assert main(["run", "ik", "--out", str(out), "--quiet"]) == 0
+    (tmp_path / "precious").mkdir()
+    (tmp_path / "precious" / "thesis.tex").write_text("years of work")
+    return out
+
+
+@pytest.mark.parametrize("name", ['""', '"../precious"', '"/tmp/elsewhere"', '".hidden"', '"a/b"'])
+def test_a_name_is_never_a_path(runs, capsys, name):
+    before, sibling = _snapshot(runs), _snapshot(runs.parent / "precious")
+    status = main(["run", "ik", "--out", str(runs), "--quiet", "--set", f"name={name}"])
+    assert "name: expected a plain folder name" in _one_line_error(capsys, status)
+    assert _snapshot(runs) == before and _snapshot(runs.parent / "precious") == sibling
+    assert not Path("/tmp/elsewhere").exists()
+
+
+def test_a_config_file_name_that_is_not_a_plain_name_is_refused(tmp_path, capsys):
+    cfg = tmp_path / "my run.toml"
+    cfg.write_text('kind = "ik"\n')
+    status = main(["run", "--config", str(cfg), "--out", str(tmp_path / "runs"), "--quiet"])
+    assert "is not a plain run folder name" in _one_line_error(capsys, status)
+    assert not (tmp_path / "runs").exists()
+
+
+def test_a_run_that_goes_non_finite_exits_1_and_keeps_its_partial_folder(
+    tmp_path, capsys, monkeypatch
+):
+    from kinodyn.controllers.impedance import ImpedanceController
+
+    original = ImpedanceController.torque
+
+    def breaks_at_tick_50(self, state, reference):
+        tau = original(self, state, reference)
+        return tau * np.nan if state.t >= 0.05 else tau
+
+    monkeypatch.setattr(ImpedanceController, "torque", breaks_at_tick_50)
+    status = main(["run", "impedance", "--out", str(tmp_path), *SHORT])
+    err = _one_line_error(capsys, status, code=1)
+    assert "non-finite torque or state at t = 0.050 s" in err
+    metrics = json.loads((tmp_path / "impedance" / "metrics.json").read_text())
+    assert metrics["complete"] is False and metrics["ticks"] == 50
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("video.width=-5", "video.width: expected 16 to 3840, received -5"),
+        ("video.height=0", "video.height: expected 16 to 2160, received 0"),
+        ("video.fps=0", "video.fps: expected 1 to 240"),
+    ],
+)
+def test_bad_video_sizes_are_refused_before_anything_runs(runs, capsys, override, message):
+    (runs / "impedance").mkdir()
+    (runs / "impedance" / "metrics.json").write_text('{"complete": true}')
+    before = _snapshot(runs)
+    status = main(["run", "impedance", "--video", "--out", str(runs), *SHORT, "--set", override])
+    assert message in _one_line_error(capsys, status)
+    assert _snapshot(runs) == before
+
+
+def _cli_on_a_terminal(*args: str) -> tuple[subprocess.Popen, int]:
+    """The CLI with its stderr on a pseudo-terminal (so it draws progress), in its own process
+    group as a terminal job would be; returns the process and the terminal's reading end."""
+    import pty
+
+    master, slave = pty.openpty()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "kinodyn.cli", *args],
+        stdout=subprocess.DEVNULL,
+        stderr=slave,
+        start_new_session=True,
+    )
+    os.close(slave)
+    return proc, master
+
+
+def _read_until(fd: int, text: str, timeout: float) -> str:
+    """Read the terminal until ``text`` shows up (a progress bar, a message)."""
+    import select
+
+    seen, end = b"", time.monotonic() + timeout
+    while time.monotonic() < end:
+        ready, _, _ = select.select([fd], [], [], 0.1)
+        if ready:
+            try:
+                seen += os.read(fd, 4096)
+            except OSError:
+                break
+            if text.encode() in seen:
+                return seen.decode(errors="replace")
+    raise AssertionError(f"{text!r} not shown within {timeout} s; saw {seen[-300:]!r}")
+
+
+def _finish(proc: subprocess.Popen, fd: int, timeout: float) -> str:
+    import select
+
+    seen, end = b"", time.monotonic() + timeout
+    while proc.poll() is None and time.monotonic() < end:
+        if select.select([fd], [], [], 0.1)[0]:
+            try:
+                seen += os.read(fd, 4096)
+            except OSError:
+                break
+    proc.wait(max(0.1, end - time.monotonic()))
+    os.close(fd)
+    return seen.decode(errors="replace")
+
+
+def test_ctrl_c_under_jobs_stops_within_seconds_and_starts_nothing_new(tmp_path):
+    out = tmp_path / "runs"
+    (out / "resolved-rate").mkdir(parents=True)
+    (out / "resolved-rate" / "earlier.txt").write_text("an earlier result")
+    names = ["joint-space", "impedance", "resolved-rate"]
+    proc, fd = _cli_on_a_terminal("run", *names, "--jobs", "2", "--out", str(out))
+    _read_until(fd, "running impedance", timeout=60)
+    time.sleep(4.0)  # the workers import and start simulating (each run takes ~10 s)
+    t0 = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+    _finish(proc, fd, timeout=30)
+    assert time.monotonic() - t0 < 15, "Ctrl-C took too long to stop the workers"
+    assert proc.returncode == 130
+    assert (out / "resolved-rate" / "earlier.txt").read_text() == "an earlier result"
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".")]
+    for name in ("joint-space", "impedance"):  # interrupted like a serial run: partial kept
+        if (out / name).exists():
+            assert json.loads((out / name / "metrics.json").read_text())["complete"] is False
+
+
+def test_sigterm_stops_a_run_like_ctrl_c(tmp_path):
+    out = tmp_path / "runs"
+    proc, fd = _cli_on_a_terminal("run", "impedance", "--out", str(out))
+    _read_until(fd, "%", timeout=60)  # the progress bar: the loop is running
+    proc.send_signal(signal.SIGTERM)
+    err = _finish(proc, fd, timeout=30)
+    assert proc.returncode == 143, err
+    assert "interrupted after" in err
+    metrics = json.loads((out / "impedance" / "metrics.json").read_text())
+    assert metrics["complete"] is False and 0 < metrics["ticks"] < 31_000
+
+
+def test_stale_partial_folders_of_dead_processes_are_removed(tmp_path):
+    out = tmp_path / "runs"
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True).stdout.strip()  # fmt: skip
+    stale = out / f".ik.partial-{dead}"
+    stale.mkdir(parents=True)
+    (stale / "trace.npz").write_bytes(b"x" * 1000)
+    mine = out / f".ik.partial-{os.getppid()}"  # a live process's folder is left alone
+    mine.mkdir()
+    assert main(["run", "ik", "--out", str(out), "--quiet"]) == 0
+    assert not stale.exists() and mine.exists()
+
+
+def _commit_many(folder: str, tag: int) -> None:
+    from kinodyn.rundir import RunFolder
+
+    for i in range(15):
+        with RunFolder(Path(folder) / "same") as f:
+            (f.path / "who.txt").write_text(f"{tag}-{i}")
+            f.commit()
+
+
+def test_concurrent_commits_to_one_name_are_serialised(tmp_path):
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    procs = [ctx.Process(target=_commit_many, args=(str(tmp_path), k)) for k in range(3)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(60)
+    assert [p.exitcode for p in procs] == [0, 0, 0]
+    assert (tmp_path / "same" / "who.txt").read_text().endswith("-14")
+    assert [p.name for p in tmp_path.iterdir()] == ["same"]
+
+
+def test_ik_with_no_reachable_goal_and_run_all_check_everything_first(tmp_path, capsys):
+    far = tmp_path / "far.csv"
+    far.write_text("3.0,0.0,0.0\n")
+    out = tmp_path / "runs"
+    assert main(["run", "ik", "--goals", str(far), "--out", str(out), "--quiet"]) == 0
+    assert "0 reachable, 1 not; rest distance n/a" in capsys.readouterr().out
+    status = main(["run", "all", "--goals", str(far), "--out", str(tmp_path / "all"), "--quiet"])
+    assert "none of the 1 goals is reachable" in _one_line_error(capsys, status)
+    assert not (tmp_path / "all").exists()  # found before the first run: nothing written
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("O.2,0,0.5\n0.4,0,0.5\n", ":1: expected numbers x,y,z, received 'O.2,0,0.5'"),
+        ('"0.5","0","0.4"\n', ":1: expected numbers x,y,z"),
+        ("0.5,0.0,0.4\n0.4,0.1\n", ":2: expected 3 numbers x,y,z, received 2"),
+        ("x,y,z\n", "expected N rows of x, y, z, received shape (0,)"),
+    ],
+)
+def test_a_goal_line_that_does_not_parse_is_never_dropped(tmp_path, text, message):
+    from kinodyn.goals import load_goals
+
+    path = tmp_path / "goals.csv"
+    path.write_text(text)
+    with pytest.raises(KinodynError) as err:
+        load_goals(path)
+    assert message in str(err.value)
+
+
+def test_a_byte_order_mark_and_a_header_are_fine(tmp_path):
+    from kinodyn.goals import load_goals
+
+    path = tmp_path / "goals.csv"
+    path.write_bytes("\ufeffx, y, z [m]\n0.5,0.0,0.4\n".encode())
+    assert load_goals(path) == [[0.5, 0.0, 0.4]]
+    path.write_bytes("\ufeff0.5,0.0,0.4\n".encode())
+    assert load_goals(path) == [[0.5, 0.0, 0.4]]
+
+
+def test_special_files_are_refused_without_blocking(tmp_path, capsys):
+    fifo = tmp_path / "config.toml"
+    os.mkfifo(fifo)
+    status = main(["run", "--config", str(fifo), "--quiet", "--out", str(tmp_path / "r")])
+    assert "is not a regular file" in _one_line_error(capsys, status)
+    status = main(["run", "ik", "--goals", "/dev/zero", "--quiet", "--out", str(tmp_path / "r")])
+    assert "is not a regular file" in _one_line_error(capsys, status)
+    bad = tmp_path / "latin1.toml"
+    bad.write_bytes(b'kind = "ik"\ndescription = "caf\xe9"\n')
+    status = main(["run", "--config", str(bad), "--quiet", "--out", str(tmp_path / "r")])
+    assert "is not UTF-8 text" in _one_line_error(capsys, status)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["impedance", "--set", "trajectory.segment_duration=1e9"], "GiB of arrays"),
+        (["impedance", "--set", "plant.time_step=0.5"], "plant.time_step: at most 0.01 s"),
+        (
+            [
+                "impedance",
+                "--set",
+                "plant.time_step=0.01",
+                "--set",
+                "trajectory.segment_duration=0.05",
+            ],
+            "at least 10 time steps",
+        ),
+        (["ik", "--set", "ik.restarts=1000000000"], "at most 100000"),
+        (
+            ["impedance-push", "--set", "push.stiffnesses=[]"],
+            "push.stiffnesses: expected at least one",
+        ),
+        (["impedance-push", "--set", "push.forces=[[0,0,0]]"], "must not be zero"),
+        (["impedance-push", "--set", "push.duration=1e9"], "GiB of arrays"),
+    ],
+)
+def test_absurd_sizes_are_refused_before_any_work(tmp_path, capsys, argv, message):
+    status = main(["run", *argv, "--out", str(tmp_path / "r"), "--quiet"])
+    assert message in _one_line_error(capsys, status)
+    assert not (tmp_path / "r").exists()
+
+
+def test_out_that_is_a_file_and_two_configs_with_one_name(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("not a folder")
+    status = main(["run", "ik", "--out", str(f), "--quiet"])
+    assert "is a file, not a folder" in _one_line_error(capsys, status)
+    for d in ("a", "b"):
+        (tmp_path / d).mkdir()
+        (tmp_path / d / "mine.toml").write_text('kind = "ik"\n')
+    argv = ["run", "--config", str(tmp_path / "a" / "mine.toml"), "--config"]
+    status = main([*argv, str(tmp_path / "b" / "mine.toml"), "--out", str(tmp_path / "r")])
+    assert "two experiments are named 'mine'" in _one_line_error(capsys, status)
+
+
+def test_readers_turn_malformed_folders_into_one_line_and_keep_figures(tmp_path, capsys):
+    out = tmp_path / "runs"
+    assert main(["run", "impedance", "--out", str(out), *SHORT]) == 0
+    run = out / "impedance"
+    figures = _snapshot(run / "figures")
+    data = (run / "trace.npz").read_bytes()
+    (run / "trace.npz").write_bytes(data[: len(data) // 2])  # truncated
+    status = main(["plot", str(run)])
+    assert "trace.npz is not a readable kinodyn trace" in _one_line_error(capsys, status)
+    assert _snapshot(run / "figures") == figures  # replotting is atomic
+    (run / "trace.npz").write_bytes(data)
+    (run / "metrics.json").write_text("{not json")
+    status = main(["report", str(out)])
+    assert "metrics.json: not readable JSON" in _one_line_error(capsys, status)
+    (run / "metrics.json").write_text('{"ee_error_rms_m": "big"}')
+    status = main(["report", str(out)])
+    assert "malformed" in _one_line_error(capsys, status)
+    (run / "config.json").write_text('{"kind": "nonsense"}')
+    status = main(["plot", str(run)])
+    assert "unknown experiment kind 'nonsense'" in _one_line_error(capsys, status)
+
+
+def test_metrics_are_strict_json(tmp_path, monkeypatch):
+    from kinodyn.rundir import dumps_json
+
+    text = dumps_json({"a": float("nan"), "b": [1.0, float("inf")], "c": np.float64(2.5)})
+    assert json.loads(text, parse_constant=lambda c: pytest.fail(c)) == {
+        "a": None,
+        "b": [1.0, None],
+        "c": 2.5,
+    }
+
+
+def test_library_arguments_raise_kinodyn_errors(robot):
+    from kinodyn.controllers import ImpedanceController, JointSpaceController
+    from kinodyn.plant import PyBulletPlant
+    from kinodyn.robot import RobotModel
+
+    with pytest.raises(KinodynError, match="expected a path"):
+        RobotModel(123)  # type: ignore[arg-type]
+    with pytest.raises(KinodynError, match="at least one joint"):
+        RobotModel(arm_joints=[])
+    with pytest.raises(KinodynError, match="expected a number"):
+        ImpedanceController(robot, stiffness="850")
+    with pytest.raises(KinodynError, match="expected a numeric array"):
+        JointSpaceController(robot, kp=["600"] * 7)
+    for bad in (True, 1 + 2j, "5"):
+        with pytest.raises(KinodynError):
+            robot.gravity(np.full(7, bad))
+    plant = PyBulletPlant()
+    with pytest.raises(KinodynError, match="width"):
+        plant.camera_image(0, 10)
+    plant.close()
+    with pytest.raises(KinodynError, match="the plant is closed"):
+        plant.step(np.zeros(7))
+    with pytest.raises(KinodynError, match="the plant is closed"):
+        plant.state()
+
+
+def test_gui_without_a_display_says_so(monkeypatch):
+    from kinodyn.plant import PyBulletPlant
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    with pytest.raises(KinodynError, match="needs a display and DISPLAY is not set"):
+        PyBulletPlant(mode="gui")

@@ -13,6 +13,7 @@ nav:
       - Resolved-rate control: experiments/resolved-rate.md
       - Impedance control: experiments/impedance.md
       - Compliance (push): experiments/impedance-push.md
+  - Your own components: own-components.md
   - Library API: api.md
   - Benchmarks: benchmarks.md
 exclude_docs: |

@@ -42,25 +42,24 @@ def bench_model(quick: bool = False) -> dict[str, Any]:
     robot = RobotModel()
     rng = np.random.default_rng(0)
     q = robot.random_configurations(rng, 1)[0]
-    fid = robot.frame_id()
     plant = PyBulletPlant()
     plant.reset(q)
     p, body = plant.client, plant.body
-    full = plant._full(q)
+    full = plant.full_joint_vector(q)
     zero = [0.0] * len(full)
     link = plant.link_index(robot.ee_frame)
     out: dict[str, Any] = {"calls": calls, "unit": "µs per call (median)"}
     import pinocchio as pin
 
     m, d = robot.model, robot.data
-    out["fk_jacobian"] = _median_us(lambda: robot._position_jacobian(q, fid), calls)
+    out["fk_jacobian"] = _median_us(lambda: robot.ee_position_jacobian(q), calls)
     out["gravity"] = _median_us(lambda: pin.computeGeneralizedGravity(m, d, q), calls)
     out["mass_matrix"] = _median_us(lambda: pin.crba(m, d, q), calls)
     tau = robot.gravity(q)
 
     def step() -> None:
-        s = plant.state()
-        plant._step(tau, s.dq)
+        plant.state()
+        plant.step(tau)
 
     out["plant_step"] = _median_us(step, calls)
     out["peer_pybullet"] = {
@@ -139,11 +138,11 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
     with PyBulletPlant() as plant:
         p, body = plant.client, plant.body
         link = plant.link_index(robot.ee_frame)
-        movable = len(plant._movable)
-        lo = list(plant._full(robot.limits.lower))
-        hi = list(plant._full(robot.limits.upper))
+        movable = plant.movable_joint_count
+        lo = list(plant.full_joint_vector(robot.limits.lower))
+        hi = list(plant.full_joint_vector(robot.limits.upper))
         ranges = [h - lo_ for h, lo_ in zip(hi, lo)]
-        rest = plant._full(robot.q_ready)
+        rest = plant.full_joint_vector(robot.q_ready)
         peers = {}
         for variant, limits in (("with_limits", True), ("without_limits", False)):
             kwargs = (
@@ -166,7 +165,7 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
                     **kwargs,
                 )
                 pb_times[i] = time.perf_counter() - t0
-                q = np.array(sol[:movable])[plant._arm_in_movable]
+                q = np.array(sol[:movable])[plant.arm_in_movable]
                 pb_err[i] = np.linalg.norm(robot.position(q) - targets[i])
                 pb_ok[i] = pb_err[i] <= eps and bool(robot.limits.contains(q))
             peers[variant] = {
@@ -260,7 +259,7 @@ def bench_control(quick: bool = False) -> dict[str, Any]:
             segment_duration=seconds / 2,
             hold=0.0,
         )
-        state = ArmState.measure(robot, 0.0, robot.q_ready, np.zeros(7))
+        state = ArmState.measure(robot, 0.0, robot.q_ready, np.zeros(robot.nq))
         ref = plan.at(len(plan) // 2)
         controller_us = _median_us(functools.partial(ctrl.torque, state, ref), 10_000)
         run_closed_loop(plant, ctrl, plan)  # warm-up

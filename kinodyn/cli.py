@@ -46,7 +46,16 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("list", help="list the experiments")
     run = sub.add_parser("run", help="run experiments and store traces, metrics and figures")
     run.add_argument("names", nargs="*", metavar="NAME", help="experiment names, or 'all'")
-    run.add_argument("--out", default="runs", help="folder of run folders (default: runs)")
+    run.add_argument(
+        "--out",
+        default=None,
+        help="folder of run folders (default: runs, or runs-ROBOT with --robot ROBOT)",
+    )
+    run.add_argument(
+        "--robot",
+        metavar="NAME|FILE",
+        help="run on another arm: a shipped preset (ur5, xarm7; see `kinodyn list`) or a preset file",
+    )
     run.add_argument(
         "--config",
         action="append",
@@ -124,17 +133,31 @@ def _interrupted_status() -> int:
 
 def _list(args: argparse.Namespace) -> int:
     from .config import EXPERIMENTS_DIR, experiment_names, load_config
+    from .controllers import CONTROLLERS
+    from .experiments import KINDS
+    from .robots import load_preset, preset_names
 
+    print("experiments (kinodyn run NAME):")
     for name in experiment_names():
         cfg = load_config(EXPERIMENTS_DIR / f"{name}.toml")
-        print(f"{name:<26} {cfg.description}")
+        print(f"  {name:<26} {cfg.description}")
+    print("experiment kinds (kind = ...):")
+    for name in KINDS.names():
+        print(f"  {name:<26} {KINDS.get(name).description}")
+    print("controllers ([controller] type = ...):")
+    for name in CONTROLLERS.names():
+        spec = CONTROLLERS.get(name)
+        print(f"  {name:<26} follows the {spec.reference} reference; {spec.description}")
+    print("robots (kinodyn run ... --robot NAME):")
+    for name in preset_names():
+        print(f"  {name:<26} {load_preset(name).description}")
     return 0
 
 
 def _run(args: argparse.Namespace) -> int:
     from .config import experiment_names, find_experiment, load_config
     from .errors import ConfigError
-    from .experiments import RunOptions
+    from .experiments import KINDS, RunOptions
 
     names = list(args.names)
     if not names and not args.config:
@@ -145,8 +168,31 @@ def _run(args: argparse.Namespace) -> int:
     elif "all" in names:
         raise ConfigError("'all' cannot be combined with other experiment names")
     # Load and check every config before running anything: a typo fails fast, nothing is written.
-    configs = [load_config(find_experiment(n), args.overrides) for n in names]
-    configs += [load_config(Path(c), args.overrides) for c in args.config]
+    notices: list[str] = []
+    paths = [find_experiment(n) for n in names] + [Path(c) for c in args.config]
+    several = len(paths) > 1  # then a --set applies to the experiments that read its key
+    configs, skipped = [], {}
+    for path in paths:
+        missed: list[str] = []
+        configs.append(
+            load_config(
+                path,
+                args.overrides,
+                robot=args.robot,
+                notices=notices,
+                skip_foreign=several,
+                skipped=missed,
+            )
+        )
+        for item in missed:
+            skipped.setdefault(item, []).append(configs[-1].name)
+    for item, where in skipped.items():
+        if len(where) == len(paths):
+            raise ConfigError(f"--set {item}: none of the experiments reads this key")
+        notices.append(f"--set {item} does not apply to {', '.join(where)}")
+    if not args.quiet:
+        for line in dict.fromkeys(notices):
+            print(f"note: {line}", file=sys.stderr)
     seen: dict[str, str] = {}
     for cfg in configs:
         if cfg.name in seen:
@@ -163,10 +209,17 @@ def _run(args: argparse.Namespace) -> int:
     from .experiments import check_experiment
     from .rundir import check_output_dir
 
+    if args.out is None:
+        args.out = "runs" if args.robot is None else f"runs-{Path(str(args.robot)).stem}"
     if Path(args.out).exists() and not Path(args.out).is_dir():
         raise ConfigError(f"--out {args.out!r} is a file, not a folder")
     for cfg in configs:  # robot, goals, reachability, size: all before the first run
-        check_experiment(cfg, opts)
+        try:
+            check_experiment(cfg, opts)
+        except KinodynError as exc:
+            if str(exc).startswith(f"{cfg.name}:"):
+                raise
+            raise ConfigError(f"{cfg.name}: {exc}") from None
     out = check_output_dir(args.out)
     start = time.perf_counter()
     stopped: list[RunStoppedError] = []
@@ -177,7 +230,8 @@ def _run(args: argparse.Namespace) -> int:
             print(f"kinodyn: {outcome}; going on with the others", file=sys.stderr)
             stopped.append(outcome)
             continue
-        print(f"{cfg.name:<26} {_headline(outcome)}  ({seconds:.1f} s) -> {out / cfg.name}")
+        headline = KINDS.get(cfg.kind).headline(outcome)
+        print(f"{cfg.name:<26} {headline}  ({seconds:.1f} s) -> {out / cfg.name}")
     if run_all and not args.no_report:
         from .report import write_report
 
@@ -339,31 +393,6 @@ def _suppress_value_error() -> Any:
     import contextlib
 
     return contextlib.suppress(ValueError)
-
-
-def _fmt(value: Any, spec: str, scale: float = 1.0) -> str:
-    """A number for a headline, or "n/a" when the run did not produce it."""
-    return "n/a" if value is None else format(scale * value, spec)
-
-
-def _headline(m: dict[str, Any]) -> str:
-    if "plain" in m:
-        p, n = m["plain"], m["nullspace"]
-        return (
-            f"{len(p['reachable_goals'])} reachable, {len(p['unreachable_goals'])} not; "
-            f"rest distance {_fmt(p['mean_rest_distance_reachable_rad'], '.2f')} -> "
-            f"{_fmt(n['mean_rest_distance_reachable_rad'], '.2f')} rad with nullspace"
-        )
-    if "cases" in m:
-        return (
-            "impedance deflection within "
-            f"{_fmt(m['max_relative_error_impedance'], '.2f', 100)} % of F/P"
-        )
-    flag = "" if m.get("complete") else "  INCOMPLETE"
-    return (
-        f"RMS hand error {1e3 * m.get('ee_error_rms_m', float('nan')):.2f} mm, "
-        f"goals reached {m.get('goals_reached', 0)}/{m.get('goals_total', 0)}{flag}"
-    )
 
 
 def _plot(args: argparse.Namespace) -> int:

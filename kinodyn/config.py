@@ -12,6 +12,7 @@ import json
 import sys
 import types
 import typing
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -32,12 +33,21 @@ Vector3 = tuple[float, float, float]
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """Which robot: a URDF (empty: the Panda of example-robot-data; a relative path is relative
-    to the config file), the end-effector frame, and the arm joints (empty: the Panda's 7)."""
+    """Which robot.
+
+    Attributes:
+        urdf: URDF path (relative to the config file; ``package://NAME/...`` in
+            example-robot-data); empty: the default robot (the Panda of example-robot-data).
+        ee_frame: the end-effector frame; empty: the default robot's if the URDF has it.
+        arm_joints: the arm joints, base to tip; empty: the movable joints from the root to
+            the end-effector frame.
+        ready: the ready posture [rad] (start of every run, IK start); empty: the robot's.
+    """
 
     urdf: str = ""
-    ee_frame: str = "panda_hand_tcp"
+    ee_frame: str = ""
     arm_joints: tuple[str, ...] = ()
+    ready: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -102,99 +112,6 @@ class TrajectoryConfig:
 
 
 @dataclass(frozen=True)
-class JointSpaceConfig:
-    """Gains of :class:`~kinodyn.controllers.JointSpaceController`."""
-
-    kp: tuple[float, ...] = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)
-    kd: tuple[float, ...] = (15.0, 40.0, 10.0, 30.0, 5.0, 5.0, 1.0)
-    feedforward: bool = False
-
-
-@dataclass(frozen=True)
-class ResolvedRateConfig:
-    """Gains of :class:`~kinodyn.controllers.ResolvedRateController`."""
-
-    p_gain: float = 30.0
-    d_gain: float = 4.0
-    damping: float = 1e-4
-    gravity_compensation: bool = True
-    nullspace_gain: float = 0.0
-    rest_posture: tuple[float, ...] = ()  # θ̄ [rad]; empty = the ready pose
-
-
-@dataclass(frozen=True)
-class ImpedanceConfig:
-    """Gains of :class:`~kinodyn.controllers.ImpedanceController` (diagonal, per axis or scalar)."""
-
-    stiffness: float = 850.0
-    damping: float = 10.0
-    gravity_compensation: bool = True
-    nullspace_stiffness: float = 0.0
-    nullspace_damping: float = 0.0
-    rest_posture: tuple[float, ...] = ()  # θ̄ [rad]; empty = the ready pose
-
-
-CONTROLLER_CONFIGS: dict[str, type] = {
-    "joint-space": JointSpaceConfig,
-    "resolved-rate": ResolvedRateConfig,
-    "impedance": ImpedanceConfig,
-}
-
-
-@dataclass(frozen=True)
-class ControllerConfig:
-    """Which controller (``type``) and its gains (the keys of that controller's table)."""
-
-    type: Literal["joint-space", "resolved-rate", "impedance"] = "impedance"
-    gains: Any = None  # one of CONTROLLER_CONFIGS, filled by the loader
-
-    def build(self, robot: Any) -> Any:
-        from .controllers import CONTROLLERS
-
-        return CONTROLLERS[self.type](robot, **controller_kwargs(self.gains, robot))
-
-    def rest_posture(self, robot: Any) -> Any:
-        """θ̄ [rad] of the controller's posture term (the ready pose when not configured)."""
-        return _rest(self.gains, robot)
-
-
-def _rest(gains: Any, robot: Any) -> Any:
-    import numpy as np
-
-    rest = getattr(gains, "rest_posture", ())
-    return np.array(rest, dtype=float) if rest else robot.q_ready
-
-
-def controller_kwargs(gains: Any, robot: Any) -> dict[str, Any]:
-    """Constructor arguments of a controller from its gains config (θ̄ resolved)."""
-    kwargs = dataclasses.asdict(gains)
-    if "rest_posture" in kwargs:
-        kwargs["rest_posture"] = _rest(gains, robot)
-    return kwargs
-
-
-@dataclass(frozen=True)
-class PushConfig:
-    """The compliance experiment: hold a set point, push the hand, release.
-
-    Attributes:
-        stiffnesses: impedance stiffnesses P to test [N/m].
-        forces: push forces on the hand, world axes [N].
-        settle: time before the push [s].
-        duration: push duration [s].
-        release: time after the push [s].
-        average: window at the end of the push over which the deflection is averaged [s].
-    """
-
-    stiffnesses: tuple[float, ...] = (500.0, 850.0, 1500.0)
-    forces: tuple[Vector3, ...] = ((0.0, 0.0, -10.0), (15.0, 0.0, 0.0))
-    settle: float = 0.5
-    duration: float = 6.0
-    release: float = 1.0
-    average: float = 1.0
-
-
-@dataclass(frozen=True)
 class VideoConfig:
     """Video of a tracking run from the plant's camera (``enabled`` or ``--video``)."""
 
@@ -205,43 +122,127 @@ class VideoConfig:
 
 
 @dataclass(frozen=True)
+class ControllerConfig:
+    """Which controller (``type``: a registered name or ``"package.module:Name"``) and its
+    gains (an instance of that controller's ``Gains`` dataclass, read from the rest of the
+    ``[controller]`` table)."""
+
+    type: str = "impedance"
+    gains: Any = None
+
+    @property
+    def spec(self) -> Any:
+        """The :class:`~kinodyn.controllers.base.ControllerSpec` of ``type``."""
+        from .controllers import CONTROLLERS
+
+        return CONTROLLERS.get(self.type)
+
+    @property
+    def reference(self) -> str:
+        """``"joint"`` or ``"cartesian"``: the plan the controller follows."""
+        return str(self.spec.reference)
+
+    def build(self, robot: Any) -> Any:
+        """The controller for ``robot``.
+
+        Raises:
+            ConfigError: the gains do not fit the robot (e.g. 7 gains for a 6-joint arm).
+        """
+        try:
+            return self.spec.build(robot, self.gains)
+        except InvalidInputError as exc:
+            if isinstance(exc, ConfigError):
+                raise
+            raise ConfigError(f"controller.{exc}") from None
+
+    def rest_posture(self, robot: Any) -> Any:
+        """θ̄ [rad] of the controller's posture term (the ready pose when not configured)."""
+        import numpy as np
+
+        rest = getattr(self.gains, "rest_posture", ())
+        return np.array(rest, dtype=float) if rest else robot.q_ready
+
+
+#: The tables any experiment kind may read, with their types. A kind names the ones it reads
+#: (:attr:`~kinodyn.experiments.base.ExperimentKind.tables`) and may add its own.
+COMMON_TABLES: dict[str, type] = {
+    "robot": RobotConfig,
+    "goals": GoalsConfig,
+    "ik": IKConfig,
+    "plant": PlantConfig,
+    "trajectory": TrajectoryConfig,
+    "controller": ControllerConfig,
+    "video": VideoConfig,
+}
+#: Top-level keys of every experiment.
+TOP_LEVEL = ("name", "kind", "description", "seed")
+
+
+@dataclass(frozen=True)
 class ExperimentConfig:
-    """One experiment, as in ``experiments/<name>.toml``."""
+    """One experiment, as in ``experiments/<name>.toml``: a name, its kind, and the tables that
+    kind reads (``cfg.plant``, ``cfg.controller``, ...; see ``cfg.tables``).
+
+    Attributes:
+        name: the run folder's name (a plain folder name).
+        kind: the experiment kind (``kinodyn list`` shows them).
+        description: one line.
+        seed: the seed of every random choice in the run.
+        tables: table name -> its typed config (only the tables the kind reads).
+        overrides: the ``--set`` items and robot preset applied on top of the file.
+        source: the file it was loaded from (set by the loader).
+    """
 
     name: str
-    kind: Literal["ik", "tracking", "push"]
+    kind: str
     description: str = ""
     seed: int = 0
-    robot: RobotConfig = field(default_factory=RobotConfig)
-    goals: GoalsConfig = field(default_factory=GoalsConfig)
-    ik: IKConfig = field(default_factory=IKConfig)
-    plant: PlantConfig = field(default_factory=PlantConfig)
-    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
-    controller: ControllerConfig = field(default_factory=ControllerConfig)
-    push: PushConfig = field(default_factory=PushConfig)
-    video: VideoConfig = field(default_factory=VideoConfig)
-    source: str = ""  # the file it was loaded from (set by the loader)
+    tables: Mapping[str, Any] = field(default_factory=dict)
+    overrides: tuple[str, ...] = ()
+    source: str = ""
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__") or name == "tables":
+            raise AttributeError(name)
+        tables = self.__dict__.get("tables", {})
+        if name in tables:
+            return tables[name]
+        raise AttributeError(
+            f"an experiment of kind {self.__dict__.get('kind')!r} has no table {name!r}; "
+            f"its tables: {', '.join(sorted(tables)) or '(none)'}"
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved config as plain data (paths made absolute), as stored in run folders."""
-        d = dataclasses.asdict(self)
-        if self.robot.urdf:
-            d["robot"]["urdf"] = str(self.resolve(self.robot.urdf).resolve())
-        d["controller"] = {
-            "type": self.controller.type,
-            **dataclasses.asdict(self.controller.gains),
-        }
+        d: dict[str, Any] = {k: getattr(self, k) for k in TOP_LEVEL}
+        for name, value in self.tables.items():
+            if isinstance(value, ControllerConfig):
+                d[name] = {"type": value.type, **dataclasses.asdict(value.gains)}
+            else:
+                d[name] = dataclasses.asdict(value)
+        if "robot" in self.tables and self.robot.urdf:
+            d["robot"]["urdf"] = str(self.robot_urdf())
+        d["overrides"] = list(self.overrides)
+        d["source"] = self.source
         return d
+
+    def robot_urdf(self) -> Any:
+        """The URDF path (absolute, or ``package://...``), ``None`` for the default robot."""
+        if "robot" not in self.tables or not self.robot.urdf:
+            return None
+        urdf = self.robot.urdf
+        return urdf if urdf.startswith("package://") else self.resolve(urdf).resolve()
 
     def build_robot(self) -> Any:
         """The :class:`~kinodyn.robot.RobotModel` this experiment runs on."""
-        from .robot import PANDA_ARM_JOINTS, RobotModel
+        from .robot import RobotModel
 
-        r = self.robot
+        r = self.robot if "robot" in self.tables else RobotConfig()
         return RobotModel(
-            self.resolve(r.urdf) if r.urdf else None,
-            ee_frame=r.ee_frame,
-            arm_joints=r.arm_joints or PANDA_ARM_JOINTS,
+            self.robot_urdf(),
+            ee_frame=r.ee_frame or None,
+            arm_joints=r.arm_joints or None,
+            ready=r.ready or None,
         )
 
     def resolve(self, relative: str) -> Path:
@@ -251,77 +252,49 @@ class ExperimentConfig:
 
 
 # ---------------------------------------------------------------------- strict loading
+def positive(key: str, value: float) -> None:
+    """Raise :class:`ConfigError` unless ``value`` > 0."""
+    if not value > 0:
+        raise ConfigError(f"{key}: must be > 0, received {value}")
+
+
+def non_negative(key: str, value: float) -> None:
+    """Raise :class:`ConfigError` unless ``value`` >= 0."""
+    if not value >= 0:
+        raise ConfigError(f"{key}: must be >= 0, received {value}")
+
+
 def _check_values(cfg: ExperimentConfig) -> None:
-    """Value ranges the types cannot say."""
-
-    def positive(key: str, value: float) -> None:
-        if not value > 0:
-            raise ConfigError(f"{key}: must be > 0, received {value}")
-
-    def non_negative(key: str, value: float) -> None:
-        if not value >= 0:
-            raise ConfigError(f"{key}: must be >= 0, received {value}")
-
+    """Value ranges the types cannot say, for the common tables the experiment has."""
     from .rundir import check_run_name
 
     check_run_name(cfg.name, "name")  # it names the run folder: never a path
-    positive("plant.time_step", cfg.plant.time_step)
-    non_negative("plant.joint_damping", cfg.plant.joint_damping)
-    positive("trajectory.segment_duration", cfg.trajectory.segment_duration)
-    non_negative("trajectory.hold", cfg.trajectory.hold)
-    positive("ik.epsilon", cfg.ik.epsilon)
-    dt = cfg.plant.time_step
-    if dt > 0.01:
-        raise ConfigError(f"plant.time_step: at most 0.01 s for a torque loop, received {dt} s")
-    if cfg.kind == "tracking" and dt * 10 > cfg.trajectory.segment_duration:
-        raise ConfigError(
-            f"trajectory.segment_duration: at least 10 time steps ({10 * dt:g} s), "
-            f"received {cfg.trajectory.segment_duration} s"
-        )
-    try:  # the IK options' own checks (λ range, α in (0, 1], ...), before anything runs
-        cfg.ik.options(cfg.seed, nullspace=True)
-    except InvalidInputError as exc:
-        raise ConfigError(f"ik.{exc}") from None
-    for key in ("settle", "duration", "release", "average"):
-        positive(f"push.{key}", getattr(cfg.push, key))
-    if cfg.push.average > cfg.push.duration:
-        raise ConfigError("push.average: must not exceed push.duration")
-    if not cfg.push.stiffnesses:
-        raise ConfigError("push.stiffnesses: expected at least one stiffness [N/m], received []")
-    if not cfg.push.forces:
-        raise ConfigError("push.forces: expected at least one force [N], received []")
-    for k in cfg.push.stiffnesses:
-        positive("push.stiffnesses", k)
-    for f in cfg.push.forces:
-        if not any(f):
-            raise ConfigError("push.forces: a push force must not be zero, received [0, 0, 0]")
-    for key, low, high in (("fps", 1, 240), ("width", 16, 3840), ("height", 16, 2160)):
-        value = getattr(cfg.video, key)
-        if not low <= value <= high:
-            raise ConfigError(f"video.{key}: expected {low} to {high}, received {value}")
-    g = cfg.controller.gains
-    for name in (
-        "p_gain",
-        "d_gain",
-        "stiffness",
-        "damping",
-        "nullspace_gain",
-        "nullspace_stiffness",
-        "nullspace_damping",
-    ):
-        if hasattr(g, name):
-            non_negative(f"controller.{name}", getattr(g, name))
-    rest = getattr(g, "rest_posture", ())
-    if rest and len(rest) != 7:
-        raise ConfigError(f"controller.rest_posture: expected 7 angles [rad], received {len(rest)}")
-    if isinstance(g, JointSpaceConfig):
-        for name in ("kp", "kd"):
-            if len(getattr(g, name)) != 7:
-                raise ConfigError(
-                    f"controller.{name}: expected 7 gains, received {len(getattr(g, name))}"
-                )
-            for v in getattr(g, name):
-                non_negative(f"controller.{name}", v)
+    t = cfg.tables
+    if "plant" in t:
+        dt = cfg.plant.time_step
+        positive("plant.time_step", dt)
+        if dt > 0.01:
+            raise ConfigError(f"plant.time_step: at most 0.01 s for a torque loop, received {dt} s")
+        non_negative("plant.joint_damping", cfg.plant.joint_damping)
+    if "trajectory" in t:
+        positive("trajectory.segment_duration", cfg.trajectory.segment_duration)
+        non_negative("trajectory.hold", cfg.trajectory.hold)
+        if "plant" in t and cfg.plant.time_step * 10 > cfg.trajectory.segment_duration:
+            raise ConfigError(
+                f"trajectory.segment_duration: at least 10 time steps "
+                f"({10 * cfg.plant.time_step:g} s), received {cfg.trajectory.segment_duration} s"
+            )
+    if "ik" in t:
+        positive("ik.epsilon", cfg.ik.epsilon)
+        try:  # the IK options' own checks (λ range, α in (0, 1], ...), before anything runs
+            cfg.ik.options(cfg.seed, nullspace=True)
+        except InvalidInputError as exc:
+            raise ConfigError(f"ik.{exc}") from None
+    if "video" in t:
+        for key, low, high in (("fps", 1, 240), ("width", 16, 3840), ("height", 16, 2160)):
+            value = getattr(cfg.video, key)
+            if not low <= value <= high:
+                raise ConfigError(f"video.{key}: expected {low} to {high}, received {value}")
 
 
 def _type_name(tp: Any) -> str:
@@ -386,7 +359,7 @@ def _build(cls: Any, data: Any, prefix: str = "") -> Any:
     if not isinstance(data, dict):
         raise ConfigError(f"{where}: expected a table, received {data!r}"[:300])
     hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.name not in ("source", "gains")}
+    fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
     if unknown:
         raise ConfigError(
@@ -408,26 +381,131 @@ def _build(cls: Any, data: Any, prefix: str = "") -> Any:
     return cls(**kwargs)
 
 
-def config_from_dict(data: dict[str, Any], source: str = "") -> ExperimentConfig:
-    """Build and check an :class:`ExperimentConfig` from a parsed TOML table."""
+def _controller(table: Any) -> ControllerConfig:
+    """The ``[controller]`` table: ``type`` picks the controller, the rest are its gains."""
+    from .controllers import CONTROLLERS
+
+    if not isinstance(table, dict):
+        raise ConfigError(f"controller: expected a table, received {table!r}"[:300])
+    table = dict(table)
+    ctype = table.pop("type", "impedance")
+    if not isinstance(ctype, str):
+        raise ConfigError(f"controller.type: expected a name, received {ctype!r}")
+    try:
+        spec = CONTROLLERS.get(ctype)
+    except ConfigError as exc:
+        raise ConfigError(f"controller.type: {exc}") from None
+    try:
+        gains = _build(spec.gains, table, "controller")
+    except InvalidInputError as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f"controller.{exc}") from None
+    return ControllerConfig(ctype, gains)
+
+
+def kind_tables(kind: str) -> dict[str, type]:
+    """The tables an experiment of ``kind`` reads, with their types.
+
+    Raises:
+        ConfigError: unknown kind (the message lists the known ones).
+    """
+    from .experiments.base import KINDS
+
+    try:
+        return dict(KINDS.get(kind).tables)
+    except ConfigError as exc:
+        raise ConfigError(f"kind: {exc}") from None
+
+
+def config_from_dict(
+    data: dict[str, Any], source: str = "", overrides: typing.Sequence[str] = ()
+) -> ExperimentConfig:
+    """Build and check an :class:`ExperimentConfig` from a parsed TOML table: the kind's
+    tables only (a table or key the kind does not read is an error naming the valid ones)."""
     data = json.loads(json.dumps(data))  # deep copy, plain types
-    ctrl = data.pop("controller", {})
-    if not isinstance(ctrl, dict):
-        raise ConfigError(f"controller: expected a table, received {ctrl!r}")
-    ctype = ctrl.pop("type", "impedance")
-    if ctype not in CONTROLLER_CONFIGS:
+    for key in ("name", "kind"):
+        if key not in data:
+            raise ConfigError(f"config: missing required key {key!r}")
+    kind = data["kind"]
+    if not isinstance(kind, str):
+        raise ConfigError(f"kind: expected a name, received {kind!r}")
+    tables = kind_tables(kind)
+    unknown = sorted(set(data) - set(TOP_LEVEL) - set(tables))
+    if unknown:
         raise ConfigError(
-            f"controller.type: expected one of {sorted(CONTROLLER_CONFIGS)}, received {ctype!r}"
+            f"unknown key{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))} "
+            f"for an experiment of kind {kind!r}; valid keys: "
+            f"{', '.join(sorted([*TOP_LEVEL, *tables]))}"
         )
-    gains = _build(CONTROLLER_CONFIGS[ctype], ctrl, "controller")
-    cfg = _build(ExperimentConfig, data)
-    cfg = dataclasses.replace(cfg, controller=ControllerConfig(ctype, gains), source=source)
+    top = {k: data[k] for k in TOP_LEVEL if k in data}
+    top_types: dict[str, Any] = {"name": str, "description": str, "seed": int}
+    for key, tp in top_types.items():
+        if key in top:
+            top[key] = _coerce(key, top[key], tp)
+    built: dict[str, Any] = {}
+    for name, tp in tables.items():
+        value = data.get(name, {})
+        built[name] = _controller(value) if tp is ControllerConfig else _build(tp, value, name)
+    cfg = ExperimentConfig(**top, tables=built, overrides=tuple(overrides), source=source)
     _check_values(cfg)
+    from .experiments.base import KINDS
+
+    KINDS.get(kind).check_config(cfg)
     return cfg
 
 
-def load_config(path: str | Path, overrides: typing.Sequence[str] = ()) -> ExperimentConfig:
-    """Read an experiment TOML and apply ``key=value`` overrides (values in TOML syntax).
+def override_applies(data: dict[str, Any], item: str) -> bool:
+    """Whether ``--set item`` names a key an experiment with parsed TOML ``data`` reads (its
+    kind has the table, and the table — or the chosen controller's gains — has the key).
+    ``kinodyn run all --set trajectory.hold=0`` applies such an item to the experiments that
+    read it and leaves the others alone."""
+    key = item.split("=", 1)[0].strip()
+    parts = key.split(".")
+    if len(parts) == 1:
+        return parts[0] in TOP_LEVEL
+    try:
+        tables = kind_tables(str(data.get("kind")))
+    except ConfigError:
+        return True  # the kind error itself will be reported
+    if parts[0] not in tables:
+        return False
+    tp = tables[parts[0]]
+    if tp is ControllerConfig:
+        if parts[1] == "type":
+            return True
+        from .controllers import CONTROLLERS
+
+        ctype = data.get("controller", {}).get("type", "impedance")
+        try:
+            tp = CONTROLLERS.get(ctype).gains
+        except ConfigError:
+            return True
+    if dataclasses.is_dataclass(tp):
+        return parts[1] in {f.name for f in dataclasses.fields(tp)}
+    return True
+
+
+def load_config(
+    path: str | Path,
+    overrides: typing.Sequence[str] = (),
+    *,
+    robot: str | Path | None = None,
+    notices: list[str] | None = None,
+    skip_foreign: bool = False,
+    skipped: list[str] | None = None,
+) -> ExperimentConfig:
+    """Read an experiment TOML, apply a robot preset and ``key=value`` overrides (values in
+    TOML syntax).
+
+    Args:
+        path: the experiment file.
+        overrides: ``--set`` items, applied last.
+        robot: a robot preset name or file (:mod:`kinodyn.robots`), applied before overrides.
+        notices: if given, receives a line for every override that replaces a value the file
+            sets explicitly.
+        skip_foreign: leave out overrides of keys this experiment does not read (see
+            :func:`override_applies`) instead of refusing them; they go to ``skipped``.
 
     Raises:
         ConfigError: unreadable file, bad TOML, unknown key or bad value.
@@ -452,13 +530,30 @@ def load_config(path: str | Path, overrides: typing.Sequence[str] = ()) -> Exper
                 'rename the file or set name = "..." in it'
             )
         data["name"] = path.stem
+    applied: list[str] = []
+    if robot is not None:
+        from .robots import load_preset
+
+        preset = load_preset(robot)
+        if isinstance(data.get("kind"), str):
+            preset.apply(data, path.stem, tuple(kind_tables(data["kind"])))
+        applied.append(f"robot={preset.name}")
     for item in overrides:
-        apply_override(data, item)
-    return config_from_dict(data, str(path.resolve()))
+        if skip_foreign and "=" in item and not override_applies(data, item):
+            if skipped is not None:
+                skipped.append(item)
+            continue
+        replaced = apply_override(data, item)
+        if replaced is not None and notices is not None:
+            notices.append(f"{data.get('name', path.stem)}: --set {item} replaces {replaced}")
+        applied.append(item)
+    return config_from_dict(data, str(path.resolve()), applied)
 
 
-def apply_override(data: dict[str, Any], item: str) -> None:
-    """Apply one ``a.b.c=value`` to a nested dict; the value is parsed as TOML, else a string."""
+def apply_override(data: dict[str, Any], item: str) -> str | None:
+    """Apply one ``a.b.c=value`` to a nested dict; the value is parsed as TOML, else a string.
+
+    Returns ``"key = old value"`` when the key already had a value (else ``None``)."""
     if "=" not in item:
         raise ConfigError(
             f"--set {item!r}: expected key=value, for example plant.joint_damping=0.2"
@@ -478,7 +573,12 @@ def apply_override(data: dict[str, Any], item: str) -> None:
         if not isinstance(child, dict):
             raise ConfigError(f"--set {item!r}: {part!r} is a value, not a table")
         node = child
+    old = node.get(parts[-1], _MISSING)
     node[parts[-1]] = value
+    return None if old is _MISSING else f"{key} = {json.dumps(old)}"
+
+
+_MISSING = object()
 
 
 def experiment_names(folder: Path = EXPERIMENTS_DIR) -> list[str]:

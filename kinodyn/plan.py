@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .controllers.base import Reference
+from .errors import InvalidInputError
 from .robot import RobotModel
 from .trajectory import GoalSequence
 
@@ -25,6 +26,8 @@ class Plan:
         t: tick times [s], (N,).
         q, dq, ddq: joint references [rad, rad/s, rad/s²], (N, n).
         p, dp: end-effector references p_WE [m] and ṗ_WE [m/s], (N, 3).
+        ddp: end-effector acceleration p̈_WE [m/s²], (N, 3), for Cartesian plans (NaN for a
+            joint plan, whose hand path is FK of q_d; ``None`` for a hold).
         switch_times: start time of each goal's segment [s], (k,).
         goals: the goal positions [m], (k, 3).
         space: ``"joint"`` or ``"cartesian"``: which part defines the hand path.
@@ -39,13 +42,15 @@ class Plan:
     switch_times: np.ndarray
     goals: np.ndarray
     space: str
+    ddp: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.t)
 
     def at(self, i: int) -> Reference:
         """The reference at tick ``i``."""
-        return Reference(self.q[i], self.dq[i], self.ddq[i], self.p[i], self.dp[i])
+        ddp = None if self.ddp is None else self.ddp[i]
+        return Reference(self.q[i], self.dq[i], self.ddq[i], self.p[i], self.dp[i], ddp)
 
     @classmethod
     def build(
@@ -66,6 +71,8 @@ class Plan:
         ṗ_d = J(q_d) q̇_d). ``space="cartesian"``: the hand moves on straight lines from its
         start position through ``p_goals``.
         """
+        if space not in ("joint", "cartesian"):
+            raise InvalidInputError(f"space: expected 'joint' or 'cartesian', received {space!r}")
         joint = GoalSequence(q_start, q_goals, segment_duration, hold)
         n_ticks = int(round(joint.duration / time_step))
         t = np.arange(n_ticks) * time_step
@@ -73,14 +80,15 @@ class Plan:
         if space == "joint":
             p = np.empty((n_ticks, 3))
             dp = np.empty((n_ticks, 3))
-            fid = robot.frame_id()
+            ddp = np.full((n_ticks, 3), np.nan)  # not planned: the hand follows FK of q_d
             for i in range(n_ticks):
-                p[i], J = robot._position_jacobian(q[i], fid)
+                p[i], J = robot.ee_position_jacobian(q[i])
                 dp[i] = J @ dq[i]
         else:
             cart = GoalSequence(robot.position(q_start), p_goals, segment_duration, hold)
-            p, dp, _ = cart.sample(t)
-        return cls(t, q, dq, ddq, p, dp, joint.switch_times, np.asarray(p_goals, float), space)
+            p, dp, ddp = cart.sample(t)
+        goals = np.asarray(p_goals, float)
+        return cls(t, q, dq, ddq, p, dp, joint.switch_times, goals, space, ddp)
 
     @classmethod
     def hold_position(

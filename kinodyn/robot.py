@@ -20,14 +20,14 @@ import pinocchio as pin
 
 from ._validation import check_array, check_scalar
 from .errors import BackendError, FrameNotFoundError, InvalidInputError, URDFNotFoundError
+from .robots import PANDA_ARM_JOINTS, PANDA_EE_FRAME, PANDA_READY_Q
 
-#: The Panda's arm joints, base to flange.
-PANDA_ARM_JOINTS: tuple[str, ...] = tuple(f"panda_joint{i}" for i in range(1, 8))
-#: The Panda's "ready" posture [rad] (franka_ros / the SRDF's default state).
-PANDA_READY_Q = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
-#: Default end-effector frame: the tool centre point between the fingertips.
-DEFAULT_EE_FRAME = "panda_hand_tcp"
-_PANDA_URDF_REL = Path("example-robot-data/robots/panda_description/urdf/panda.urdf")
+#: Default end-effector frame (the default robot's).
+DEFAULT_EE_FRAME = PANDA_EE_FRAME
+_ROBOTS_REL = Path("example-robot-data/robots")
+_PANDA_URDF_REL = _ROBOTS_REL / "panda_description/urdf/panda.urdf"
+
+__all__ = ["PANDA_ARM_JOINTS", "PANDA_READY_Q", "JointLimits", "RobotModel", "resolve_urdf"]
 
 
 def find_share_dir() -> Path:
@@ -68,6 +68,16 @@ def resolve_urdf(urdf_path: str | Path | None) -> Path:
     if urdf_path is None:
         return panda_urdf_path()
     import os
+
+    if isinstance(urdf_path, str) and urdf_path.startswith("package://"):
+        rest = urdf_path[len("package://") :]
+        path = find_share_dir() / _ROBOTS_REL / rest
+        if not path.is_file():
+            raise URDFNotFoundError(
+                f"{urdf_path!r}: no {rest} in example-robot-data's robots folder "
+                f"({find_share_dir() / _ROBOTS_REL})"
+            )
+        return path.resolve()
 
     if not isinstance(urdf_path, (str, os.PathLike)):
         raise InvalidInputError(
@@ -112,14 +122,31 @@ class JointLimits:
         return bool(inside.all()) if q.ndim == 1 else np.asarray(inside.all(axis=-1))
 
 
+def _chain_joints(model: pin.Model, frame: str) -> tuple[str, ...]:
+    """Names of the movable joints from the root to ``frame``, base to tip."""
+    jid = model.frames[model.getFrameId(frame)].parentJoint
+    chain = []
+    while jid > 0:
+        if model.joints[jid].nv > 0:
+            chain.append(model.names[jid])
+        jid = model.parents[jid]
+    return tuple(reversed(chain))
+
+
 class RobotModel:
     """A fixed-base arm built from a URDF with Pinocchio; joints not in the arm are locked.
 
     Args:
-        urdf_path: URDF file; ``None`` for the Panda of example-robot-data.
-        ee_frame: default frame for end-effector queries (``panda_hand_tcp``).
-        arm_joints: names of the actuated joints, base to tip (the Panda's 7 by default).
+        urdf_path: URDF file (``package://NAME/...`` resolves in example-robot-data); ``None``
+            for the default robot (the Panda of example-robot-data).
+        ee_frame: default frame for end-effector queries. ``None``: the default robot's
+            (``panda_hand_tcp``) when the URDF has it, else the URDF's last frame.
+        arm_joints: names of the actuated joints, base to tip. ``None``: every movable joint
+            on the chain from the root to ``ee_frame`` (other joints, such as fingers, are
+            locked).
         locked_positions: positions of the other joints [rad or m], 0 where not given.
+        ready: the ready posture [rad], (nq,). ``None``: the Panda's for the Panda's joints,
+            else mid-range of the limits.
 
     Raises:
         URDFNotFoundError: the URDF does not exist.
@@ -136,21 +163,30 @@ class RobotModel:
         self,
         urdf_path: str | Path | None = None,
         *,
-        ee_frame: str = DEFAULT_EE_FRAME,
-        arm_joints: Sequence[str] = PANDA_ARM_JOINTS,
+        ee_frame: str | None = None,
+        arm_joints: Sequence[str] | None = None,
         locked_positions: Mapping[str, float] | None = None,
+        ready: object | None = None,
     ) -> None:
         self.urdf_path = resolve_urdf(urdf_path)
+        try:
+            full = pin.buildModelFromUrdf(str(self.urdf_path))
+        except Exception as exc:  # Pinocchio raises plain RuntimeError / ValueError
+            raise BackendError(f"Pinocchio could not parse {self.urdf_path}: {exc}") from exc
+        if ee_frame is None:
+            ee_frame = (
+                DEFAULT_EE_FRAME if full.existFrame(DEFAULT_EE_FRAME) else full.frames[-1].name
+            )
+        if not isinstance(ee_frame, str) or not full.existFrame(ee_frame):
+            raise FrameNotFoundError(str(ee_frame), [f.name for f in full.frames])
+        if arm_joints is None:
+            arm_joints = _chain_joints(full, ee_frame)
         if isinstance(arm_joints, str) or not all(isinstance(j, str) for j in arm_joints):
             raise InvalidInputError(
                 f"arm_joints: expected a list of joint names, received {arm_joints!r}"[:200]
             )
         if len(arm_joints) == 0:
             raise InvalidInputError("arm_joints: expected at least one joint name, received []")
-        try:
-            full = pin.buildModelFromUrdf(str(self.urdf_path))
-        except Exception as exc:  # Pinocchio raises plain RuntimeError / ValueError
-            raise BackendError(f"Pinocchio could not parse {self.urdf_path}: {exc}") from exc
         names = list(full.names)[1:]
         missing = [j for j in arm_joints if j not in names]
         if missing:
@@ -184,7 +220,16 @@ class RobotModel:
                 f"{list(self.model.names)[1:]}"
             )
         if self.model.nq != self.model.nv:
-            raise InvalidInputError("only revolute and prismatic arm joints are supported")
+            odd = [
+                self.model.names[j]
+                for j in range(1, self.model.njoints)
+                if self.model.joints[j].nq != self.model.joints[j].nv
+            ]
+            raise InvalidInputError(
+                f"{self.urdf_path.name}: joints {odd} are continuous (angle stored as cos/sin, "
+                "nq != nv); kinodyn supports revolute and prismatic joints with limits: give "
+                'them <limit lower=... upper=...> and type="revolute" in a copy of the URDF'
+            )
         self.data = self.model.createData()
         self.joint_names: tuple[str, ...] = tuple(arm_joints)
         self.nq: int = self.model.nq
@@ -198,6 +243,14 @@ class RobotModel:
         self.ee_frame = ee_frame
         self._ee_id = self.frame_id(ee_frame)
         self._zero = np.zeros(self.nq)
+        if ready is None:
+            ready = (
+                PANDA_READY_Q
+                if self.joint_names == PANDA_ARM_JOINTS
+                else 0.5 * (self.limits.lower + self.limits.upper)
+            )
+        self._ready = check_array("ready", ready, (self.nq,))
+        self._ready.setflags(write=False)
 
     # ------------------------------------------------------------------ frames and postures
     @cached_property
@@ -222,10 +275,9 @@ class RobotModel:
 
     @property
     def q_ready(self) -> np.ndarray:
-        """The ready posture [rad], shape (nq,): the Panda's, or mid-range for other arms."""
-        if self.joint_names == PANDA_ARM_JOINTS:
-            return PANDA_READY_Q.copy()
-        return 0.5 * (self.limits.lower + self.limits.upper)
+        """The ready posture [rad], shape (nq,) (a copy): as given, the Panda's for the Panda,
+        or mid-range of the limits."""
+        return self._ready.copy()
 
     def check_q(self, q: object, name: str = "q") -> np.ndarray:
         """Validate a joint vector: finite, shape (nq,). Returns a float64 copy."""
@@ -270,6 +322,13 @@ class RobotModel:
         """(p_WF, J_WF_W[:3]) from one kinematics pass, shapes (3,) and (3, nq)."""
         q = self.check_q(q)
         return self._position_jacobian(q, self.frame_id(frame))
+
+    def ee_position_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(p_WE [m], J_WE_W[:3] [m/rad]) of the end-effector frame, shapes (3,) and (3, nq).
+
+        The closed loop's per-tick call: ``q`` is trusted (float64, shape (nq,)), not checked.
+        """
+        return self._position_jacobian(q, self._ee_id)
 
     def _position_jacobian(self, q: np.ndarray, fid: int) -> tuple[np.ndarray, np.ndarray]:
         """Unchecked fast path for controllers and IK (``q`` already validated)."""

@@ -17,7 +17,7 @@ import numpy as np
 from .controllers.base import ArmState, Controller
 from .errors import SimulationError
 from .plan import Plan
-from .plant import PyBulletPlant
+from .plants.base import Plant
 from .progress import Progress
 from .trace import Trace
 
@@ -34,7 +34,7 @@ class RunInterrupted(Exception):
 
 
 def run_closed_loop(
-    plant: PyBulletPlant,
+    plant: Plant,
     controller: Controller,
     plan: Plan,
     *,
@@ -43,15 +43,16 @@ def run_closed_loop(
     meta: dict[str, Any] | None = None,
     progress: bool = False,
     label: str = "run",
-    on_tick: Callable[[int, PyBulletPlant], None] | None = None,
+    on_tick: Callable[[int, Plant], None] | None = None,
 ) -> Trace:
     """Run ``controller`` on ``plant`` along ``plan`` and record every tick.
 
     Args:
-        plant: the simulated arm; reset to ``q0`` (the plan's first q_d when ``None``), at rest.
+        plant: the simulated arm (any :class:`~kinodyn.plants.Plant`); reset to ``q0`` (the
+            plan's first q_d when ``None``), at rest.
         controller: any object with ``torque(state, reference)``.
         plan: the references, one per tick; the plant's time step must match its grid.
-        external_force: optional schedule of a force on the hand.
+        external_force: optional schedule of a force on the end-effector frame.
         meta: metadata stored with the trace.
         progress: show a progress bar (only on a terminal).
         on_tick: called after each step with (tick index, plant), e.g. to grab video frames.
@@ -95,12 +96,7 @@ def run_closed_loop(
                     plant.set_external_force(f)
                     if f is not None:
                         fext[i] = f
-                plant._step(tau, s.dq)
-                cmd[i], mot[i], app[i] = (
-                    plant.last_tau_cmd,
-                    plant.last_tau_motor,
-                    plant.last_tau_applied,
-                )
+                cmd[i], mot[i], app[i] = plant.step(tau)
                 done = i + 1
                 if on_tick is not None:
                     on_tick(i, plant)

@@ -54,7 +54,7 @@ def ik_out(tmp_path_factory):
         (["run", "impedance", "--set", "controller.stiffnes=800"], "unknown key 'stiffnes'"),
         (
             ["run", "impedance", "--set", "controller.type='pid'"],
-            "controller.type: expected one of",
+            "controller.type: unknown controller 'pid'; known: joint-space, resolved-rate",
         ),
         (["plot", "/tmp"], "is not a run folder"),
     ],

@@ -21,7 +21,9 @@ from kinodyn.goals import load_goals
 def test_every_shipped_experiment_loads(name):
     cfg = load_config(EXPERIMENTS_DIR / f"{name}.toml")
     assert cfg.name == name and cfg.description
-    assert cfg.to_dict()["controller"]["type"] == cfg.controller.type
+    assert set(cfg.to_dict()) >= set(cfg.tables)  # config.json records every table it read
+    if "controller" in cfg.tables:
+        assert cfg.to_dict()["controller"]["type"] == cfg.controller.type
 
 
 def test_experiment_names_are_in_run_order():
@@ -36,7 +38,10 @@ def test_experiment_names_are_in_run_order():
             "plant: unknown key 'dt'; valid keys: gravity, joint_damping, time_step",
         ),
         ({"kind": "tracking", "seeed": 1}, "unknown key 'seeed'"),
-        ({"kind": "simulate"}, "kind: expected 'ik' | 'tracking' | 'push'"),
+        (
+            {"kind": "simulate"},
+            "kind: unknown experiment kind 'simulate'; known: ik, tracking, push",
+        ),
         ({"kind": "tracking", "seed": 1.5}, "seed: expected int"),
         ({"kind": "tracking", "ik": {"restarts": True}}, "ik.restarts: expected int"),
         (
@@ -53,8 +58,21 @@ def test_experiment_names_are_in_run_order():
             "goals.positions[0]: expected list of 3 float",
         ),
         (
-            {"kind": "tracking", "controller": {"type": "joint-space", "kp": [1.0] * 6}},
-            "expected 7 gains",
+            {"kind": "tracking", "controller": {"type": "joint-space", "kp": [-1.0] * 6}},
+            "controller.kp: gains must be >= 0",
+        ),
+        (
+            {"kind": "ik", "controller": {"stiffness": 5.0}},
+            "unknown key 'controller' for an experiment of kind 'ik'",
+        ),
+        (
+            {"kind": "ik", "push": {"duration": 99.0}},
+            "unknown key 'push' for an experiment of kind 'ik'",
+        ),
+        ({"kind": "tracking", "push": {}}, "valid keys: controller, description, goals, ik, kind"),
+        (
+            {"kind": "push", "controller": {"type": "resolved-rate", "p_gain": 60.0}},
+            "needs type = 'impedance', received 'resolved-rate'",
         ),
         (
             {"kind": "tracking", "controller": {"type": "impedance", "kp": [1.0] * 7}},
@@ -65,8 +83,12 @@ def test_experiment_names_are_in_run_order():
             "push.average: must not exceed",
         ),
         (
-            {"kind": "tracking", "controller": {"rest_posture": [0.0] * 3}},
-            "rest_posture: expected 7 angles",
+            {"kind": "tracking", "controller": {"type": "no.such.module:Thing"}},
+            "cannot import module 'no.such.module'",
+        ),
+        (
+            {"kind": "tracking", "controller": {"type": "json:dumps"}},
+            "expected a class with a 'Gains' dataclass attribute",
         ),
     ],
 )

@@ -12,9 +12,9 @@ from kinodyn.controllers import (
     Reference,
     ResolvedRateController,
 )
-from kinodyn.controllers.joint_space import DEFAULT_KD, FRANKA_KD
 from kinodyn.errors import InvalidInputError
 from kinodyn.linalg import damped_pinv, nullspace_projector
+from kinodyn.robots import FRANKA_KD, PANDA_KD
 
 
 def _state(robot, q, dq):
@@ -106,8 +106,8 @@ def test_joint_space_law_and_feedforward(robot, rng):
 
 
 def test_default_joint_damping_is_inside_the_discrete_stability_margin(robot, rng):
-    """dt·λ_max(M⁻¹Kd) at 1 kHz: < 1 everywhere for DEFAULT_KD, beyond the bound of 2 for
-    Franka's own Kd near θ2 = 0 (the claims made in joint_space.py and the docs)."""
+    """dt·λ_max(M⁻¹Kd) at 1 kHz: < 1 everywhere for the Panda's shipped Kd, beyond the bound of
+    2 for Franka's own Kd near θ2 = 0 (the claims made in kinodyn/robots.py and the docs)."""
 
     def worst(kd, configurations):
         Kd = np.diag(kd)
@@ -116,7 +116,7 @@ def test_default_joint_damping_is_inside_the_discrete_stability_margin(robot, rn
             for q in configurations
         )
 
-    assert worst(DEFAULT_KD, robot.random_configurations(rng, 1500)) < 1.0
+    assert worst(PANDA_KD, robot.random_configurations(rng, 1500)) < 1.0
     shoulder_aligned = robot.q_ready.copy()
     shoulder_aligned[1] = 0.0  # θ2 = 0: joints 1 and 3 collinear
     assert worst(FRANKA_KD, [shoulder_aligned]) > 2.0

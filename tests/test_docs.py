@@ -15,6 +15,9 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 BLOCK = re.compile(r"^```(\w+)\n(.*?)^```", re.S | re.M)
+#: A code block right after ``<!-- file: NAME -->`` is the content of file NAME (written into
+#: the example's folder before the other blocks run), not code to execute.
+FILE_BLOCK = re.compile(r"^<!-- file: ([\w.-]+) -->\n```\w+\n(.*?)^```", re.S | re.M)
 SHORT = [  # short settings so that CLI examples run in seconds
     "--quiet",
     "--set",
@@ -34,7 +37,16 @@ SKIP = ("pip ", "python -m pytest", "mkdocs ", "python3 -m venv", ". .venv")
 
 
 def _blocks(page: Path, lang: str) -> list[str]:
-    return [body for kind, body in BLOCK.findall(page.read_text()) if kind == lang]
+    text = FILE_BLOCK.sub("", page.read_text())
+    return [body for kind, body in BLOCK.findall(text) if kind == lang]
+
+
+def _write_files(page: Path, folder: Path, monkeypatch) -> None:
+    """The page's file blocks, written into ``folder``, which goes on ``sys.path`` (as the
+    current folder is for a user who runs ``python`` or ``kinodyn`` there)."""
+    for name, body in FILE_BLOCK.findall(page.read_text()):
+        (folder / name).write_text(body)
+    monkeypatch.syspath_prepend(str(folder))
 
 
 def _ids(pages: list[Path]) -> list[str]:
@@ -47,9 +59,24 @@ def test_python_examples_run(page, tmp_path, monkeypatch):
     if not blocks:
         pytest.skip("no Python examples")
     monkeypatch.chdir(tmp_path)
+    _write_files(page, tmp_path, monkeypatch)
     module = types.ModuleType("kinodyn_docs_example")  # a real module: dataclasses need one
     monkeypatch.setitem(sys.modules, module.__name__, module)
     for code in blocks:
+        exec(compile(code, str(page), "exec"), module.__dict__)  # noqa: S102
+
+
+def test_own_components_page_blocks_run_each_on_its_own(tmp_path, monkeypatch):
+    """Each Python block of the extension page runs in a fresh namespace: a reader can paste
+    any one of them into a clean shell (after writing the page's files)."""
+    page = ROOT / "docs" / "own-components.md"
+    monkeypatch.chdir(tmp_path)
+    _write_files(page, tmp_path, monkeypatch)
+    blocks = _blocks(page, "python")
+    assert blocks and FILE_BLOCK.findall(page.read_text())
+    for i, code in enumerate(blocks):
+        module = types.ModuleType(f"kinodyn_docs_block{i}")
+        monkeypatch.setitem(sys.modules, module.__name__, module)
         exec(compile(code, str(page), "exec"), module.__dict__)  # noqa: S102
 
 
@@ -66,6 +93,32 @@ def _commands(page: Path) -> list[list[str]]:
     return cmds
 
 
+def _short_for(args: list[str]) -> list[str]:
+    """SHORT, keeping only the --set items the named experiments read (a single experiment
+    refuses keys it does not read)."""
+    from kinodyn.config import find_experiment, override_applies
+
+    names, configs, rest = [], [], iter(args[1:])
+    for a in rest:
+        if a == "--config":
+            configs.append(next(rest))
+        elif a in ("--out", "--set", "--goals", "--jobs", "--robot"):
+            next(rest, None)  # its value
+        elif not a.startswith("-"):
+            names.append(a)
+    if names == ["all"]:
+        return SHORT
+    import tomllib
+
+    datas = [tomllib.loads(find_experiment(n).read_text()) for n in names]
+    datas += [tomllib.loads(Path(c).read_text()) for c in configs]
+    out = ["--quiet"]
+    for flag, item in zip(SHORT[1::2], SHORT[2::2]):
+        if any(override_applies(d, item) for d in datas):
+            out += [flag, item]
+    return out
+
+
 @pytest.mark.parametrize("page", PAGES, ids=_ids(PAGES))
 def test_cli_examples_run(page, tmp_path, monkeypatch, capsys):
     """``kinodyn`` lines run in-process (the console script is ``kinodyn.cli:main``, tested as a
@@ -78,11 +131,12 @@ def test_cli_examples_run(page, tmp_path, monkeypatch, capsys):
     (tmp_path / "experiments").symlink_to(ROOT / "experiments")
     (tmp_path / "my_goals.csv").write_text("x,y,z\n0.5,0.0,0.4\n")
     monkeypatch.chdir(tmp_path)
+    _write_files(page, tmp_path, monkeypatch)
     for cmd in cmds:
         if cmd[0] == "kinodyn":
             args = cmd[1:]
             if args[0] == "run":
-                args += SHORT
+                args += _short_for(args)
             if args[0] == "bench":
                 args += ["--quick"]
             code = main(args)

@@ -200,17 +200,20 @@ def _md_rows(text: str, header_start: str) -> list[list[str]]:
     return rows
 
 
-def test_report_numbers_are_the_runs_metrics(runs, ik_run, rr_runs, impedance_runs):
-    from kinodyn.report import TRACKING, write_report
+def test_report_numbers_are_the_runs_metrics(runs, ik_run, rr_runs, impedance_runs, joint_space_ff):
+    from kinodyn.report import collect_runs, write_report
 
     _run("joint-space", runs)
     _run("impedance-push", runs)
     md, page = write_report(runs)
     text = md.read_text()
     summary = _md_rows(text, "| experiment |")
-
-    assert [r[0] for r in summary] == list(TRACKING)
-    assert "resolved-rate-no-gravity" in TRACKING and "impedance-push" not in TRACKING
+    tracking = [x.name for x in collect_runs(runs) if x.kind == "tracking"]
+    shipped = ["joint-space", "resolved-rate", "resolved-rate-nullspace"]
+    shipped += ["resolved-rate-no-gravity", "impedance", "impedance-no-damping"]
+    assert tracking[:6] == shipped  # the shipped experiments first, in run order
+    assert "joint-space-ff" in tracking  # and every other run folder too
+    assert [r[0] for r in summary] == tracking
     for row in summary:
         m = json.loads((runs / row[0] / "metrics.json").read_text())
         assert float(row[1]) == pytest.approx(1e3 * m["ee_error_rms_m"], abs=6e-4)

@@ -1,25 +1,35 @@
-"""Controllers, one per module, and the registry that builds them by name."""
+"""Controllers, one per module, and the registry that finds them by name.
+
+``CONTROLLERS.get("impedance")`` (or ``"package.module:Name"``) gives a
+:class:`~kinodyn.controllers.base.ControllerSpec`: the gains schema, the reference the
+controller follows and how to build it. See ``docs/own-controller.md``.
+"""
 
 from __future__ import annotations
 
-from .base import ArmState, Controller, Reference
-from .impedance import ImpedanceController
-from .joint_space import JointSpaceController
-from .resolved_rate import ResolvedRateController
-
-#: Controller classes by the name used in experiment configs.
-CONTROLLERS: dict[str, type] = {
-    "joint-space": JointSpaceController,
-    "resolved-rate": ResolvedRateController,
-    "impedance": ImpedanceController,
-}
+from .base import (
+    CONTROLLERS,
+    ArmState,
+    Controller,
+    ControllerSpec,
+    Reference,
+    register_controller,
+)
+from .impedance import ImpedanceController, ImpedanceGains
+from .joint_space import JointSpaceController, JointSpaceGains
+from .resolved_rate import ResolvedRateController, ResolvedRateGains
 
 __all__ = [
     "CONTROLLERS",
     "ArmState",
     "Controller",
+    "ControllerSpec",
     "ImpedanceController",
+    "ImpedanceGains",
     "JointSpaceController",
+    "JointSpaceGains",
     "Reference",
     "ResolvedRateController",
+    "ResolvedRateGains",
+    "register_controller",
 ]

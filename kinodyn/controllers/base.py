@@ -1,16 +1,37 @@
-"""What every controller reads: the measured arm state and the reference at one tick.
+"""What every controller reads and declares: the measured arm state, the reference at one tick,
+and the spec by which a controller is found by name in a config.
 
 Controllers are small pure objects: ``torque(state, reference) -> τ [N·m]``. They hold a
 :class:`~kinodyn.robot.RobotModel` (for G(q), M(q), Jacobians) but never a simulator handle.
+
+A controller **declares** (as class attributes):
+
+- ``Gains``: a frozen dataclass of its gains, fields with units in the docstring, validated in
+  ``__post_init__``. It is the controller's config schema: the ``[controller]`` table of an
+  experiment is read into it strictly (a misspelt key is an error naming the valid keys).
+- ``reference``: ``"joint"`` (it follows q_d, q̇_d, q̈_d) or ``"cartesian"`` (it follows
+  p_d, ṗ_d): which plan a tracking experiment builds for it.
+- optionally ``from_gains(robot, gains)`` (a classmethod); otherwise ``cls(robot, gains)``
+  builds it.
+
+A class that declares these can be named in a TOML as ``type = "package.module:Name"`` or
+registered with :func:`register_controller`, and is then treated exactly like a built-in.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple, Protocol
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Literal, NamedTuple, Protocol
 
 import numpy as np
 
+from ..errors import ConfigError
+from ..registry import Registry
 from ..robot import RobotModel
+
+ReferenceSpace = Literal["joint", "cartesian"]
 
 
 class ArmState(NamedTuple):
@@ -35,7 +56,7 @@ class ArmState(NamedTuple):
     @classmethod
     def measure(cls, robot: RobotModel, t: float, q: np.ndarray, dq: np.ndarray) -> ArmState:
         """Build the state from joint measurements (q, q̇ assumed validated, float64)."""
-        p, J = robot._position_jacobian(q, robot._ee_id)
+        p, J = robot.ee_position_jacobian(q)
         return cls(t, q, dq, p, J @ dq, J)
 
 
@@ -48,6 +69,7 @@ class Reference(NamedTuple):
         ddq: desired joint accelerations [rad/s²], (n,).
         p: desired end-effector position p_WE [m], (3,).
         dp: desired end-effector velocity [m/s], (3,).
+        ddp: desired end-effector acceleration [m/s²], (3,) (``None`` where not planned).
     """
 
     q: np.ndarray
@@ -55,13 +77,92 @@ class Reference(NamedTuple):
     ddq: np.ndarray
     p: np.ndarray
     dp: np.ndarray
+    ddp: np.ndarray | None = None
 
 
 class Controller(Protocol):
     """The one interface the runner calls."""
 
-    robot: RobotModel
+    @property
+    def robot(self) -> RobotModel:
+        """The model the controller computes with."""
+        ...
 
     def torque(self, state: ArmState, reference: Reference) -> np.ndarray:
         """Joint torques to command [N·m], shape (n,)."""
         ...
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A controller as the registry knows it.
+
+    Attributes:
+        name: the name configs use (``"impedance"``, or ``"package.module:Name"``).
+        gains: the frozen gains dataclass (the ``[controller]`` table's schema).
+        reference: ``"joint"`` or ``"cartesian"``: the plan a tracking run builds for it.
+        factory: ``(robot, gains) -> controller``.
+        description: one line for ``kinodyn list``.
+    """
+
+    name: str
+    gains: type
+    reference: ReferenceSpace
+    factory: Callable[[RobotModel, Any], Controller]
+    description: str = ""
+
+    def build(self, robot: RobotModel, gains: Any = None) -> Controller:
+        """The controller for ``robot`` with ``gains`` (the defaults when ``None``)."""
+        return self.factory(robot, self.gains() if gains is None else gains)
+
+
+def controller_spec(name: str, obj: Any) -> ControllerSpec:
+    """Turn what a name points at (a :class:`ControllerSpec`, or a controller class declaring
+    ``Gains`` and ``reference``) into a spec, checking the declaration.
+
+    Raises:
+        ConfigError: ``obj`` does not declare what a controller must.
+    """
+    if isinstance(obj, ControllerSpec):
+        return obj
+    where = f"controller {name!r}"
+    gains = getattr(obj, "Gains", None)
+    if not (isinstance(gains, type) and dataclasses.is_dataclass(gains)):
+        raise ConfigError(
+            f"{where}: expected a class with a 'Gains' dataclass attribute (its config schema), "
+            f"received {obj!r}"[:300]
+        )
+    if not gains.__dataclass_params__.frozen:  # type: ignore[attr-defined]
+        raise ConfigError(f"{where}: its Gains dataclass must be frozen (@dataclass(frozen=True))")
+    reference = getattr(obj, "reference", None)
+    if reference not in ("joint", "cartesian"):
+        raise ConfigError(
+            f"{where}: 'reference' must be 'joint' or 'cartesian' (the plan it follows), "
+            f"received {reference!r}"
+        )
+    if not callable(getattr(obj, "torque", None)):
+        raise ConfigError(f"{where}: has no torque(state, reference) method")
+    factory = getattr(obj, "from_gains", None) or obj
+    doc = (obj.__doc__ or "").strip().splitlines()
+    return ControllerSpec(name, gains, reference, factory, doc[0] if doc else "")
+
+
+def _builtins(registry: Registry[ControllerSpec]) -> None:
+    from .impedance import ImpedanceController
+    from .joint_space import JointSpaceController
+    from .resolved_rate import ResolvedRateController
+
+    for cls in (JointSpaceController, ResolvedRateController, ImpedanceController):
+        registry.register(cls.name, cls)
+
+
+#: The controllers by name. Built-ins, anything passed to :func:`register_controller`,
+#: ``"package.module:Name"`` and the ``kinodyn.controllers`` entry-point group.
+CONTROLLERS: Registry[ControllerSpec] = Registry(
+    "controller", "kinodyn.controllers", controller_spec, _builtins
+)
+
+
+def register_controller(name: str, cls: Any, *, replace: bool = False) -> ControllerSpec:
+    """Make ``cls`` available as ``type = "<name>"`` in experiment configs."""
+    return CONTROLLERS.register(name, cls, replace=replace)

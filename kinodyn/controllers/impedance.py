@@ -1,4 +1,4 @@
-"""Cartesian impedance control with gravity compensation (the seed's question 4).
+"""Cartesian impedance control with gravity compensation (the reference study's question 4).
 
     τ = Jᵀ(P(p_d − p) + D(ṗ_d − ṗ)) + G(θ) + (I − Jᵀ J^{T†})(K_n(θ̄ − θ) − D_n θ̇)
 
@@ -8,30 +8,68 @@ an optional posture torque projected so that (to first order) it exerts no force
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import asdict, dataclass
+from typing import Any, ClassVar
 
 import numpy as np
-import pinocchio as pin
 
 from .._validation import check_array, check_gain, check_scalar
-from ..linalg import damped_pinv
 from ..robot import RobotModel
 from .base import ArmState, Reference
+from .terms import gravity_torque, posture_torque, projected_posture_torque
+
+#: A gain as a config gives it: a scalar, a diagonal (3 values) or a full 3×3 matrix.
+Gain3 = float | tuple[float, ...] | tuple[tuple[float, ...], ...]
 
 
-@dataclass
-class ImpedanceController:
-    """Args:
-    robot: the model.
-    stiffness: P [N/m]: scalar, (3,) diagonal or (3, 3) symmetric PSD (seed: 850).
-    damping: D [N·s/m]: scalar, (3,) or (3, 3) symmetric PSD (seed: 10).
-    gravity_compensation: add G(θ).
-    nullspace_stiffness: K_n [N·m/rad] of the posture torque (0: off).
-    nullspace_damping: D_n [N·m·s/rad] of the posture torque.
-    rest_posture: θ̄ [rad]; the ready pose when ``None``.
-    pinv_damping: λ [m²] of the pseudo-inverse in the projector.
+@dataclass(frozen=True)
+class ImpedanceGains:
+    """Gains of :class:`ImpedanceController` (the ``[controller]`` table of ``type = "impedance"``).
+
+    Attributes:
+        stiffness: P [N/m]: scalar, 3 diagonal values or a 3×3 symmetric PSD matrix.
+        damping: D [N·s/m]: scalar, 3 values or 3×3.
+        gravity_compensation: add G(θ).
+        nullspace_stiffness: K_n [N·m/rad] of the projected posture torque (0: off).
+        nullspace_damping: D_n [N·m·s/rad] of the posture torque.
+        rest_posture: θ̄ [rad], one per joint; empty: the robot's ready pose.
+        pinv_damping: λ [m²] of the pseudo-inverse in the projector.
     """
+
+    stiffness: Gain3 = 850.0
+    damping: Gain3 = 10.0
+    gravity_compensation: bool = True
+    nullspace_stiffness: float = 0.0
+    nullspace_damping: float = 0.0
+    rest_posture: tuple[float, ...] = ()
+    pinv_damping: float = 1e-4
+
+    def __post_init__(self) -> None:
+        check_gain("stiffness", self.stiffness, 3, unit="N/m")
+        check_gain("damping", self.damping, 3, unit="N·s/m")
+        check_scalar("nullspace_stiffness", self.nullspace_stiffness, low=0.0, unit="N·m/rad")
+        check_scalar("nullspace_damping", self.nullspace_damping, low=0.0, unit="N·m·s/rad")
+        check_scalar("pinv_damping", self.pinv_damping, low=0.0, unit="m^2")
+
+
+@dataclass(frozen=True, eq=False)
+class ImpedanceController:
+    """Cartesian impedance P, D on the hand position, G(θ) and a projected posture torque.
+
+    Args:
+        robot: the model.
+        stiffness: P [N/m]: scalar, (3,) diagonal or (3, 3) symmetric PSD (the study: 850).
+        damping: D [N·s/m]: scalar, (3,) or (3, 3) symmetric PSD (the study: 10).
+        gravity_compensation: add G(θ).
+        nullspace_stiffness: K_n [N·m/rad] of the posture torque (0: off).
+        nullspace_damping: D_n [N·m·s/rad] of the posture torque.
+        rest_posture: θ̄ [rad]; the ready pose when ``None``.
+        pinv_damping: λ [m²] of the pseudo-inverse in the projector.
+    """
+
+    name: ClassVar[str] = "impedance"
+    reference: ClassVar[str] = "cartesian"
+    Gains: ClassVar[type] = ImpedanceGains
 
     robot: RobotModel
     stiffness: Any = 850.0
@@ -43,16 +81,21 @@ class ImpedanceController:
     pinv_damping: float = 1e-4
 
     def __post_init__(self) -> None:
-        self.stiffness = check_gain("stiffness", self.stiffness, 3, unit="N/m")
-        self.damping = check_gain("damping", self.damping, 3, unit="N·s/m")
-        self.nullspace_stiffness = check_scalar(
-            "nullspace_stiffness", self.nullspace_stiffness, low=0.0
-        )
-        self.nullspace_damping = check_scalar("nullspace_damping", self.nullspace_damping, low=0.0)
-        self.pinv_damping = check_scalar("pinv_damping", self.pinv_damping, low=0.0, unit="m^2")
+        set_ = object.__setattr__
+        set_(self, "stiffness", check_gain("stiffness", self.stiffness, 3, unit="N/m"))
+        set_(self, "damping", check_gain("damping", self.damping, 3, unit="N·s/m"))
+        for name, unit in (("nullspace_stiffness", "N·m/rad"), ("nullspace_damping", "N·m·s/rad")):
+            set_(self, name, check_scalar(name, getattr(self, name), low=0.0, unit=unit))
+        set_(self, "pinv_damping", check_scalar("pinv_damping", self.pinv_damping, low=0.0))
         rest = self.robot.q_ready if self.rest_posture is None else self.rest_posture
-        self.rest_posture = check_array("rest_posture", rest, (self.robot.nq,))
-        self._rest: np.ndarray = self.rest_posture  # validated, never None from here on
+        set_(self, "rest_posture", check_array("rest_posture", rest, (self.robot.nq,)))
+        set_(self, "_data", self.robot.model.createData())  # its own workspace
+
+    @classmethod
+    def from_gains(cls, robot: RobotModel, gains: ImpedanceGains) -> ImpedanceController:
+        kwargs = asdict(gains)
+        kwargs["rest_posture"] = kwargs["rest_posture"] or None
+        return cls(robot, **kwargs)
 
     def force(self, state: ArmState, reference: Reference) -> np.ndarray:
         """The commanded hand force F_E_W = P(p_d − p) + D(ṗ_d − ṗ) [N], world axes, (3,)."""
@@ -64,12 +107,14 @@ class ImpedanceController:
         J = state.J_WE
         tau = J.T @ self.force(state, reference)
         if self.gravity_compensation:
-            tau = tau + pin.computeGeneralizedGravity(self.robot.model, self.robot.data, state.q)
+            tau = tau + gravity_torque(self.robot.model, self._data, state.q)  # type: ignore[attr-defined]
         if self.nullspace_stiffness > 0.0 or self.nullspace_damping > 0.0:
-            tau0 = (
-                self.nullspace_stiffness * (self._rest - state.q)
-                - self.nullspace_damping * state.dq
+            tau0 = posture_torque(
+                state.q,
+                state.dq,
+                self.rest_posture,  # type: ignore[arg-type]
+                self.nullspace_stiffness,
+                self.nullspace_damping,
             )
-            J_pinv = damped_pinv(J, self.pinv_damping)  # (n, 3); J^{T†} = J†ᵀ
-            tau = tau + tau0 - J.T @ (J_pinv.T @ tau0)
+            tau = tau + projected_posture_torque(J, tau0, self.pinv_damping)
         return tau

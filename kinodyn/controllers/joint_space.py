@@ -2,11 +2,16 @@
 
 τ = Kp(θ_d − θ) + Kd(θ̇_d − θ̇) + G(θ)                         (default)
 τ = Kp(θ_d − θ) + Kd(θ̇_d − θ̇) + M(θ)θ̈_d + C(θ, θ̇)θ̇ + G(θ)     (feedforward=True)
+
+Gains are a scalar (every joint) or one value per joint. The defaults are generic; the robot
+presets (:mod:`kinodyn.robots`) and the shipped experiment files give each arm its own, with
+the stability margin dt·λ_max(M(q)⁻¹Kd) < 2 of a 1 kHz torque loop in mind.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 import pinocchio as pin
@@ -15,50 +20,83 @@ from .._validation import check_array
 from ..errors import InvalidInputError
 from ..robot import RobotModel
 from .base import ArmState, Reference
+from .terms import gravity_torque
 
-#: Default gains. Kp is Franka's joint-impedance stiffness (franka_ros
-#: ``joint_impedance_example``): stiff on the heavy shoulder and elbow, soft on the light wrist.
-#: Kd is *not* Franka's (``FRANKA_KD``): the real robot's motors add rotor inertia
-#: that the URDF lacks, and on the URDF alone a torque loop at 1 kHz is stable only while
-#: dt·λ_max(M(q)⁻¹Kd) < 2. Near θ2 = 0 joints 1 and 3 are collinear and the mode q1 − q3 has
-#: ~0.04 kg·m² of inertia, so Franka's Kd gives dt·λ_max = 2.7 (ready pose with θ2 = 0) and the shoulder chatters into
-#: saturation. These Kd keep dt·λ_max ≈ 0.9 at worst over random configurations while damping
-#: the heavy joints; ``tests/test_controllers.py`` checks both margins (< 1 here, > 2 for Franka's).
-FRANKA_KD = (50.0, 50.0, 50.0, 20.0, 20.0, 20.0, 10.0)
-DEFAULT_KP = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)
-DEFAULT_KD = (15.0, 40.0, 10.0, 30.0, 5.0, 5.0, 1.0)
+#: Generic default gains: stiffness [N·m/rad] and damping [N·m·s/rad] of every joint.
+DEFAULT_KP = 100.0
+DEFAULT_KD = 5.0
 
 
-@dataclass
+@dataclass(frozen=True)
+class JointSpaceGains:
+    """Gains of :class:`JointSpaceController` (``type = "joint-space"``).
+
+    Attributes:
+        kp: stiffness [N·m/rad]: one value for every joint, or one per joint.
+        kd: damping [N·m·s/rad]: one value, or one per joint.
+        feedforward: add the inverse-dynamics feedforward M q̈_d + C q̇ (else G only).
+    """
+
+    kp: float | tuple[float, ...] = DEFAULT_KP
+    kd: float | tuple[float, ...] = DEFAULT_KD
+    feedforward: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "kd"):
+            value = getattr(self, name)
+            arr = check_array(name, value, (None,) if np.ndim(value) else ())
+            if np.any(arr < 0):
+                raise InvalidInputError(f"{name}: gains must be >= 0, received {arr.tolist()}")
+
+
+@dataclass(frozen=True, eq=False)
 class JointSpaceController:
-    """Joint-space tracking (the seed's question 2).
+    """Joint-space PD + G(θ) tracking of q_d (the reference study's question 2).
 
     Args:
         robot: the model (gravity, and M and C for the feedforward).
-        kp: stiffness per joint [N·m/rad], (n,), >= 0.
-        kd: damping per joint [N·m·s/rad], (n,), >= 0.
+        kp: stiffness per joint [N·m/rad], scalar or (n,), >= 0.
+        kd: damping per joint [N·m·s/rad], scalar or (n,), >= 0.
         feedforward: add the inverse-dynamics feedforward for tight tracking.
     """
 
+    name: ClassVar[str] = "joint-space"
+    reference: ClassVar[str] = "joint"
+    Gains: ClassVar[type] = JointSpaceGains
+
     robot: RobotModel
-    kp: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_KP))
-    kd: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_KD))
+    kp: Any = DEFAULT_KP
+    kd: Any = DEFAULT_KD
     feedforward: bool = False
 
     def __post_init__(self) -> None:
         n = self.robot.nq
         for name in ("kp", "kd"):
             value = getattr(self, name)
-            arr = np.full(n, float(value)) if np.ndim(value) == 0 else value
+            arr = check_array(name, value, ()) if np.ndim(value) == 0 else value
+            arr = np.full(n, float(arr)) if np.ndim(arr) == 0 else arr
             arr = check_array(name, arr, (n,))
             if np.any(arr < 0):
                 raise InvalidInputError(f"{name}: gains must be >= 0, received {arr.tolist()}")
-            setattr(self, name, arr)
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, "_data", self.robot.model.createData())
+
+    @classmethod
+    def from_gains(cls, robot: RobotModel, gains: JointSpaceGains) -> JointSpaceController:
+        n = robot.nq
+        for name in ("kp", "kd"):
+            value = getattr(gains, name)
+            if np.ndim(value) == 1 and len(value) != n:
+                raise InvalidInputError(
+                    f"{name}: expected one gain or {n} gains (one per joint of the "
+                    f"{n}-joint arm), received {len(value)}"
+                )
+        return cls(robot, **asdict(gains))
 
     def torque(self, state: ArmState, reference: Reference) -> np.ndarray:
-        m, d = self.robot.model, self.robot.data
+        m, d = self.robot.model, self._data  # type: ignore[attr-defined]
         if self.feedforward:
             ff = pin.rnea(m, d, state.q, state.dq, reference.ddq)
         else:
-            ff = pin.computeGeneralizedGravity(m, d, state.q)
+            ff = gravity_torque(m, d, state.q)
         return self.kp * (reference.q - state.q) + self.kd * (reference.dq - state.dq) + ff

@@ -3,35 +3,69 @@
     θ̇_des = J†(P(x_d − x) + ẋ_d) + (I − J†J)·k·(θ̄ − θ)       J† = Jᵀ(JJᵀ + λI)⁻¹
     τ     = D(θ̇_des − θ̇) + G(θ)
 
-J is the translational LOCAL_WORLD_ALIGNED Jacobian of the end-effector. The seed writes
-τ = D(θ̇_des − θ̇) without G(θ); on the Panda that sags 10-20 cm under gravity, so gravity
-compensation is on by default (``gravity_compensation=False`` reproduces the seed).
+J is the translational LOCAL_WORLD_ALIGNED Jacobian of the end-effector. The reference study
+writes τ = D(θ̇_des − θ̇) without G(θ) (``gravity_compensation=False`` reproduces it); gravity
+compensation is on by default.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 import numpy as np
-import pinocchio as pin
 
 from .._validation import check_array, check_scalar
 from ..linalg import damped_pinv, nullspace_projector
 from ..robot import RobotModel
 from .base import ArmState, Reference
+from .terms import gravity_torque
 
 
-@dataclass
-class ResolvedRateController:
-    """Args:
-    robot: the model.
-    p_gain: Cartesian position gain P [1/s] (seed: 30).
-    d_gain: joint velocity gain D [N·m·s/rad] (seed: 4).
-    damping: Tikhonov λ of J† [m²] (bounds θ̇_des near singularities).
-    gravity_compensation: add G(θ) to the torque.
-    nullspace_gain: k [1/s] of the posture term; 0 switches it off.
-    rest_posture: θ̄ [rad], (n,); the ready pose when ``None``.
+@dataclass(frozen=True)
+class ResolvedRateGains:
+    """Gains of :class:`ResolvedRateController` (``type = "resolved-rate"``).
+
+    Attributes:
+        p_gain: Cartesian position gain P [1/s].
+        d_gain: joint velocity gain D [N·m·s/rad].
+        damping: Tikhonov λ of J† [m²].
+        gravity_compensation: add G(θ).
+        nullspace_gain: k [1/s] of the posture term (0: off).
+        rest_posture: θ̄ [rad], one per joint; empty: the robot's ready pose.
     """
+
+    p_gain: float = 30.0
+    d_gain: float = 4.0
+    damping: float = 1e-4
+    gravity_compensation: bool = True
+    nullspace_gain: float = 0.0
+    rest_posture: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        check_scalar("p_gain", self.p_gain, low=0.0, unit="1/s")
+        check_scalar("d_gain", self.d_gain, low=0.0, unit="N·m·s/rad")
+        check_scalar("damping", self.damping, low=0.0, unit="m^2")
+        check_scalar("nullspace_gain", self.nullspace_gain, low=0.0, unit="1/s")
+
+
+@dataclass(frozen=True, eq=False)
+class ResolvedRateController:
+    """Resolved-rate: θ̇_des = J†(P e + ẋ_d) (+ nullspace), τ = D(θ̇_des − θ̇) + G(θ).
+
+    Args:
+        robot: the model.
+        p_gain: Cartesian position gain P [1/s] (the study: 30).
+        d_gain: joint velocity gain D [N·m·s/rad] (the study: 4).
+        damping: Tikhonov λ of J† [m²] (bounds θ̇_des near singularities).
+        gravity_compensation: add G(θ) to the torque.
+        nullspace_gain: k [1/s] of the posture term; 0 switches it off.
+        rest_posture: θ̄ [rad], (n,); the ready pose when ``None``.
+    """
+
+    name: ClassVar[str] = "resolved-rate"
+    reference: ClassVar[str] = "cartesian"
+    Gains: ClassVar[type] = ResolvedRateGains
 
     robot: RobotModel
     p_gain: float = 30.0
@@ -42,15 +76,23 @@ class ResolvedRateController:
     rest_posture: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        self.p_gain = check_scalar("p_gain", self.p_gain, low=0.0, unit="1/s")
-        self.d_gain = check_scalar("d_gain", self.d_gain, low=0.0, unit="N·m·s/rad")
-        self.damping = check_scalar("damping", self.damping, low=0.0, unit="m^2")
-        self.nullspace_gain = check_scalar(
-            "nullspace_gain", self.nullspace_gain, low=0.0, unit="1/s"
-        )
+        set_ = object.__setattr__
+        for name, unit in (
+            ("p_gain", "1/s"),
+            ("d_gain", "N·m·s/rad"),
+            ("damping", "m^2"),
+            ("nullspace_gain", "1/s"),
+        ):
+            set_(self, name, check_scalar(name, getattr(self, name), low=0.0, unit=unit))
         rest = self.robot.q_ready if self.rest_posture is None else self.rest_posture
-        self.rest_posture = check_array("rest_posture", rest, (self.robot.nq,))
-        self._rest: np.ndarray = self.rest_posture  # validated, never None from here on
+        set_(self, "rest_posture", check_array("rest_posture", rest, (self.robot.nq,)))
+        set_(self, "_data", self.robot.model.createData())  # its own workspace
+
+    @classmethod
+    def from_gains(cls, robot: RobotModel, gains: ResolvedRateGains) -> ResolvedRateController:
+        kwargs = asdict(gains)
+        kwargs["rest_posture"] = kwargs["rest_posture"] or None
+        return cls(robot, **kwargs)
 
     def joint_velocity(self, state: ArmState, reference: Reference) -> np.ndarray:
         """θ̇_des [rad/s], (n,)."""
@@ -60,11 +102,11 @@ class ResolvedRateController:
         dq_des = J_pinv @ v
         if self.nullspace_gain > 0.0:
             N = nullspace_projector(J, J_pinv)
-            dq_des = dq_des + N @ (self.nullspace_gain * (self._rest - state.q))
+            dq_des = dq_des + N @ (self.nullspace_gain * (self.rest_posture - state.q))
         return dq_des
 
     def torque(self, state: ArmState, reference: Reference) -> np.ndarray:
         tau = self.d_gain * (self.joint_velocity(state, reference) - state.dq)
         if self.gravity_compensation:
-            tau = tau + pin.computeGeneralizedGravity(self.robot.model, self.robot.data, state.q)
+            tau = tau + gravity_torque(self.robot.model, self._data, state.q)  # type: ignore[attr-defined]
         return tau

@@ -31,26 +31,49 @@ def solve_goals(robot: RobotModel, cfg: ExperimentConfig, goals: np.ndarray) -> 
 
 
 def make_plant(cfg: ExperimentConfig, robot: RobotModel, **kwargs: Any) -> Any:
-    from ..plant import PyBulletPlant
+    """The plant of ``cfg`` for ``robot`` (the same URDF, joints and end-effector frame),
+    checked against the model before it is used.
 
-    return PyBulletPlant(
+    Raises:
+        BackendError: the plant's FK, G or M differ from the model's (the numbers are quoted).
+    """
+    from ..plants import check_plant_matches_model
+    from ..plants.pybullet import PyBulletPlant
+
+    plant = PyBulletPlant(
         robot.urdf_path,
         arm_joints=robot.joint_names,
+        ee_frame=robot.ee_frame,
         time_step=cfg.plant.time_step,
         joint_damping=cfg.plant.joint_damping,
         gravity=cfg.plant.gravity,
         **kwargs,
     )
+    try:
+        if cfg.plant.gravity == -9.81:  # the model's gravity; other values skip the G check
+            check_plant_matches_model(plant, robot, seed=cfg.seed)
+    except BaseException:
+        plant.close()
+        raise
+    return plant
 
 
-def base_meta(cfg: ExperimentConfig) -> dict[str, Any]:
-    return {
+def base_meta(cfg: ExperimentConfig, robot: RobotModel | None = None) -> dict[str, Any]:
+    meta = {
         "experiment": cfg.name,
         "kind": cfg.kind,
         "seed": cfg.seed,
         "config": cfg.to_dict(),
         "versions": versions(),
     }
+    if robot is not None:
+        meta |= {
+            "joints": robot.nq,
+            "joint_names": list(robot.joint_names),
+            "ee_frame": robot.ee_frame,
+            "urdf": str(robot.urdf_path),
+        }
+    return meta
 
 
 #: Largest run the loop allocates [bytes] (trace and plan arrays together).
@@ -98,3 +121,12 @@ def stopped(name: str, failure: Any, ticks: int, folder: Path) -> RunStoppedErro
         interrupted=interrupted,
         folder=str(folder),
     )
+
+
+def fmt(value: Any, spec: str, scale: float = 1.0) -> str:
+    """A number for a headline or a sentence, or "n/a" when the run did not produce it."""
+    try:
+        x = float(value) * scale
+    except (TypeError, ValueError):
+        return "n/a"
+    return "n/a" if x != x else format(x, spec)

@@ -1,4 +1,5 @@
-"""The ik study (seed question 1): ten goals solved with and without the nullspace term.
+"""The ik study (the reference study's question 1): goals solved with and without the
+nullspace term.
 
 Writes ``table.md``, ``table.csv``, ``table.json`` (per goal and variant: error [m], iterations,
 converged, restarts, distance of the solution to the rest posture [rad], and q), ``metrics.json``
@@ -14,11 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from ..config import ExperimentConfig
+from ..config import COMMON_TABLES, ExperimentConfig
 from ..ik import IKSolver
 from ..rundir import RunFolder
-from . import RunOptions
-from .common import base_meta, goals_of
+from .base import ExperimentKind, RunOptions
+from .common import base_meta, fmt, goals_of
 
 VARIANTS = (("plain", False), ("nullspace", True))
 
@@ -51,7 +52,7 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
         folder.write_json("config.json", {**cfg.to_dict(), "goals_used": goals.tolist()})
         folder.write_json("table.json", rows)
         write_tables(rows, folder.path)
-        folder.write_json("metrics.json", {**metrics, "meta": base_meta(cfg)})
+        folder.write_json("metrics.json", {**metrics, "meta": base_meta(cfg, robot)})
         plot(folder.path)
         folder.commit()
     return metrics
@@ -138,7 +139,10 @@ def plot(run_dir: Path, figures_dir: Path | None = None) -> list[Path]:
     by = {(r["goal"], r["variant"]): r for r in rows}
     paths = []
     robot_cfg = json.loads((run_dir / "config.json").read_text()).get("robot", {})
-    kwargs = {"arm_joints": robot_cfg["arm_joints"]} if robot_cfg.get("arm_joints") else {}
+    kwargs: dict[str, Any] = {
+        "arm_joints": robot_cfg.get("arm_joints") or None,
+        "ee_frame": robot_cfg.get("ee_frame") or None,
+    }
     with PyBulletPlant(robot_cfg.get("urdf") or None, floor=True, **kwargs) as plant:
         for goal, kind in ((reach, "reachable"), (unreach, "unreachable")):
             if goal is None:
@@ -165,3 +169,114 @@ def plot(run_dir: Path, figures_dir: Path | None = None) -> list[Path]:
                 )
             )
     return paths
+
+
+def check(cfg: ExperimentConfig, opts: RunOptions) -> None:
+    cfg.build_robot()
+    goals_of(cfg, opts.goals_file)
+
+
+def headline(m: dict[str, Any]) -> str:
+    p, n = m.get("plain", {}), m.get("nullspace", {})
+    return (
+        f"{len(p.get('reachable_goals', []))} reachable, {len(p.get('unreachable_goals', []))} "
+        f"not; rest distance {fmt(p.get('mean_rest_distance_reachable_rad'), '.2f')} -> "
+        f"{fmt(n.get('mean_rest_distance_reachable_rad'), '.2f')} rad with nullspace"
+    )
+
+
+def report(r: Any, runs: list[Any]) -> None:
+    """Each ik run: the per-goal table, what the nullspace term changed, the figures."""
+    for x in runs:
+        r.h(2, f"Inverse kinematics: {x.name}" + (f" — {x.description}" if x.description else ""))
+        r.parameters(x, ("ik",))
+        path = x.folder / "table.json"
+        try:
+            rows = json.loads(path.read_text())
+        except (OSError, ValueError):
+            r.p(f"`{path}` is missing or unreadable: the table cannot be shown.")
+            continue
+        by = {(g["goal"], g["variant"]): g for g in rows}
+        table, worse = [], []
+        for g in sorted({g["goal"] for g in rows}):
+            a, b = by[(g, "plain")], by[(g, "nullspace")]
+            table.append(
+                [
+                    str(g),
+                    f"{a['x']:.2f}, {a['y']:.2f}, {a['z']:.2f}",
+                    r.num(f"{x.name}.{g}.plain.error_m", a["error_m"], ".3e"),
+                    "yes" if a["converged"] else "no",
+                    r.num(f"{x.name}.{g}.plain.rest_distance_rad", a["rest_distance_rad"], ".3f"),
+                    r.num(f"{x.name}.{g}.nullspace.error_m", b["error_m"], ".3e"),
+                    "yes" if b["converged"] else "no",
+                    r.num(
+                        f"{x.name}.{g}.nullspace.rest_distance_rad", b["rest_distance_rad"], ".3f"
+                    ),
+                ]
+            )
+            if b["rest_distance_rad"] > a["rest_distance_rad"] + 1e-3:
+                worse.append(
+                    f"goal {g} ({'reachable' if a['converged'] else 'unreachable'}: "
+                    f"{a['rest_distance_rad']:.2f} → {b['rest_distance_rad']:.2f} rad)"
+                )
+        r.table(
+            [
+                "goal",
+                "x, y, z [m]",
+                "error [m]",
+                "reached",
+                "‖q − θ̄‖ [rad]",
+                "error, nullspace [m]",
+                "reached",
+                "‖q − θ̄‖, nullspace [rad]",
+            ],
+            table,
+        )
+        m = x.metrics
+        p, n = m.get("plain", {}), m.get("nullspace", {})
+        a_mean, b_mean = (
+            p.get("mean_rest_distance_reachable_rad"),
+            n.get("mean_rest_distance_reachable_rad"),
+        )
+        text = (
+            f"Reachable goals {p.get('reachable_goals')} converge to ε = {fmt(m['epsilon_m'], 'g')} m "
+            f"(largest error {fmt(p.get('max_error_reachable_m'), '.2e')} m); goals "
+            f"{p.get('unreachable_goals')} cannot be reached and their error is the distance of "
+            "the closest configuration found. "
+        )
+        if a_mean is not None and b_mean is not None:
+            closer = "closer to" if b_mean < a_mean else "further from"
+            text += (
+                f"On the reachable goals the nullspace term moves the solutions {closer} the "
+                f"rest posture θ̄: mean ‖q − θ̄‖ {r.num(f'{x.name}.plain.mean_rest', a_mean, '.3f')} "
+                f"→ {r.num(f'{x.name}.nullspace.mean_rest', b_mean, '.3f')} rad, at the same "
+                "hand error."
+            )
+        r.p(text)
+        if worse:
+            r.p(
+                "With the nullspace term the solution ends further from θ̄ on "
+                + "; ".join(worse)
+                + "."
+            )
+        for f in sorted((x.folder / "figures").glob("ik_*_goal*.png")):
+            kind, goal = f.stem.split("_")[1], f.stem.rsplit("goal", 1)[1]
+            article = "an" if kind == "unreachable" else "a"
+            r.fig(
+                f,
+                f"IK solution for {article} {kind} goal (goal {goal}): without (left) and with "
+                "(right) the nullspace projector",
+            )
+
+
+KIND = ExperimentKind(
+    name="ik",
+    tables={k: COMMON_TABLES[k] for k in ("robot", "goals", "ik")},
+    run=run,
+    plot=plot,
+    headline=headline,
+    report=report,
+    check=check,
+    description="IK of each goal with and without the nullspace posture term",
+    order=10,
+)

@@ -1,29 +1,94 @@
 """The compliance experiment: hold a set point, push the hand with a force F, release.
 
 Under Cartesian impedance with stiffness P and gravity compensated, the hand settles at a
-deflection δ = P⁻¹F (the commanded compliance). The same push under resolved-rate control,
-has the stiffness D·P·(JJᵀ + λI)⁻¹ set by its velocity loop; with the seed's gains (P = 30 /s,
-D = 4 N·m·s/rad) that is a few hundred N/m and depends on the posture and direction. Each
-(controller, stiffness, force) case is one run.
+deflection δ = P⁻¹F (the commanded compliance). The same push under resolved-rate control has
+the stiffness D·P·(JJᵀ + λI)⁻¹ set by its velocity loop; with the reference study's gains
+(P = 30 /s, D = 4 N·m·s/rad) that is a few hundred N/m and depends on the posture and
+direction. Each (controller, stiffness, force) case is one run.
+
+Config tables: ``robot``, ``plant``, ``controller`` (must be ``type = "impedance"``: its gains,
+with the stiffness replaced by each of ``push.stiffnesses``) and ``push`` (the cases, and the
+resolved-rate gains of the comparison case in ``[push.resolved_rate]``).
 """
 
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..config import ExperimentConfig, ImpedanceConfig, ResolvedRateConfig, controller_kwargs
-from ..controllers import ImpedanceController, ResolvedRateController
+from ..config import COMMON_TABLES, ConfigError, ExperimentConfig, positive
+from ..controllers import ResolvedRateController, ResolvedRateGains
 from ..plan import Plan
 from ..robot import RobotModel
 from ..rundir import RunFolder
 from ..runner import RunInterrupted, run_closed_loop
 from ..trace import Trace, load_trace
-from . import RunOptions
-from .common import base_meta, check_run_size, make_plant, stopped
+from .base import ExperimentKind, RunOptions
+from .common import base_meta, check_run_size, fmt, make_plant, stopped
+
+Vector3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class PushConfig:
+    """The ``[push]`` table: hold a set point, push the hand, release.
+
+    Attributes:
+        stiffnesses: impedance stiffnesses P to test [N/m].
+        forces: push forces on the hand, world axes [N].
+        settle: time before the push [s].
+        duration: push duration [s].
+        release: time after the push [s].
+        average: window at the end of the push over which the deflection is averaged [s].
+        resolved_rate: gains of the resolved-rate comparison case (``[push.resolved_rate]``).
+    """
+
+    stiffnesses: tuple[float, ...] = (500.0, 850.0, 1500.0)
+    forces: tuple[Vector3, ...] = ((0.0, 0.0, -10.0), (15.0, 0.0, 0.0))
+    settle: float = 0.5
+    duration: float = 6.0
+    release: float = 1.0
+    average: float = 1.0
+    resolved_rate: ResolvedRateGains = field(default_factory=ResolvedRateGains)
+
+
+def check_config(cfg: ExperimentConfig) -> None:
+    """The push measures impedance compliance: the controller must be impedance."""
+    if cfg.controller.type != "impedance":
+        raise ConfigError(
+            "controller.type: the push experiment measures the compliance F/P of impedance "
+            f"control and needs type = 'impedance', received {cfg.controller.type!r} "
+            "(the resolved-rate comparison case takes its gains from [push.resolved_rate])"
+        )
+    pc = cfg.push
+    for key in ("settle", "duration", "release", "average"):
+        positive(f"push.{key}", getattr(pc, key))
+    if pc.average > pc.duration:
+        raise ConfigError("push.average: must not exceed push.duration")
+    if not pc.stiffnesses:
+        raise ConfigError("push.stiffnesses: expected at least one stiffness [N/m], received []")
+    if not pc.forces:
+        raise ConfigError("push.forces: expected at least one force [N], received []")
+    for k in pc.stiffnesses:
+        positive("push.stiffnesses", k)
+    for f in pc.forces:
+        if not any(f):
+            raise ConfigError("push.forces: a push force must not be zero, received [0, 0, 0]")
+    if 10 * cfg.plant.time_step > min(pc.settle, pc.duration, pc.release, pc.average):
+        raise ConfigError("push: every phase must last at least 10 time steps")
+
+
+def check(cfg: ExperimentConfig, opts: RunOptions) -> None:
+    robot = cfg.build_robot()
+    pc = cfg.push
+    ticks = int((pc.settle + pc.duration + pc.release) / cfg.plant.time_step)
+    check_run_size(cfg.name, ticks, robot.nq, runs=len(pc.forces) * (len(pc.stiffnesses) + 1))
+    cfg.controller.build(robot)
+    ResolvedRateController.from_gains(robot, pc.resolved_rate)
 
 
 def _force_schedule(force: np.ndarray, start: float, stop: float):  # type: ignore[no-untyped-def]
@@ -48,31 +113,21 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
     n_cases = len(pc.forces) * (len(pc.stiffnesses) + 1)
     check_run_size(cfg.name, int(total / cfg.plant.time_step), robot.nq, runs=n_cases)
     plan = Plan.hold_position(robot, q0, time_step=cfg.plant.time_step, duration=total)
-    gains = (
-        cfg.controller.gains
-        if isinstance(cfg.controller.gains, ImpedanceConfig)
-        else ImpedanceConfig()
-    )
+    spec, gains = cfg.controller.spec, cfg.controller.gains
     cases: list[tuple[str, Any, float | None, np.ndarray]] = []
     for force in pc.forces:
         f = np.array(force, dtype=float)
         for k in pc.stiffnesses:
-            ctrl = ImpedanceController(robot, **{**controller_kwargs(gains, robot), "stiffness": k})
+            ctrl = spec.build(robot, replace(gains, stiffness=k))
             cases.append((f"impedance P={k:g} N/m, F={_fstr(f)}", ctrl, k, f))
-        cases.append(
-            (
-                f"resolved-rate, F={_fstr(f)}",
-                ResolvedRateController(robot, **controller_kwargs(ResolvedRateConfig(), robot)),
-                None,
-                f,
-            )
-        )
+        rr_ctrl = ResolvedRateController.from_gains(robot, pc.resolved_rate)
+        cases.append((f"resolved-rate, F={_fstr(f)}", rr_ctrl, None, f))
     results, traces = [], {}
     failure: RunInterrupted | None = None
     with make_plant(cfg, robot) as plant:
         for i, (label, ctrl, stiffness, f) in enumerate(cases):
             meta = {
-                **base_meta(cfg),
+                **base_meta(cfg, robot),
                 "case": label,
                 "force_N": f.tolist(),
                 "stiffness_N_per_m": stiffness,
@@ -165,7 +220,7 @@ def measure(
     if k is not None:
         expected = f / k
     else:
-        rr = ResolvedRateConfig()
+        rr = pc.resolved_rate
         J = robot.translational_jacobian(trace.q[window].mean(axis=0))
         expected = (J @ J.T + rr.damping * np.eye(3)) @ f / (rr.d_gain * rr.p_gain)
     row["expected_m"] = float(np.linalg.norm(expected))
@@ -175,6 +230,7 @@ def measure(
 
 
 def plot(run_dir: Path, figures_dir: Path | None = None) -> list[Path]:
+    """The deflection figure and case 1's tracking figures, from the folder alone."""
     from ..plots import push_figure, tracking_figures
 
     run_dir = Path(run_dir)
@@ -197,3 +253,51 @@ def plot(run_dir: Path, figures_dir: Path | None = None) -> list[Path]:
     paths = [push_figure(runs, figures / "push_deflection.png")]
     paths += tracking_figures(load_trace(run_dir / "trace.npz"), figures)
     return paths
+
+
+def headline(m: dict[str, Any]) -> str:
+    return f"impedance deflection within {fmt(m.get('max_relative_error_impedance'), '.2f', 100)} % of F/P"
+
+
+def report(r: Any, runs: list[Any]) -> None:
+    """Each push run: the measured vs predicted deflection of every case."""
+    for x in runs:
+        m = x.metrics
+        r.h(2, f"Compliance: {x.name}" + (f" — {x.description}" if x.description else ""))
+        r.parameters(x, ("controller", "plant", "push"))
+        rows = []
+        for i, c in enumerate(m.get("cases", [])):
+            rows.append(
+                [
+                    str(c["label"]),
+                    r.num(f"{x.name}.{i}.deflection_m", 1e3 * c["deflection_m"], ".3f"),
+                    r.num(f"{x.name}.{i}.expected_m", 1e3 * c["expected_m"], ".3f"),
+                    r.num(f"{x.name}.{i}.relative_error", 100 * c["relative_error"], ".3f"),
+                ]
+            )
+        r.table(["case", "measured deflection [mm]", "predicted [mm]", "difference [%]"], rows)
+        rr = x.config.get("push", {}).get("resolved_rate", {})
+        r.p(
+            "Impedance: predicted = F/P, the commanded compliance. Resolved-rate: predicted = "
+            "(JJᵀ + λI)F/(D·P), the stiffness its velocity loop implies, here with "
+            f"P = {fmt(rr.get('p_gain'), 'g')} /s, D = {fmt(rr.get('d_gain'), 'g')} N·m·s/rad, "
+            f"λ = {fmt(rr.get('damping'), 'g')} m²; it depends on the posture and the direction. "
+            f"Largest difference from the prediction: impedance "
+            f"{fmt(m.get('max_relative_error_impedance'), '.3f', 100)} %, resolved-rate "
+            f"{fmt(m.get('max_relative_error_resolved_rate_model'), '.3f', 100)} %."
+        )
+        r.fig(x.folder / "figures" / "push_deflection.png", f"{x.name}: deflection along the push")
+
+
+KIND = ExperimentKind(
+    name="push",
+    tables={**{k: COMMON_TABLES[k] for k in ("robot", "plant", "controller")}, "push": PushConfig},
+    run=run,
+    plot=plot,
+    headline=headline,
+    report=report,
+    check=check,
+    check_config=check_config,
+    description="hold a set point, push the hand, compare the deflection with the compliance",
+    order=30,
+)

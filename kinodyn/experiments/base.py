@@ -1,0 +1,97 @@
+"""What an experiment kind declares, and the registry of kinds.
+
+An experiment kind is one module that declares a :class:`ExperimentKind`: the config tables it
+reads (common ones from :data:`kinodyn.config.COMMON_TABLES`, or its own frozen dataclasses),
+how it runs into a run folder, how it re-draws its figures from that folder, the one-line
+summary the CLI prints, and its section of the report. ``kinodyn run``, ``kinodyn plot``,
+``kinodyn list`` and ``kinodyn report`` find everything through :data:`KINDS`, so a user's kind
+(``kind = "package.module:KIND"`` in a TOML, or the ``kinodyn.experiment_kinds`` entry-point
+group) is treated exactly like a built-in.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError
+from ..registry import Registry
+
+
+@dataclass
+class RunOptions:
+    """How to run: progress bar, video, and an optional goals file overriding the config's."""
+
+    progress: bool = True
+    video: bool = False
+    goals_file: str | None = None
+
+
+def _nothing(*args: Any) -> None:
+    return None
+
+
+@dataclass(frozen=True)
+class ExperimentKind:
+    """An experiment kind.
+
+    Attributes:
+        name: the ``kind = "..."`` of experiment files.
+        tables: the config tables it reads: name -> frozen dataclass type (use
+            :class:`~kinodyn.config.ControllerConfig` for a ``[controller]`` table).
+        run: ``(config, run folder path, RunOptions) -> metrics``; writes the folder.
+        plot: ``(run folder, figures folder) -> figure paths``: the figures from the folder
+            alone.
+        headline: ``metrics -> one line`` for the terminal.
+        report: ``(ReportBuilder, [RunRecord]) -> None``: the kind's report section(s) for its
+            runs (see :mod:`kinodyn.report`).
+        check: ``(config, RunOptions) -> None``: what can be checked before any run starts
+            (goals load, reachable, memory); raises a KinodynError.
+        check_config: ``config -> None``: cross-table value checks at load time.
+        description: one line for ``kinodyn list``.
+    """
+
+    name: str
+    tables: Mapping[str, type]
+    run: Callable[..., dict[str, Any]]
+    plot: Callable[[Path, Path], list[Path]]
+    headline: Callable[[dict[str, Any]], str]
+    report: Callable[..., None] = _nothing
+    check: Callable[..., None] = _nothing
+    check_config: Callable[[Any], None] = _nothing
+    description: str = ""
+    order: int = field(default=100, compare=False)  # position of its section in the report
+
+
+def kind_spec(name: str, obj: Any) -> ExperimentKind:
+    """Check what a kind name points at (an :class:`ExperimentKind`).
+
+    Raises:
+        ConfigError: it is not an ExperimentKind.
+    """
+    if isinstance(obj, ExperimentKind):
+        return obj
+    raise ConfigError(
+        f"experiment kind {name!r}: expected a kinodyn.experiments.ExperimentKind, "
+        f"received {obj!r}"[:300]
+    )
+
+
+def _builtins(registry: Registry[ExperimentKind]) -> None:
+    from . import ik_study, push, tracking
+
+    for module in (ik_study, tracking, push):
+        registry.register(module.KIND.name, module.KIND)
+
+
+#: The experiment kinds by name: built-ins, ``"package.module:KIND"``, entry points.
+KINDS: Registry[ExperimentKind] = Registry(
+    "experiment kind", "kinodyn.experiment_kinds", kind_spec, _builtins
+)
+
+
+def register_kind(kind: ExperimentKind, *, replace: bool = False) -> ExperimentKind:
+    """Make ``kind`` available as ``kind = "<kind.name>"`` in experiment files."""
+    return KINDS.register(kind.name, kind, replace=replace)

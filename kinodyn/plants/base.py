@@ -1,0 +1,127 @@
+"""The Plant protocol: what the closed loop needs from a simulated (or real) arm.
+
+A plant is anything with::
+
+    nq: int                  # actuated joints
+    time_step: float         # [s] per step
+    reset(q, dq=None) -> PlantState
+    state() -> PlantState
+    step(tau) -> StepResult  # apply τ_cmd [N·m] for one time step
+    set_external_force(force_W) -> None   # push the end-effector frame [N], world axes
+    close() -> None
+
+and, so that every experiment can check its model against it before running,
+``probe(q) -> PlantProbe`` (the end-effector position, gravity torques and mass matrix the
+engine computes at ``q``). :func:`check_plant_matches_model` compares those with the model and
+refuses a silently different simulation with the numbers.
+
+The runner (:mod:`kinodyn.runner`) talks to plants only through this protocol.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Protocol, runtime_checkable
+
+import numpy as np
+
+from ..errors import BackendError
+
+
+class PlantState(NamedTuple):
+    """Measured state of the arm at time ``t``.
+
+    Attributes:
+        t: simulation time [s].
+        q: joint positions [rad], shape (nq,).
+        dq: joint velocities [rad/s], shape (nq,).
+    """
+
+    t: float
+    q: np.ndarray
+    dq: np.ndarray
+
+
+class StepResult(NamedTuple):
+    """The torques of one step [N·m], each shape (nq,).
+
+    Attributes:
+        tau_cmd: what the controller commanded.
+        tau_motor: after saturation at the effort limits.
+        tau_applied: what the joints received (τ_motor − b·q̇).
+    """
+
+    tau_cmd: np.ndarray
+    tau_motor: np.ndarray
+    tau_applied: np.ndarray
+
+
+class PlantProbe(NamedTuple):
+    """What the engine computes at one configuration (for the model check).
+
+    Attributes:
+        p_WE: end-effector position [m], (3,).
+        gravity: G(q) [N·m], (nq,).
+        mass_matrix: M(q) [kg·m²], (nq, nq).
+    """
+
+    p_WE: np.ndarray
+    gravity: np.ndarray
+    mass_matrix: np.ndarray
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """A simulated arm driven by joint torques (see the module docstring)."""
+
+    nq: int
+    time_step: float
+
+    def reset(self, q: object, dq: object | None = None) -> PlantState: ...
+
+    def state(self) -> PlantState: ...
+
+    def step(self, tau: np.ndarray) -> StepResult: ...
+
+    def set_external_force(self, force_W: object | None) -> None: ...
+
+    def close(self) -> None: ...
+
+
+#: Largest model/plant disagreement accepted by :func:`check_plant_matches_model`.
+MODEL_TOLERANCE = {"position [m]": 1e-6, "gravity [N·m]": 1e-6, "mass matrix [kg·m²]": 1e-6}
+
+
+def check_plant_matches_model(
+    plant: object, robot: object, *, samples: int = 3, seed: int = 0
+) -> dict[str, float]:
+    """Compare the plant's FK, G and M with the model's at ``samples`` random configurations
+    (and the ready pose); returns the largest differences.
+
+    Raises:
+        BackendError: a difference exceeds :data:`MODEL_TOLERANCE`; the message quotes it and
+            the configuration, so a silently different simulation never runs.
+    """
+    rng = np.random.default_rng(seed)
+    configurations = [robot.q_ready, *robot.random_configurations(rng, samples, margin=0.1)]  # type: ignore[attr-defined]
+    worst = dict.fromkeys(MODEL_TOLERANCE, 0.0)
+    where: dict[str, np.ndarray] = {}
+    for q in configurations:
+        probe = plant.probe(q)  # type: ignore[attr-defined]
+        diffs = {
+            "position [m]": np.abs(probe.p_WE - robot.position(q)).max(),  # type: ignore[attr-defined]
+            "gravity [N·m]": np.abs(probe.gravity - robot.gravity(q)).max(),  # type: ignore[attr-defined]
+            "mass matrix [kg·m²]": np.abs(probe.mass_matrix - robot.mass_matrix(q)).max(),  # type: ignore[attr-defined]
+        }
+        for key, value in diffs.items():
+            if value > worst[key]:
+                worst[key], where[key] = float(value), q
+    bad = {k: v for k, v in worst.items() if v > MODEL_TOLERANCE[k]}
+    if bad:
+        key = next(iter(bad))
+        raise BackendError(
+            f"the plant and the model disagree: {key} differs by {bad[key]:.3g} "
+            f"(tolerance {MODEL_TOLERANCE[key]:g}) at q = {np.round(where[key], 3).tolist()}; "
+            + "; ".join(f"{k} {v:.3g}" for k, v in worst.items())
+            + ". Check the URDF's inertias, masses and joint axes"
+        )
+    return worst

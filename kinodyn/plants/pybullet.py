@@ -1,0 +1,520 @@
+"""A simulated arm: PyBullet in torque mode. The only module that imports pybullet.
+
+The plant loads the *same* URDF file as :class:`~kinodyn.robot.RobotModel` (with the URDF's
+inertias, ``URDF_USE_INERTIA_FROM_FILE``) so that model and plant describe one robot. All of
+PyBullet's hidden damping is removed; the only dissipation is an explicit viscous joint damping
+``b`` [N·m·s/rad]:
+
+    τ_motor   = clip(τ_cmd, −τ_max, τ_max)        (URDF effort limits)
+    τ_applied = τ_motor − b·q̇                      (what the joints receive)
+
+A link the URDF gives no ``<inertial>`` is massless (the URDF convention, and Pinocchio's);
+PyBullet would give it 1 kg, so the plant's copy of the URDF states mass 0 for such links.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import math
+import os
+import re
+import sys
+import tempfile
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from .._validation import check_array, check_positive_int, check_scalar
+from ..errors import BackendError, FrameNotFoundError, InvalidInputError
+from ..robot import find_share_dir, resolve_urdf
+from .base import PlantProbe, PlantState, StepResult
+
+#: Folder of the URDFs this project owns (floor, goal marker).
+URDF_DIR = Path(__file__).resolve().parent.parent / "data" / "urdf"
+
+
+def _flush_c_streams() -> None:
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+
+
+@contextlib.contextmanager
+def _quiet_c_output() -> Iterator[None]:
+    """Silence what C code writes to fds 1 and 2 (PyBullet's start-up banner goes to stderr)."""
+    try:
+        saved = [os.dup(1), os.dup(2)]
+    except OSError:  # no such descriptors
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as null:
+            _flush_c_streams()  # what was printed before goes where it was going
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.dup2(null.fileno(), 1)
+            os.dup2(null.fileno(), 2)
+            yield
+            _flush_c_streams()
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved:
+            os.close(fd)
+
+
+with _quiet_c_output():
+    import pybullet
+    from pybullet_utils import bullet_client
+
+
+_MESH = re.compile(r'filename="([^"]+)"')
+
+
+def _with_absolute_mesh_paths(urdf: Path, tmp: Path) -> Path:
+    """A copy of ``urdf`` in ``tmp`` whose mesh paths are absolute.
+
+    PyBullet finds ``package://NAME/...`` meshes only by walking up from the URDF's own folder,
+    so a URDF copied elsewhere loses them. Here ``package://NAME`` resolves to the nearest
+    ancestor folder called NAME, else to ``NAME`` in example-robot-data's share folder; relative
+    paths resolve against the URDF's folder. Unresolvable paths are left as they are.
+    """
+    text = urdf.read_text()
+    try:
+        share: Path | None = find_share_dir()
+    except Exception:  # a user URDF may not need example-robot-data
+        share = None
+
+    def absolute(match: re.Match[str]) -> str:
+        name = match.group(1)
+        if name.startswith("package://"):
+            package, _, rest = name[len("package://") :].partition("/")
+            roots = [a for a in urdf.parents if a.name == package]
+            if share is not None:
+                roots.append(share / package)
+            for root in roots:
+                if (root / rest).exists():
+                    return f'filename="{root / rest}"'
+            return match.group(0)
+        path = Path(name)
+        return f'filename="{path if path.is_absolute() else urdf.parent / path}"'
+
+    out = tmp / urdf.name
+    out.write_text(_massless_links_explicit(_MESH.sub(absolute, text)))
+    return out
+
+
+_EMPTY_LINK = re.compile(r"<link\s+name=\"([^\"]*)\"\s*/>")
+_LINK_BODY = re.compile(r"(<link\s+name=\"[^\"]*\"\s*>)(.*?)(</link>)", re.S)
+_ZERO_INERTIAL = (
+    '<inertial><mass value="0"/>'
+    '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>'
+)
+
+
+def _massless_links_explicit(text: str) -> str:
+    """Give every link without ``<inertial>`` an explicit zero mass (PyBullet's default is 1 kg,
+    the URDF's and Pinocchio's is none)."""
+    text = _EMPTY_LINK.sub(lambda m: f'<link name="{m.group(1)}">{_ZERO_INERTIAL}</link>', text)
+
+    def body(m: re.Match[str]) -> str:
+        if "<inertial" in m.group(2):
+            return m.group(0)
+        return m.group(1) + _ZERO_INERTIAL + m.group(2) + m.group(3)
+
+    return _LINK_BODY.sub(body, text)
+
+
+class PyBulletPlant:
+    """An arm simulated by PyBullet, driven by joint torques (a :class:`~kinodyn.plants.Plant`).
+
+    Args:
+        urdf_path: URDF file (the default robot, the Panda of example-robot-data, when ``None``).
+        mode: ``"direct"`` (headless, default) or ``"gui"``.
+        time_step: integration step [s], default 1 ms.
+        joint_damping: viscous joint damping b [N·m·s/rad], scalar or one per joint, >= 0.
+        gravity: gravitational acceleration along world z [m/s²].
+        arm_joints: names of the actuated joints, base to tip; ``None``: the joints
+            :class:`~kinodyn.robot.RobotModel` picks for this URDF and ``ee_frame``.
+        ee_frame: the end-effector frame (external forces act at its origin, :meth:`probe`
+            reports its position); ``None``: the model's default for this URDF.
+        finger_position: where the other movable joints are held [m or rad] (0 = closed).
+        floor: load ``urdf/floor.urdf`` under the robot (visual only; no contact with the arm).
+
+    Raises:
+        InvalidInputError: negative damping or non-positive time step, unknown mode or joint.
+        URDFNotFoundError: the URDF does not exist.
+    """
+
+    def __init__(
+        self,
+        urdf_path: str | Path | None = None,
+        *,
+        mode: Literal["direct", "gui"] = "direct",
+        time_step: float = 1e-3,
+        joint_damping: float | Sequence[float] = 0.0,
+        gravity: float = -9.81,
+        arm_joints: Sequence[str] | None = None,
+        ee_frame: str | None = None,
+        finger_position: float = 0.0,
+        floor: bool = False,
+    ) -> None:
+        self.urdf_path = resolve_urdf(urdf_path)
+        if arm_joints is None or ee_frame is None:
+            from ..robot import RobotModel
+
+            model = RobotModel(self.urdf_path, ee_frame=ee_frame, arm_joints=arm_joints)
+            arm_joints, ee_frame = model.joint_names, model.ee_frame
+        self.ee_frame = ee_frame
+        if mode not in ("direct", "gui"):
+            raise InvalidInputError(f"mode: expected 'direct' or 'gui', received {mode!r}")
+        self.time_step = check_scalar(
+            "time_step", time_step, low=0.0, low_inclusive=False, unit="s"
+        )
+        self.gravity_z = check_scalar("gravity", gravity, unit="m/s^2")
+        if isinstance(arm_joints, str) or len(arm_joints) == 0:
+            raise InvalidInputError(f"arm_joints: expected joint names, received {arm_joints!r}")
+        if mode == "gui" and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+            raise BackendError(
+                "PyBullet's window needs a display and DISPLAY is not set; run on a desktop, "
+                "under a virtual display (xvfb-run kinodyn ...), or use mode='direct'"
+            )
+        self.nq = len(arm_joints)
+        self.joint_damping = joint_damping  # validated by the setter
+        with _quiet_c_output():
+            self._p = bullet_client.BulletClient(
+                connection_mode=pybullet.GUI if mode == "gui" else pybullet.DIRECT
+            )
+        p = self._p
+        p.setGravity(0.0, 0.0, self.gravity_z)
+        p.setTimeStep(self.time_step)
+        with tempfile.TemporaryDirectory(prefix="kinodyn-urdf-") as tmp:
+            resolved = _with_absolute_mesh_paths(self.urdf_path, Path(tmp))
+            try:
+                self.body = p.loadURDF(
+                    str(resolved), useFixedBase=True, flags=pybullet.URDF_USE_INERTIA_FROM_FILE
+                )
+            except pybullet.error as exc:
+                raise BackendError(f"PyBullet could not load {self.urdf_path}: {exc}") from exc
+        self._links: dict[str, int] = {p.getBodyInfo(self.body)[0].decode(): -1}
+        joints: dict[str, int] = {}
+        movable: list[int] = []
+        for j in range(p.getNumJoints(self.body)):
+            info = p.getJointInfo(self.body, j)
+            joints[info[1].decode()] = j
+            self._links[info[12].decode()] = j
+            if info[2] != pybullet.JOINT_FIXED:
+                movable.append(j)
+        missing = [n for n in arm_joints if n not in joints]
+        if missing:
+            raise InvalidInputError(f"arm joints {missing} not in the URDF; joints: {list(joints)}")
+        self.joint_names = tuple(arm_joints)
+        self._arm = [joints[n] for n in arm_joints]
+        self._other = [j for j in movable if j not in self._arm]
+        self._movable = movable  # PyBullet's dynamics calls want every movable joint
+        self._arm_in_movable = [movable.index(j) for j in self._arm]
+        self.effort_limit = np.array([p.getJointInfo(self.body, j)[10] for j in self._arm])
+        self.effort_limit.setflags(write=False)
+        self._neg_limit = -self.effort_limit
+        self.finger_position = check_scalar("finger_position", finger_position, unit="m")
+        # No hidden damping: PyBullet's link damping (0.04) and the URDF's joint damping go.
+        for link in [-1, *range(p.getNumJoints(self.body))]:
+            p.changeDynamics(
+                self.body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0
+            )
+        # Torque mode: the default velocity motors of the arm are disabled (force 0).
+        p.setJointMotorControlArray(
+            self.body, self._arm, pybullet.VELOCITY_CONTROL, forces=[0.0] * self.nq
+        )
+        self._hold_other_joints()
+        if floor:
+            p.loadURDF(str(URDF_DIR / "floor.urdf"), useFixedBase=True)
+        # The hot-loop calls, bound once: BulletClient wraps every attribute access in a new
+        # functools.partial (~1 µs each, a tenth of a step).
+        cid = p._client
+        self._get_states = functools.partial(
+            pybullet.getJointStates, self.body, self._arm, physicsClientId=cid
+        )
+        self._set_torques = functools.partial(
+            pybullet.setJointMotorControlArray,
+            self.body,
+            self._arm,
+            pybullet.TORQUE_CONTROL,
+            physicsClientId=cid,
+        )
+        self._step_simulation = functools.partial(pybullet.stepSimulation, physicsClientId=cid)
+        self._marker: int | None = None
+        self._t = 0.0
+        self._force: tuple[int, np.ndarray] | None = None
+        self._dq: np.ndarray | None = None  # the velocity of the last state() read
+        self.last_tau_cmd = np.zeros(self.nq)
+        self.last_tau_motor = np.zeros(self.nq)
+        self.last_tau_applied = np.zeros(self.nq)
+        lower = np.array([p.getJointInfo(self.body, j)[8] for j in self._arm])
+        upper = np.array([p.getJointInfo(self.body, j)[9] for j in self._arm])
+        self._ee_link = self.link_index(self.ee_frame)
+        self.reset(np.clip(np.zeros(self.nq), lower, np.maximum(lower, upper)))  # inside limits
+
+    # ------------------------------------------------------------------ configuration
+    @property
+    def joint_damping(self) -> np.ndarray:
+        """Viscous joint damping b [N·m·s/rad], shape (nq,)."""
+        return self._b.copy()
+
+    @joint_damping.setter
+    def joint_damping(self, value: float | Sequence[float]) -> None:
+        b = np.full(self.nq, value, dtype=float) if np.ndim(value) == 0 else value
+        b = check_array("joint_damping", b, (self.nq,))
+        if np.any(b < 0):
+            raise InvalidInputError(
+                f"joint_damping: expected >= 0 N·m·s/rad, received {b.tolist()} "
+                "(the seed's 'damping factor -0.1' is b = 0.1 here)"
+            )
+        self._b = b
+
+    def _hold_other_joints(self) -> None:
+        p = self._p
+        for j in self._other:
+            p.resetJointState(self.body, j, self.finger_position, 0.0)
+        if self._other:
+            p.setJointMotorControlArray(
+                self.body,
+                self._other,
+                pybullet.POSITION_CONTROL,
+                targetPositions=[self.finger_position] * len(self._other),
+                forces=[1e4] * len(self._other),
+                positionGains=[1.0] * len(self._other),
+            )
+
+    def link_index(self, frame: str) -> int:
+        """PyBullet link index of the link called ``frame`` (-1 for the base)."""
+        try:
+            return self._links[frame]
+        except KeyError:
+            raise FrameNotFoundError(frame, self._links) from None
+
+    # ------------------------------------------------------------------ state and stepping
+    def reset(self, q: object, dq: object | None = None) -> PlantState:
+        """Teleport the arm to ``q`` [rad] with velocity ``dq`` [rad/s] (0 when ``None``); t = 0."""
+        self._check_open()
+        q = check_array("q", q, (self.nq,))
+        dq = np.zeros(self.nq) if dq is None else check_array("dq", dq, (self.nq,))
+        for j, qi, vi in zip(self._arm, q, dq):
+            self._p.resetJointState(self.body, j, float(qi), float(vi))
+        self._hold_other_joints()
+        self._t = 0.0
+        self._force = None
+        return self.state()
+
+    def _check_open(self) -> None:
+        if self._p is None:
+            raise BackendError("the plant is closed; make a new PyBulletPlant")
+
+    def state(self) -> PlantState:
+        """The measured state (t, q, q̇)."""
+        self._check_open()
+        states = self._get_states()
+        q = np.fromiter((s[0] for s in states), float, self.nq)
+        dq = np.fromiter((s[1] for s in states), float, self.nq)
+        self._dq = dq
+        return PlantState(self._t, q, dq)
+
+    def step(self, tau: object, dq: np.ndarray | None = None) -> StepResult:
+        """Apply the commanded torque ``tau`` [N·m] (shape (nq,)) for one time step.
+
+        The command saturates at the effort limits; the damping uses ``dq`` (the velocity of
+        the last :meth:`state` read when ``None`` and nothing has moved since, else a fresh
+        read). Returns the commanded, motor and applied torques (also kept in
+        ``last_tau_*``).
+
+        Raises:
+            InvalidInputError: wrong shape or non-finite torque.
+            BackendError: the plant is closed.
+        """
+        self._check_open()
+        if not (
+            type(tau) is np.ndarray
+            and tau.shape == (self.nq,)
+            and tau.dtype == np.float64
+            and math.isfinite(tau.sum())
+        ):
+            tau = check_array("tau", tau, (self.nq,))
+        if dq is None:
+            dq = self._dq if self._dq is not None else self.state().dq
+        return self._step(tau, dq)  # type: ignore[arg-type]
+
+    def _step(self, tau_cmd: np.ndarray, dq: np.ndarray) -> StepResult:
+        tau_motor = np.minimum(np.maximum(tau_cmd, self._neg_limit), self.effort_limit)
+        tau_applied = tau_motor - self._b * dq
+        self._set_torques(forces=tau_applied.tolist())
+        if self._force is not None:
+            p = self._p
+            link, force = self._force
+            pos = p.getLinkState(self.body, link, computeForwardKinematics=True)[4]
+            p.applyExternalForce(self.body, link, force.tolist(), pos, pybullet.WORLD_FRAME)
+        self._step_simulation()
+        self._t += self.time_step
+        self._dq = None  # the arm moved: the next damping needs a new read
+        self.last_tau_cmd, self.last_tau_motor, self.last_tau_applied = (
+            tau_cmd,
+            tau_motor,
+            tau_applied,
+        )
+        return StepResult(tau_cmd, tau_motor, tau_applied)
+
+    def set_external_force(self, force_W: object | None, frame: str | None = None) -> None:
+        """Push the origin of ``frame`` (the end-effector frame when ``None``) with ``force_W``
+        [N] (world axes), shape (3,).
+
+        The force is held for every following step until changed; ``None`` removes it.
+        """
+        if force_W is None:
+            self._force = None
+            return
+        link = self._ee_link if frame is None else self.link_index(frame)
+        self._force = (link, check_array("force_W", force_W, (3,)))
+
+    # ------------------------------------------------------------------ queries for tests
+    def frame_position(self, frame: str | None = None) -> np.ndarray:
+        """p_WF as PyBullet computes it [m], shape (3,) (the end-effector frame when ``None``)."""
+        link = self._ee_link if frame is None else self.link_index(frame)
+        return np.array(self._p.getLinkState(self.body, link, computeForwardKinematics=True)[4])
+
+    @property
+    def movable_joint_count(self) -> int:
+        """How many movable joints PyBullet's whole-body calls take (arm and others)."""
+        return len(self._movable)
+
+    @property
+    def arm_in_movable(self) -> list[int]:
+        """Positions of the arm joints among PyBullet's movable joints."""
+        return list(self._arm_in_movable)
+
+    def full_joint_vector(self, x: object) -> list[float]:
+        """An arm vector (nq,) extended to every movable joint (the others at their held
+        position), as PyBullet's whole-body calls take it."""
+        return self._full(check_array("x", x, (self.nq,)))
+
+    def _full(self, x: np.ndarray) -> list[float]:
+        full = np.full(len(self._movable), self.finger_position)
+        full[self._arm_in_movable] = x
+        return full.tolist()
+
+    def translational_jacobian(self, q: object, frame: str | None = None) -> np.ndarray:
+        """PyBullet's ``calculateJacobian``, arm columns, (3, nq); resets the plant to ``q``.
+
+        PyBullet takes the point in the link's centre-of-mass frame: this is the Jacobian of the
+        link frame origin only for links whose inertial origin is the frame origin, such as the
+        massless ``panda_hand_tcp`` (what the tests compare).
+        """
+        q = check_array("q", q, (self.nq,))
+        self.reset(q)
+        zero = [0.0] * len(self._movable)
+        link = self._ee_link if frame is None else self.link_index(frame)
+        lin, _ = self._p.calculateJacobian(
+            self.body, link, [0.0, 0.0, 0.0], self._full(q), zero, zero
+        )
+        return np.array(lin)[:, self._arm_in_movable]
+
+    def inverse_dynamics(self, q: object, dq: object, ddq: object) -> np.ndarray:
+        """PyBullet's ``calculateInverseDynamics``, arm joints [N·m], shape (nq,)."""
+        args = [
+            self._full(check_array(n, v, (self.nq,)))
+            for n, v in (("q", q), ("dq", dq), ("ddq", ddq))
+        ]
+        args[1] = [0.0 if i not in self._arm_in_movable else v for i, v in enumerate(args[1])]
+        args[2] = [0.0 if i not in self._arm_in_movable else v for i, v in enumerate(args[2])]
+        tau = self._p.calculateInverseDynamics(self.body, *args)
+        return np.array(tau)[self._arm_in_movable]
+
+    def mass_matrix(self, q: object) -> np.ndarray:
+        """PyBullet's ``calculateMassMatrix``, arm block [kg·m²], shape (nq, nq)."""
+        q = check_array("q", q, (self.nq,))
+        M = np.array(self._p.calculateMassMatrix(self.body, self._full(q)))
+        idx = np.array(self._arm_in_movable)
+        return M[np.ix_(idx, idx)]
+
+    def probe(self, q: object) -> PlantProbe:
+        """End-effector position, G(q) and M(q) as PyBullet computes them; resets the plant to
+        ``q`` at rest (for :func:`~kinodyn.plants.check_plant_matches_model`)."""
+        q = check_array("q", q, (self.nq,))
+        self.reset(q)
+        zero = np.zeros(self.nq)
+        return PlantProbe(
+            self.frame_position(), self.inverse_dynamics(q, zero, zero), self.mass_matrix(q)
+        )
+
+    # ------------------------------------------------------------------ pictures
+    def show_marker(self, p_W: object, color: Sequence[float] = (0.9, 0.1, 0.1, 0.8)) -> None:
+        """Place the goal marker (``urdf/goal_marker.urdf``, visual only) at ``p_W`` [m]."""
+        pos = check_array("p_W", p_W, (3,)).tolist()
+        if self._marker is None:
+            self._marker = self._p.loadURDF(
+                str(URDF_DIR / "goal_marker.urdf"), pos, useFixedBase=True
+            )
+        self._p.resetBasePositionAndOrientation(self._marker, pos, [0, 0, 0, 1])
+        self._p.changeVisualShape(self._marker, -1, rgbaColor=list(color))
+
+    def camera_image(
+        self,
+        width: int = 640,
+        height: int = 480,
+        *,
+        target: Sequence[float] = (0.3, 0.0, 0.4),
+        distance: float = 1.6,
+        yaw: float = 50.0,
+        pitch: float = -25.0,
+        fov: float = 45.0,
+    ) -> np.ndarray:
+        """An RGB picture from a virtual camera (TinyRenderer, works headless), (height, width, 3).
+
+        ``yaw`` and ``pitch`` are in degrees, ``distance`` in metres, ``target`` in world axes.
+        """
+        self._check_open()
+        width = check_positive_int("width", width)
+        height = check_positive_int("height", height)
+        if width > 4096 or height > 4096:
+            raise InvalidInputError(
+                f"camera image: at most 4096 x 4096 pixels, received {width} x {height}"
+            )
+        for name, value in (("distance", distance), ("fov", fov)):
+            check_scalar(name, value, low=0.0, low_inclusive=False)
+        p = self._p
+        view = p.computeViewMatrixFromYawPitchRoll(list(target), distance, yaw, pitch, 0.0, 2)
+        proj = p.computeProjectionMatrixFOV(fov, width / height, 0.05, 10.0)
+        _, _, rgba, _, _ = p.getCameraImage(
+            width,
+            height,
+            view,
+            proj,
+            renderer=pybullet.ER_TINY_RENDERER,
+            lightDirection=[1.0, 1.0, 2.0],
+            shadow=0,
+        )
+        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
+
+    # ------------------------------------------------------------------ lifetime
+    @property
+    def client(self) -> Any:
+        """The underlying ``BulletClient`` (for users who need raw PyBullet)."""
+        return self._p
+
+    def close(self) -> None:
+        """Disconnect from the physics server (idempotent)."""
+        if getattr(self, "_p", None) is not None:
+            with contextlib.suppress(Exception):
+                self._p.disconnect()
+            self._p = None  # type: ignore[assignment]
+
+    def __enter__(self) -> PyBulletPlant:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        self.close()

@@ -124,6 +124,10 @@ def _dispatch(args: argparse.Namespace) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    except OSError as exc:  # a full disk, a folder made read-only midway: nothing half-written
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"kinodyn: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 1
 
 
 def _interrupted_status() -> int:
@@ -171,7 +175,8 @@ def _run(args: argparse.Namespace) -> int:
     notices: list[str] = []
     paths = [find_experiment(n) for n in names] + [Path(c) for c in args.config]
     several = len(paths) > 1  # then a --set applies to the experiments that read its key
-    configs, skipped = [], {}
+    configs: list[Any] = []
+    skipped: dict[str, list[str]] = {}
     for path in paths:
         missed: list[str] = []
         configs.append(

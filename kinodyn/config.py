@@ -222,6 +222,8 @@ class ExperimentConfig:
                 d[name] = dataclasses.asdict(value)
         if "robot" in self.tables and self.robot.urdf:
             d["robot"]["urdf"] = str(self.robot_urdf())
+        if "goals" in self.tables and self.goals.file:
+            d["goals"]["file"] = str(self.resolve(self.goals.file).resolve())
         d["overrides"] = list(self.overrides)
         d["source"] = self.source
         return d

@@ -6,6 +6,7 @@ theme:
   name: readthedocs
 nav:
   - Getting started: index.md
+  - The reference study: reference-study.md
   - Conventions: conventions.md
   - Experiments:
       - Inverse kinematics: experiments/ik.md

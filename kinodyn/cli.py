@@ -86,6 +86,20 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("run_dir")
     rep = sub.add_parser("report", help="rebuild report.md / report.html from stored runs")
     rep.add_argument("runs_dir", nargs="?", default="runs")
+    rep.add_argument(
+        "--compare",
+        action="append",
+        default=[],
+        metavar="OTHER_RUNS",
+        help="add a section comparing with another folder of runs (repeatable)",
+    )
+    cmp_ = sub.add_parser(
+        "compare", help="two folders of runs side by side: every metric and a verdict per run"
+    )
+    cmp_.add_argument("runs_a")
+    cmp_.add_argument("runs_b")
+    cmp_.add_argument("--rtol", type=float, default=0.01, help="relative tolerance (default 0.01)")
+    cmp_.add_argument("--json", action="store_true", help="print JSON instead of Markdown")
     bench = sub.add_parser("bench", help="benchmarks (speed as ratios to a peer in the same run)")
     bench.add_argument("what", choices=["model", "ik", "control"])
     bench.add_argument("--quick", action="store_true", help="fewer calls (for smoke tests)")
@@ -107,9 +121,15 @@ def main(argv: list[str] | None = None) -> int:
 
 def _dispatch(args: argparse.Namespace) -> int:
     try:
-        return {"list": _list, "run": _run, "plot": _plot, "report": _report, "bench": _bench}[
-            args.command
-        ](args)
+        commands = {
+            "list": _list,
+            "run": _run,
+            "plot": _plot,
+            "report": _report,
+            "compare": _compare,
+            "bench": _bench,
+        }
+        return commands[args.command](args)
     except RunStoppedError as exc:
         print(f"kinodyn: {exc}", file=sys.stderr)
         return _interrupted_status() if exc.interrupted else 1
@@ -128,6 +148,22 @@ def _dispatch(args: argparse.Namespace) -> int:
         where = f" ({exc.filename})" if exc.filename else ""
         print(f"kinodyn: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return 1
+
+
+def default_out(robot: str | None, overrides: list[str]) -> str:
+    """The output folder of a run given no ``--out``: ``runs`` for the plain study, else
+    ``runs-`` and the robot and overrides (``runs-ur5``, ``runs-plant.model=franka``), so
+    that a variant never replaces the default run folders."""
+    import hashlib
+    import re
+
+    parts = ([Path(str(robot)).stem] if robot else []) + [o.replace(" ", "") for o in overrides]
+    if not parts:
+        return "runs"
+    slug = re.sub(r"[^A-Za-z0-9._=+-]", "_", "+".join(parts))
+    if len(slug) > 60:
+        slug = slug[:40] + "-" + hashlib.sha1(slug.encode()).hexdigest()[:8]
+    return f"runs-{slug}"
 
 
 def _interrupted_status() -> int:
@@ -215,16 +251,31 @@ def _run(args: argparse.Namespace) -> int:
     from .rundir import check_output_dir
 
     if args.out is None:
-        args.out = "runs" if args.robot is None else f"runs-{Path(str(args.robot)).stem}"
+        args.out = default_out(args.robot, args.overrides)
+        if args.out != "runs" and not args.quiet:
+            print(
+                f"note: with --robot or --set and no --out, the runs go to {args.out}/ "
+                "(runs/ keeps the plain study)",
+                file=sys.stderr,
+            )
     if Path(args.out).exists() and not Path(args.out).is_dir():
         raise ConfigError(f"--out {args.out!r} is a file, not a folder")
+    from .errors import NotApplicableError
+
+    kept = []
     for cfg in configs:  # robot, goals, reachability, size: all before the first run
         try:
             check_experiment(cfg, opts)
+            kept.append(cfg)
+        except NotApplicableError as exc:
+            if not run_all:
+                raise
+            print(f"note: skipped: {exc}", file=sys.stderr)
         except KinodynError as exc:
             if str(exc).startswith(f"{cfg.name}:"):
                 raise
             raise ConfigError(f"{cfg.name}: {exc}") from None
+    configs = kept
     out = check_output_dir(args.out)
     start = time.perf_counter()
     stopped: list[RunStoppedError] = []
@@ -411,9 +462,24 @@ def _plot(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from .report import write_report
 
-    md, html = write_report(Path(args.runs_dir))
+    others = [(o, f"Compared with {o}") for o in args.compare]
+    md, html = write_report(Path(args.runs_dir), others)
     print(md)
     print(html)
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from .compare import compare, markdown
+    from .rundir import dumps_json
+
+    if not args.rtol >= 0:
+        raise KinodynError(f"--rtol: expected >= 0, received {args.rtol}")
+    result = compare(Path(args.runs_a), Path(args.runs_b), rtol=args.rtol)
+    if args.json:
+        print(dumps_json(result))
+    else:
+        print(markdown(result, f"{args.runs_a} vs {args.runs_b}"))
     return 0
 
 

@@ -95,12 +95,51 @@ class IKConfig:
 
 
 @dataclass(frozen=True)
+class FrankaConfig:
+    """``[plant.franka]``: the realistic Panda's effects (used when ``plant.model = "franka"``).
+
+    Attributes:
+        armature: add the reflected rotor inertia (0.1 kg·m² per joint, MuJoCo Menagerie's).
+        friction: add the joint friction identified by Gaz et al. (IEEE RA-L 2019).
+        delay_ticks: ticks between a command and its action.
+        noise_q: encoder noise on q, standard deviation [rad].
+        noise_dq: noise on q̇, standard deviation [rad/s].
+        max_torque_rate: the command reaching the joints changes by at most this [N·m/s]
+            (0: no limit).
+    """
+
+    armature: bool = True
+    friction: bool = True
+    delay_ticks: int = 1
+    noise_q: float = 1e-5
+    noise_dq: float = 1e-3
+    max_torque_rate: float = 1000.0
+
+
+@dataclass(frozen=True)
 class PlantConfig:
-    """The simulated arm: time step [s], viscous joint damping b [N·m·s/rad], gravity [m/s²]."""
+    """The simulated arm.
+
+    Attributes:
+        time_step: integration step [s].
+        joint_damping: viscous joint damping b [N·m·s/rad].
+        gravity: gravitational acceleration along world z [m/s²].
+        joint_limits: ``"hard"``: the URDF position limits are stops (the engine holds the
+            joints there, and the trace records the stop torques); ``"off"``: no stops.
+        model: ``"ideal"`` (the URDF's rigid bodies) or ``"franka"`` (a realistic Panda:
+            armature, friction, delay, encoder noise, torque-rate limit, as ``franka`` says;
+            the controllers keep the URDF model, so the mismatch is real).
+        franka: the realistic Panda's effects (``[plant.franka]``).
+        engine: the physics engine: ``"pybullet"`` (default) or ``"mujoco"``.
+    """
 
     time_step: float = 1e-3
     joint_damping: float = 0.1
     gravity: float = -9.81
+    joint_limits: Literal["hard", "off"] = "hard"
+    model: Literal["ideal", "franka"] = "ideal"
+    engine: Literal["pybullet", "mujoco"] = "pybullet"
+    franka: FrankaConfig = field(default_factory=FrankaConfig)
 
 
 @dataclass(frozen=True)
@@ -123,12 +162,24 @@ class VideoConfig:
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """Which controller (``type``: a registered name or ``"package.module:Name"``) and its
-    gains (an instance of that controller's ``Gains`` dataclass, read from the rest of the
-    ``[controller]`` table)."""
+    """Which controller (``type``: a registered name or ``"package.module:Name"``), its gains
+    (an instance of that controller's ``Gains`` dataclass, read from the rest of the
+    ``[controller]`` table), and ``max_torque_rate`` [N·m/s]: when > 0 the commanded torque
+    changes by at most this rate (franka_ros's example controllers saturate at 1 N·m per 1 ms
+    tick, i.e. 1000 N·m/s); 0 leaves the command as the controller gives it."""
 
     type: str = "impedance"
     gains: Any = None
+    max_torque_rate: float = 0.0
+
+    def build_for_loop(self, robot: Any, time_step: float) -> Any:
+        """The controller, wrapped in a torque-rate limit when ``max_torque_rate`` > 0."""
+        controller = self.build(robot)
+        if self.max_torque_rate > 0:
+            from .controllers import TorqueRateLimited
+
+            return TorqueRateLimited(controller, self.max_torque_rate, time_step)
+        return controller
 
     @property
     def spec(self) -> Any:
@@ -218,6 +269,8 @@ class ExperimentConfig:
         for name, value in self.tables.items():
             if isinstance(value, ControllerConfig):
                 d[name] = {"type": value.type, **dataclasses.asdict(value.gains)}
+                if value.max_torque_rate:
+                    d[name]["max_torque_rate"] = value.max_torque_rate
             else:
                 d[name] = dataclasses.asdict(value)
         if "robot" in self.tables and self.robot.urdf:
@@ -278,6 +331,13 @@ def _check_values(cfg: ExperimentConfig) -> None:
         if dt > 0.01:
             raise ConfigError(f"plant.time_step: at most 0.01 s for a torque loop, received {dt} s")
         non_negative("plant.joint_damping", cfg.plant.joint_damping)
+        fr = cfg.plant.franka
+        for key in ("noise_q", "noise_dq", "max_torque_rate"):
+            non_negative(f"plant.franka.{key}", getattr(fr, key))
+        if not 0 <= fr.delay_ticks <= 1000:
+            raise ConfigError(
+                f"plant.franka.delay_ticks: expected 0 to 1000, received {fr.delay_ticks}"
+            )
     if "trajectory" in t:
         positive("trajectory.segment_duration", cfg.trajectory.segment_duration)
         non_negative("trajectory.hold", cfg.trajectory.hold)
@@ -391,6 +451,8 @@ def _controller(table: Any) -> ControllerConfig:
         raise ConfigError(f"controller: expected a table, received {table!r}"[:300])
     table = dict(table)
     ctype = table.pop("type", "impedance")
+    rate = _coerce("controller.max_torque_rate", table.pop("max_torque_rate", 0.0), float)
+    non_negative("controller.max_torque_rate", rate)
     if not isinstance(ctype, str):
         raise ConfigError(f"controller.type: expected a name, received {ctype!r}")
     try:
@@ -403,7 +465,7 @@ def _controller(table: Any) -> ControllerConfig:
         if isinstance(exc, ConfigError):
             raise
         raise ConfigError(f"controller.{exc}") from None
-    return ControllerConfig(ctype, gains)
+    return ControllerConfig(ctype, gains, rate)
 
 
 def kind_tables(kind: str) -> dict[str, type]:
@@ -474,7 +536,7 @@ def override_applies(data: dict[str, Any], item: str) -> bool:
         return False
     tp = tables[parts[0]]
     if tp is ControllerConfig:
-        if parts[1] == "type":
+        if parts[1] in ("type", "max_torque_rate"):
             return True
         from .controllers import CONTROLLERS
 
@@ -595,11 +657,16 @@ def experiment_names(folder: Path = EXPERIMENTS_DIR) -> list[str]:
 RUN_ORDER = (
     "ik",
     "joint-space",
+    "joint-space-franka",
     "resolved-rate",
+    "resolved-rate-franka",
     "resolved-rate-nullspace",
     "resolved-rate-no-gravity",
+    "resolved-rate-no-gravity-no-stops",
     "impedance",
+    "impedance-franka",
     "impedance-no-damping",
+    "impedance-no-damping-no-stops",
     "impedance-push",
 )
 

@@ -40,6 +40,11 @@ class ConfigError(InvalidInputError):
     """An experiment configuration is malformed: unknown key, wrong type or bad value."""
 
 
+class NotApplicableError(ConfigError):
+    """An experiment does not apply to this robot (e.g. the realistic Panda plant on a UR5);
+    ``kinodyn run all`` skips such experiments with a note."""
+
+
 class SimulationError(KinodynError, RuntimeError):
     """The closed loop could not continue (non-finite state or torque)."""
 

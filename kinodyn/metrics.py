@@ -28,15 +28,63 @@ def straight_line_deviation(x: np.ndarray, start: np.ndarray, goal: np.ndarray) 
     return float(np.linalg.norm(x - (start + s[:, None] * d), axis=1).max())
 
 
+#: A joint within this distance of a position limit [rad] counts as at the limit.
+LIMIT_TOLERANCE = 1e-6
+
+
+def limit_events(trace: Trace, limits: Any) -> dict[str, Any]:
+    """How a run met the joint limits, per joint (lists of nq values) and in total.
+
+    Args:
+        trace: the run.
+        limits: a :class:`~kinodyn.robot.JointLimits` (lower, upper [rad], velocity [rad/s],
+            effort [N·m]).
+
+    Keys: ``position_limit_ticks`` (ticks at or past a position limit, within
+    :data:`LIMIT_TOLERANCE`), ``position_limit_ticks_any`` (ticks with any joint there),
+    ``stop_torque_max_Nm`` (largest torque a joint stop applied; 0 where the trace does not
+    record it), ``velocity_peak_rad_s``, ``velocity_limit_rad_s``,
+    ``velocity_peak_ratio_to_limit`` (largest |q̇|/limit over joints), ``velocity_over_limit_ticks``,
+    ``torque_saturated_ticks`` (|τ_cmd| above the effort limit), ``ticks``.
+    """
+    q, dq = trace.q, trace.dq
+    n = len(trace.t)
+    if n == 0:
+        return {"ticks": 0}
+    lower, upper = np.asarray(limits.lower), np.asarray(limits.upper)
+    at = (q <= lower + LIMIT_TOLERANCE) | (q >= upper - LIMIT_TOLERANCE)
+    vel_limit = np.asarray(limits.velocity, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(vel_limit > 0, np.abs(dq) / vel_limit, 0.0)
+    tau_limit = trace.arrays.get("tau_limit")
+    stop = np.abs(tau_limit).max(axis=0) if tau_limit is not None else np.zeros(q.shape[1])
+    return {
+        "ticks": int(n),
+        "position_limit_ticks": at.sum(axis=0).astype(int).tolist(),
+        "position_limit_ticks_any": int(at.any(axis=1).sum()),
+        "stop_torque_max_Nm": stop.tolist(),
+        "velocity_peak_rad_s": np.abs(dq).max(axis=0).tolist(),
+        "velocity_limit_rad_s": vel_limit.tolist(),
+        "velocity_peak_ratio_to_limit": float(ratio.max()),
+        "velocity_over_limit_ticks": (ratio > 1.0).sum(axis=0).astype(int).tolist(),
+        "torque_saturated_ticks": (np.abs(trace.tau_cmd) > np.asarray(limits.effort))
+        .sum(axis=0)
+        .astype(int)
+        .tolist(),
+    }
+
+
 def tracking_metrics(
-    trace: Trace, rest_posture: np.ndarray, effort_limit: np.ndarray
+    trace: Trace, rest_posture: np.ndarray, effort_limit: np.ndarray, limits: Any = None
 ) -> dict[str, Any]:
     """Tracking errors, per-goal results, path and posture measures of a run.
 
     Keys (units in the name's suffix): ``joint_error_rms_rad``, ``joint_error_max_rad``,
     ``ee_error_rms_m``, ``ee_error_max_m``, ``goals`` (per goal: final error to the goal, reached,
     largest deviation from the straight line), ``posture_distance_mean_rad``,
-    ``joint_path_length_rad``, ``torque_saturated_fraction``, ``complete``.
+    ``joint_path_length_rad``, ``torque_saturated_fraction``, ``complete``; with ``limits``
+    (:class:`~kinodyn.robot.JointLimits`) also ``limits`` (see :func:`limit_events`) and
+    ``position_limit_ticks_any`` and ``velocity_peak_ratio_to_limit`` at the top level.
     """
     t, q, q_d, x, x_d = trace.t, trace.q, trace.q_d, trace.x, trace.x_d
     meta = trace.meta
@@ -87,4 +135,9 @@ def tracking_metrics(
     sat = np.any(np.abs(trace.tau_cmd) > effort_limit, axis=1)
     out["torque_saturated_fraction"] = float(sat.mean())
     out["torque_max_ratio_to_limit"] = float((np.abs(trace.tau_motor) / effort_limit).max())
+    if limits is not None:
+        events = limit_events(trace, limits)
+        out["limits"] = events
+        out["position_limit_ticks_any"] = events["position_limit_ticks_any"]
+        out["velocity_peak_ratio_to_limit"] = events["velocity_peak_ratio_to_limit"]
     return out

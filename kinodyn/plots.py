@@ -41,6 +41,23 @@ def _mark_switches(ax: Any, switch_times: list[float]) -> None:
         ax.axvline(s, color="0.6", linestyle=":", linewidth=0.9)
 
 
+LIMIT = {"color": "0.35", "linestyle": "-.", "linewidth": 1.0, "label": "joint limit"}
+
+
+def _mark_limits(ax: Any, lower: float, upper: float) -> None:
+    """Limit lines, the forbidden side shaded, for limits within 15 % of the data's view (a
+    limit far away would squash the data to a line)."""
+    lo, hi = ax.get_ylim()
+    margin = 0.15 * (hi - lo)
+    view = [lo, hi]
+    for value, sign in ((lower, -1.0), (upper, 1.0)):
+        if np.isfinite(value) and lo - margin <= value <= hi + margin:
+            ax.axhline(value, **LIMIT)
+            ax.axhspan(value, value + sign * 10 * (hi - lo + 1e-9), color="0.85", alpha=0.5, lw=0)
+            view = [min(view[0], value - 0.05 * (hi - lo)), max(view[1], value + 0.05 * (hi - lo))]
+    ax.set_ylim(*view)
+
+
 def _grid(
     t: np.ndarray,
     actual: np.ndarray,
@@ -51,7 +68,10 @@ def _grid(
     switch: list[float],
     path: Path,
     desired_label: str = "desired",
+    bounds: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Path:
+    """One subplot per channel, desired and actual; ``bounds`` (lower, upper per channel) are
+    drawn as grey limit lines where they lie near the data, the side beyond them shaded."""
     plt = _plt()
     n = actual.shape[1]
     cols = 1 if n <= 3 else 2
@@ -67,6 +87,8 @@ def _grid(
         ax.plot(t, desired[:, k], **{**DESIRED, "label": desired_label})
         ax.plot(t, actual[:, k], **ACTUAL)
         _mark_switches(ax, switch)
+        if bounds is not None:
+            _mark_limits(ax, float(bounds[0][k]), float(bounds[1][k]))
         ax.set_ylabel(f"{labels[k]} [{unit}]")
         ax.grid(True, alpha=0.3)
     for ax in axes[-1]:
@@ -76,7 +98,13 @@ def _grid(
         axes[-2][-1].set_xlabel("time [s]")
         axes[-2][-1].tick_params(labelbottom=True)
     handles, lbls = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, lbls, loc="upper right", ncol=2, frameon=False)
+    for row in axes:  # a limit line drawn in any subplot gets its legend entry
+        for ax in row:
+            for h, lbl in zip(*ax.get_legend_handles_labels()):
+                if lbl not in lbls:
+                    handles.append(h)
+                    lbls.append(lbl)
+    fig.legend(handles, lbls, loc="upper right", ncol=3, frameon=False)
     fig.suptitle(title, x=0.02, ha="left")
     return _save(fig, path, rect=(0, 0, 1, 0.96))
 
@@ -92,6 +120,17 @@ def tracking_figures(trace: Trace, out_dir: str | Path) -> list[Path]:
     switch = list(trace.meta.get("switch_times", [0.0]))
     t = trace.t
     joints = [f"θ{i + 1}" for i in range(trace.q.shape[1])]
+    lim = trace.meta.get("joint_limits") or {}
+    position_bounds = (
+        (np.asarray(lim["lower"], float), np.asarray(lim["upper"], float))
+        if "lower" in lim and "upper" in lim
+        else None
+    )
+    velocity_bounds = (
+        (-np.asarray(lim["velocity"], float), np.asarray(lim["velocity"], float))
+        if "velocity" in lim
+        else None
+    )
     joint_label = "desired" if trace.meta.get("space") == "joint" else "joint plan (IK quintic)"
     suffix = "" if trace.complete else "  (incomplete run)"
     return [
@@ -105,6 +144,7 @@ def tracking_figures(trace: Trace, out_dir: str | Path) -> list[Path]:
             switch,
             out / "joint_positions.png",
             joint_label,
+            position_bounds,
         ),
         _grid(
             t,
@@ -116,6 +156,7 @@ def tracking_figures(trace: Trace, out_dir: str | Path) -> list[Path]:
             switch,
             out / "joint_velocities.png",
             joint_label,
+            velocity_bounds,
         ),
         _grid(
             t,
@@ -154,7 +195,8 @@ def hand_path_figure(trace: Trace, path: str | Path) -> Path:
     for ax, (i, j), title in zip(axes, ((0, 1), (0, 2)), ("top view", "side view")):
         ax.plot(trace.x_d[:, i], trace.x_d[:, j], **DESIRED)
         ax.plot(trace.x[:, i], trace.x[:, j], **ACTUAL)
-        ax.plot(trace.x[0, i], trace.x[0, j], "o", color="0.3", label="start")
+        if len(trace):  # a run that stopped on its first tick has no start to show
+            ax.plot(trace.x[0, i], trace.x[0, j], "o", color="0.3", label="start")
         ax.plot(goals[:, i], goals[:, j], "s", color="#009E73", markersize=7, label="goals")
         for g, k in zip(goals, numbers):
             ax.annotate(str(k), (g[i], g[j]), textcoords="offset points", xytext=(6, 4))

@@ -242,6 +242,11 @@ def _md(r: ReportBuilder, out: Path) -> str:
     return "\n".join(lines)
 
 
+def render_markdown(r: ReportBuilder, out: Path | None = None) -> str:
+    """The blocks as Markdown (figure links relative to ``out``'s folder)."""
+    return _md(r, out if out is not None else r.runs / "report.md")
+
+
 def _inline_md(text: str) -> str:
     import re
 
@@ -285,8 +290,15 @@ def _html(r: ReportBuilder) -> str:
     return "\n".join(parts)
 
 
-def write_report(runs_dir: str | Path) -> tuple[Path, Path]:
+def write_report(
+    runs_dir: str | Path, compare_with: list[tuple[str | Path, str]] | None = None
+) -> tuple[Path, Path]:
     """Write ``report.md``, ``report.html`` (figures embedded) and ``report.json`` in ``runs_dir``.
+
+    Args:
+        runs_dir: the folder of run folders.
+        compare_with: other run folders to compare with, each with its section title (e.g. the
+            same study on a realistic plant or on another engine; see :mod:`kinodyn.compare`).
 
     Raises:
         InvalidInputError: ``runs_dir`` holds no run folders.
@@ -300,6 +312,10 @@ def write_report(runs_dir: str | Path) -> tuple[Path, Path]:
         )
     try:
         r = build(runs)
+        for other, title in compare_with or []:
+            from .compare import compare, section
+
+            section(r, compare(runs, Path(other)), title)
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
         if isinstance(exc, InvalidInputError):
             raise

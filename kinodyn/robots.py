@@ -12,8 +12,10 @@ A preset is a TOML file (``kinodyn/data/robots/<name>.toml``, or any path given 
     ready = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]
     [goals]                    # replaces the experiments' goals
     file = "ur5-goals.csv"     # relative to the preset file
-    [experiments.joint-space.controller]   # per-experiment values, as --set would give them
+    [controllers.joint-space]  # values for every experiment with this controller type
     kp = [300.0, 300.0, 300.0, 40.0, 40.0, 20.0]
+    [experiments.resolved-rate-nullspace.controller]   # values for one experiment
+    rest_posture = [0.0, -1.57, 1.57, -0.97, -1.57, 0.0]
 
 ``package://NAME/...`` URDF paths resolve in example-robot-data's ``robots`` folder. This
 module is the one place where the Panda's names and numbers live; everything else reads them
@@ -23,7 +25,7 @@ from here or from the model.
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -61,6 +63,27 @@ PANDA_KD = (15.0, 40.0, 10.0, 30.0, 5.0, 5.0, 1.0)
 FRANKA_KD = (50.0, 50.0, 50.0, 20.0, 20.0, 20.0, 10.0)
 
 
+#: Franka's published interface limits of the Panda (Franka Control Interface documentation,
+#: "Robot and interface specifications", limits for the joint space): what libfranka accepts
+#: before it stops the robot with a reflex.
+PANDA_INTERFACE_LIMITS = {
+    "source": "Franka Control Interface documentation, Robot and interface specifications",
+    "q_min": (-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973),  # [rad]
+    "q_max": (2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973),  # [rad]
+    "dq_max": (2.1750, 2.1750, 2.1750, 2.1750, 2.6100, 2.6100, 2.6100),  # [rad/s]
+    "ddq_max": (15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0),  # [rad/s²]
+    "dddq_max": (7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0),  # [rad/s³]
+    "tau_max": (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0),  # [N·m]
+    "dtau_max": (1000.0,) * 7,  # [N·m/s]
+}
+
+
+def interface_limits_for(joint_names: tuple[str, ...]) -> dict[str, Any] | None:
+    """The published interface limits of the real arm with these joints (the Panda's), or
+    ``None`` when kinodyn knows none."""
+    return PANDA_INTERFACE_LIMITS if tuple(joint_names) == PANDA_ARM_JOINTS else None
+
+
 @dataclass(frozen=True)
 class RobotPreset:
     """A preset read from its TOML.
@@ -71,6 +94,9 @@ class RobotPreset:
         robot: the ``[robot]`` table (urdf made absolute unless ``package://``).
         goals: the ``[goals]`` table (file made absolute), or empty.
         experiments: per-experiment tables, ``{experiment name: {table: {key: value}}}``.
+        controllers: per-controller-type gains, ``{controller type: {key: value}}``, for every
+            experiment with that controller; they replace the experiment file's values (which
+            are the default robot's), and ``experiments`` tables replace them in turn.
         source: the preset file.
     """
 
@@ -80,6 +106,7 @@ class RobotPreset:
     goals: dict[str, Any]
     experiments: dict[str, dict[str, Any]]
     source: Path
+    controllers: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def apply(self, data: dict[str, Any], experiment: str, tables: tuple[str, ...]) -> None:
         """Merge this preset into an experiment's parsed TOML ``data`` (in place), for the
@@ -90,6 +117,9 @@ class RobotPreset:
         if self.goals and "goals" in tables:
             old = data.get("goals", {})
             data["goals"] = {**({"select": old["select"]} if "select" in old else {}), **self.goals}
+        if "controller" in tables and isinstance(data.get("controller"), dict):
+            ctype = data["controller"].get("type", "impedance")
+            data["controller"] = {**data["controller"], **self.controllers.get(ctype, {})}
         for table, values in self.experiments.get(experiment, {}).items():
             if table in tables and isinstance(values, dict):
                 data[table] = {**data.get(table, {}), **values}
@@ -122,10 +152,11 @@ def load_preset(name_or_path: str | Path) -> RobotPreset:
         raise ConfigError(str(exc)) from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-    unknown = sorted(set(data) - {"description", "robot", "goals", "experiments"})
+    unknown = sorted(set(data) - {"description", "robot", "goals", "experiments", "controllers"})
     if unknown:
         raise ConfigError(
-            f"{path}: unknown key(s) {unknown}; valid: description, experiments, goals, robot"
+            f"{path}: unknown key(s) {unknown}; valid: controllers, description, experiments, "
+            "goals, robot"
         )
     robot = dict(data.get("robot", {}))
     if not isinstance(robot.get("urdf", ""), str):
@@ -141,4 +172,11 @@ def load_preset(name_or_path: str | Path) -> RobotPreset:
         isinstance(v, dict) for v in experiments.values()
     ):
         raise ConfigError(f"{path}: [experiments.NAME] tables expected")
-    return RobotPreset(path.stem, str(data.get("description", "")), robot, goals, experiments, path)
+    controllers = data.get("controllers", {})
+    if not isinstance(controllers, dict) or not all(
+        isinstance(v, dict) for v in controllers.values()
+    ):
+        raise ConfigError(f"{path}: [controllers.TYPE] tables expected")
+    return RobotPreset(
+        path.stem, str(data.get("description", "")), robot, goals, experiments, path, controllers
+    )

@@ -80,6 +80,7 @@ def run_closed_loop(
     state = plant.reset(plan.q[0] if q0 is None else q0)
     q_arr, dq_arr, x_arr, dx_arr = a["q"], a["dq"], a["x"], a["dx"]
     cmd, mot, app, fext = a["tau_cmd"], a["tau_motor"], a["tau_applied"], a["f_ext"]
+    lim = a["tau_limit"]
     done, reason = 0, ""
     bar = Progress(label, n_ticks, enabled=progress)
     try:
@@ -96,7 +97,10 @@ def run_closed_loop(
                     plant.set_external_force(f)
                     if f is not None:
                         fext[i] = f
-                cmd[i], mot[i], app[i] = plant.step(tau)
+                res = plant.step(tau)
+                cmd[i], mot[i], app[i] = res.tau_cmd, res.tau_motor, res.tau_applied
+                if res.tau_limit is not None:
+                    lim[i] = res.tau_limit
                 done = i + 1
                 if on_tick is not None:
                     on_tick(i, plant)

@@ -10,7 +10,8 @@ Array names and units (N ticks, n joints):
 ``dq_d``       rad/s        (N, n) desired joint velocities
 ``tau_cmd``    N·m          (N, n) torque the controller commanded
 ``tau_motor``  N·m          (N, n) after saturation at the effort limits
-``tau_applied`` N·m         (N, n) what the joints received (minus b·q̇)
+``tau_applied`` N·m         (N, n) what the joints received from the motors (minus b·q̇)
+``tau_limit``  N·m          (N, n) what the joint stops applied (0 away from the limits)
 ``x``          m            (N, 3) end-effector position p_WE
 ``dx``         m/s          (N, 3) end-effector linear velocity
 ``x_d``        m            (N, 3) desired end-effector position
@@ -41,13 +42,14 @@ UNITS: dict[str, str] = {
     "tau_cmd": "N·m",
     "tau_motor": "N·m",
     "tau_applied": "N·m",
+    "tau_limit": "N·m",
     "x": "m",
     "dx": "m/s",
     "x_d": "m",
     "dx_d": "m/s",
     "f_ext": "N",
 }
-JOINT_ARRAYS = ("q", "dq", "q_d", "dq_d", "tau_cmd", "tau_motor", "tau_applied")
+JOINT_ARRAYS = ("q", "dq", "q_d", "dq_d", "tau_cmd", "tau_motor", "tau_applied", "tau_limit")
 CARTESIAN_ARRAYS = ("x", "dx", "x_d", "dx_d", "f_ext")
 
 

@@ -119,6 +119,9 @@ def _short_for(args: list[str]) -> list[str]:
     return out
 
 
+_RUN_ALL_DONE: dict[tuple[str, ...], Path] = {}
+
+
 @pytest.mark.parametrize("page", PAGES, ids=_ids(PAGES))
 def test_cli_examples_run(page, tmp_path, monkeypatch, capsys):
     """``kinodyn`` lines run in-process (the console script is ``kinodyn.cli:main``, tested as a
@@ -136,11 +139,22 @@ def test_cli_examples_run(page, tmp_path, monkeypatch, capsys):
         if cmd[0] == "kinodyn":
             args = cmd[1:]
             if args[0] == "run":
+                if "--out" not in args:  # the short settings must not move the output folder
+                    args += ["--out", "runs"]
                 args += _short_for(args)
             if args[0] == "bench":
                 args += ["--quick"]
+            if args[:2] == ["run", "all"] and tuple(args) in _RUN_ALL_DONE:
+                # the same `run all` on another page: it ran (and was checked) once already in
+                # this session; reuse its folder rather than simulate everything again
+                import shutil
+
+                shutil.copytree(_RUN_ALL_DONE[tuple(args)], tmp_path / "runs")
+                continue
             code = main(args)
             assert code == 0, f"{' '.join(cmd)}: exit {code}\n{capsys.readouterr().err}"
+            if args[:2] == ["run", "all"] and args[2:4] == ["--out", "runs"]:
+                _RUN_ALL_DONE[tuple(args)] = tmp_path / "runs"
         else:
             out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600)
             assert out.returncode == 0, f"{' '.join(cmd)}\n{out.stderr}"

@@ -140,11 +140,14 @@ def test_impedance_tracks_within_1mm_with_joint_damping(impedance_runs):
     m = impedance_runs["damped"]
     assert m["ee_error_rms_m"] <= 1e-3 and m["goals_reached"] == 6
     assert m["torque_max_ratio_to_limit"] <= 1.0
+    assert m["readiness"]["accepted"], m["readiness"]["first_violation"]  # a real Panda takes it
+    assert m["position_limit_ticks_any"] == 0
 
 
 def test_impedance_without_damping_wanders_in_the_nullspace(impedance_runs):
     d, u = impedance_runs["damped"], impedance_runs["undamped"]
     assert u["joint_path_length_rad"] > 1.5 * d["joint_path_length_rad"]
+    assert u["position_limit_ticks_any"] > 1000  # it wanders onto the joint stops
     assert u["posture_distance_mean_rad"] > d["posture_distance_mean_rad"]
 
 
@@ -227,6 +230,11 @@ def test_report_numbers_are_the_runs_metrics(runs, ik_run, rr_runs, impedance_ru
     for row, case in zip(_md_rows(text, "| case |"), push["cases"], strict=True):
         assert row[0] == case["label"]
         assert float(row[1]) == pytest.approx(1e3 * case["deflection_m"], abs=6e-4)
+    seed = rr_runs["seed"]["limits"]  # the no-gravity run lies on its stops, and says so
+    assert seed["position_limit_ticks_any"] > 25_000
+    assert (
+        f"{seed['position_limit_ticks_any']:,} of {seed['ticks']:,} ticks had a joint there" in text
+    )
     html = page.read_text()
     assert html.count("data:image/png;base64,") >= 20  # self-contained: figures embedded
     assert "src='ik/" not in html

@@ -13,6 +13,7 @@ from .base import (
     Controller,
     ControllerSpec,
     Reference,
+    TorqueRateLimited,
     register_controller,
 )
 from .impedance import ImpedanceController, ImpedanceGains
@@ -31,5 +32,6 @@ __all__ = [
     "Reference",
     "ResolvedRateController",
     "ResolvedRateGains",
+    "TorqueRateLimited",
     "register_controller",
 ]

@@ -166,3 +166,32 @@ CONTROLLERS: Registry[ControllerSpec] = Registry(
 def register_controller(name: str, cls: Any, *, replace: bool = False) -> ControllerSpec:
     """Make ``cls`` available as ``type = "<name>"`` in experiment configs."""
     return CONTROLLERS.register(name, cls, replace=replace)
+
+
+class TorqueRateLimited:
+    """A controller whose command changes by at most ``max_rate`` [N·m/s] per tick of
+    ``time_step`` [s] (franka_ros's ``saturateTorqueRate``: 1 N·m per 1 ms tick).
+
+    The one stateful piece of the control path: it remembers the last command, so use one
+    instance per run. The first tick passes unchanged.
+    """
+
+    def __init__(self, inner: Controller, max_rate: float, time_step: float) -> None:
+        from .._validation import check_scalar
+
+        self.inner = inner
+        self.max_rate = check_scalar("max_torque_rate", max_rate, low=0.0, low_inclusive=False)
+        self.time_step = check_scalar("time_step", time_step, low=0.0, low_inclusive=False)
+        self._last: np.ndarray | None = None
+
+    @property
+    def robot(self) -> RobotModel:
+        return self.inner.robot
+
+    def torque(self, state: ArmState, reference: Reference) -> np.ndarray:
+        tau = self.inner.torque(state, reference)
+        if self._last is not None:
+            step = self.max_rate * self.time_step
+            tau = self._last + np.clip(tau - self._last, -step, step)
+        self._last = tau
+        return tau

@@ -51,6 +51,8 @@ class ExperimentKind:
             (goals load, reachable, memory); raises a KinodynError.
         check_config: ``config -> None``: cross-table value checks at load time.
         description: one line for ``kinodyn list``.
+        compared: the metrics ``kinodyn compare`` puts side by side: dotted key in
+            ``metrics.json`` -> label with unit.
     """
 
     name: str
@@ -63,6 +65,7 @@ class ExperimentKind:
     check_config: Callable[[Any], None] = _nothing
     description: str = ""
     order: int = field(default=100, compare=False)  # position of its section in the report
+    compared: Mapping[str, str] = field(default_factory=lambda: {"complete": "complete (1 = yes)"})
 
 
 def kind_spec(name: str, obj: Any) -> ExperimentKind:

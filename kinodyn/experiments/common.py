@@ -30,6 +30,19 @@ def solve_goals(robot: RobotModel, cfg: ExperimentConfig, goals: np.ndarray) -> 
     return solver.solve_batch(goals, robot.q_ready, parallel=False)
 
 
+def check_plant_applies(cfg: ExperimentConfig, robot: RobotModel) -> None:
+    """Raise :class:`~kinodyn.errors.NotApplicableError` for a realistic-Panda plant on
+    another arm."""
+    from ..errors import NotApplicableError
+    from ..robots import interface_limits_for
+
+    if cfg.plant.model == "franka" and interface_limits_for(robot.joint_names) is None:
+        raise NotApplicableError(
+            f"{cfg.name}: plant.model = 'franka' is the realistic Panda (its armature, friction "
+            f"and interface limits); this arm ({robot.urdf_path.name}) is not a Panda"
+        )
+
+
 def make_plant(cfg: ExperimentConfig, robot: RobotModel, **kwargs: Any) -> Any:
     """The plant of ``cfg`` for ``robot`` (the same URDF, joints and end-effector frame),
     checked against the model before it is used.
@@ -38,15 +51,29 @@ def make_plant(cfg: ExperimentConfig, robot: RobotModel, **kwargs: Any) -> Any:
         BackendError: the plant's FK, G or M differ from the model's (the numbers are quoted).
     """
     from ..plants import check_plant_matches_model
-    from ..plants.pybullet import PyBulletPlant
 
-    plant = PyBulletPlant(
+    pc = cfg.plant
+    if pc.engine == "mujoco":
+        from ..plants.mujoco import MuJoCoPlant as Engine
+    else:
+        from ..plants.pybullet import PyBulletPlant as Engine  # type: ignore[assignment]
+    realistic = pc.model == "franka"
+    if realistic:
+        from ..plants.franka import GAZ_2019_FRICTION, MENAGERIE_ARMATURE, JointModel
+
+        check_plant_applies(cfg, robot)
+        kwargs["joint_model"] = JointModel(
+            MENAGERIE_ARMATURE if pc.franka.armature else None,
+            GAZ_2019_FRICTION if pc.franka.friction else None,
+        )
+    plant: Any = Engine(
         robot.urdf_path,
         arm_joints=robot.joint_names,
         ee_frame=robot.ee_frame,
         time_step=cfg.plant.time_step,
         joint_damping=cfg.plant.joint_damping,
         gravity=cfg.plant.gravity,
+        joint_limits=cfg.plant.joint_limits,
         **kwargs,
     )
     try:
@@ -55,6 +82,18 @@ def make_plant(cfg: ExperimentConfig, robot: RobotModel, **kwargs: Any) -> Any:
     except BaseException:
         plant.close()
         raise
+    if realistic:
+        from ..plants.franka import FrankaPlant
+
+        f = pc.franka
+        plant = FrankaPlant(
+            plant,
+            delay_ticks=f.delay_ticks,
+            noise_q=f.noise_q,
+            noise_dq=f.noise_dq,
+            max_torque_rate=f.max_torque_rate,
+            seed=cfg.seed,
+        )
     return plant
 
 
@@ -86,7 +125,7 @@ def check_run_size(name: str, n_ticks: int, nq: int, runs: int = 1) -> None:
     Raises:
         ConfigError: the estimate exceeds :data:`MAX_RUN_BYTES`; the message gives the numbers.
     """
-    per_tick = 8 * ((1 + 7 * nq + 5 * 3) + (3 * nq + 2 * 3))  # trace + plan, float64
+    per_tick = 8 * ((1 + 8 * nq + 5 * 3) + (3 * nq + 3 * 3))  # trace + plan, float64
     need = per_tick * n_ticks * runs
     if need > MAX_RUN_BYTES:
         raise ConfigError(

@@ -279,4 +279,10 @@ KIND = ExperimentKind(
     check=check,
     description="IK of each goal with and without the nullspace posture term",
     order=10,
+    compared={
+        "plain.reachable_goals": "reachable goals",
+        "plain.max_error_reachable_m": "largest error on a reachable goal [m]",
+        "plain.mean_rest_distance_reachable_rad": "mean ‖q − θ̄‖ [rad]",
+        "nullspace.mean_rest_distance_reachable_rad": "mean ‖q − θ̄‖ with nullspace [rad]",
+    },
 )

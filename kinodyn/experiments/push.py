@@ -28,7 +28,7 @@ from ..rundir import RunFolder
 from ..runner import RunInterrupted, run_closed_loop
 from ..trace import Trace, load_trace
 from .base import ExperimentKind, RunOptions
-from .common import base_meta, check_run_size, fmt, make_plant, stopped
+from .common import base_meta, check_plant_applies, check_run_size, fmt, make_plant, stopped
 
 Vector3 = tuple[float, float, float]
 
@@ -84,6 +84,7 @@ def check_config(cfg: ExperimentConfig) -> None:
 
 def check(cfg: ExperimentConfig, opts: RunOptions) -> None:
     robot = cfg.build_robot()
+    check_plant_applies(cfg, robot)
     pc = cfg.push
     ticks = int((pc.settle + pc.duration + pc.release) / cfg.plant.time_step)
     check_run_size(cfg.name, ticks, robot.nq, runs=len(pc.forces) * (len(pc.stiffnesses) + 1))
@@ -119,6 +120,10 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
         f = np.array(force, dtype=float)
         for k in pc.stiffnesses:
             ctrl = spec.build(robot, replace(gains, stiffness=k))
+            if cfg.controller.max_torque_rate > 0:
+                from ..controllers import TorqueRateLimited
+
+                ctrl = TorqueRateLimited(ctrl, cfg.controller.max_torque_rate, cfg.plant.time_step)
             cases.append((f"impedance P={k:g} N/m, F={_fstr(f)}", ctrl, k, f))
         rr_ctrl = ResolvedRateController.from_gains(robot, pc.resolved_rate)
         cases.append((f"resolved-rate, F={_fstr(f)}", rr_ctrl, None, f))
@@ -300,4 +305,9 @@ KIND = ExperimentKind(
     check_config=check_config,
     description="hold a set point, push the hand, compare the deflection with the compliance",
     order=30,
+    compared={
+        "max_relative_error_impedance": "impedance: largest deflection error vs F/P",
+        "max_relative_error_resolved_rate_model": "resolved-rate: largest error vs its model",
+        "complete": "complete (1 = yes)",
+    },
 )

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..config import COMMON_TABLES, ExperimentConfig
+from ..errors import ConfigError
 from ..metrics import tracking_metrics
 from ..plan import Plan
 from ..rundir import RunFolder
@@ -22,6 +23,7 @@ from ..trace import Trace, load_trace
 from .base import ExperimentKind, RunOptions
 from .common import (
     base_meta,
+    check_plant_applies,
     check_run_size,
     fmt,
     goals_of,
@@ -58,6 +60,13 @@ def _plan(cfg: ExperimentConfig, robot: Any, opts: RunOptions) -> tuple[Plan, An
 def check(cfg: ExperimentConfig, opts: RunOptions) -> None:
     """Robot, goals, reachability, memory and the controller's gains against the robot."""
     robot = cfg.build_robot()
+    check_plant_applies(cfg, robot)
+    if (opts.video or cfg.video.enabled) and cfg.plant.engine != "pybullet":
+        raise ConfigError(
+            f"{cfg.name}: videos are rendered by PyBullet's TinyRenderer; MuJoCo's renderer "
+            "needs an OpenGL context this machine may not have: use plant.engine = 'pybullet' "
+            "for --video"
+        )
     goals = goals_of(cfg, opts.goals_file)
     ik = solve_goals(robot, cfg, goals)
     keep = ik.converged if cfg.goals.select == "reachable" else np.ones(len(goals), bool)
@@ -70,7 +79,7 @@ def check(cfg: ExperimentConfig, opts: RunOptions) -> None:
 
 def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
     robot = cfg.build_robot()
-    controller = cfg.controller.build(robot)
+    controller = cfg.controller.build_for_loop(robot, cfg.plant.time_step)
     plan, ik, keep = _plan(cfg, robot, opts)
     meta = {
         **base_meta(cfg, robot),
@@ -80,6 +89,13 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
         "goal_numbers": (np.flatnonzero(keep) + 1).tolist(),
         "ik_errors_m": ik.error[keep].tolist(),
         "controller": cfg.controller.type,
+        "joint_limits": {
+            "lower": robot.limits.lower.tolist(),
+            "upper": robot.limits.upper.tolist(),
+            "velocity": robot.limits.velocity.tolist(),
+            "effort": robot.limits.effort.tolist(),
+            "enforced": cfg.plant.joint_limits,
+        },
     }
     recorder = None
     video = opts.video or cfg.video.enabled
@@ -102,7 +118,10 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
             )
         except RunInterrupted as exc:
             trace, failure = exc.trace, exc
-        metrics = tracking_metrics(trace, cfg.controller.rest_posture(robot), robot.limits.effort)
+        metrics = tracking_metrics(
+            trace, cfg.controller.rest_posture(robot), robot.limits.effort, robot.limits
+        )
+        metrics |= readiness_of(trace, robot)
         with RunFolder(out) as folder:
             folder.write_json("config.json", cfg.to_dict())
             trace.save(folder.path / "trace.npz")
@@ -127,11 +146,26 @@ def plot(run_dir: Path, figures_dir: Path | None = None, trace: Trace | None = N
     return tracking_figures(trace if trace is not None else load_trace(run_dir), figures)
 
 
+def readiness_of(trace: Trace, robot: Any) -> dict[str, Any]:
+    """``{"readiness": ...}`` when kinodyn knows the real arm's interface limits, else ``{}``."""
+    from ..readiness import check_readiness
+    from ..robots import interface_limits_for
+
+    limits = interface_limits_for(robot.joint_names)
+    return {"readiness": check_readiness(trace, limits)} if limits and len(trace) else {}
+
+
 def headline(m: dict[str, Any]) -> str:
     flag = "" if m.get("complete") else "  INCOMPLETE"
+    ready = m.get("readiness")
+    verdict = ""
+    if isinstance(ready, dict):
+        from ..readiness import describe
+
+        verdict = "; " + describe(ready).replace("a real arm", "the real robot")
     return (
         f"RMS hand error {fmt(m.get('ee_error_rms_m'), '.2f', 1e3)} mm, "
-        f"goals reached {m.get('goals_reached', 0)}/{m.get('goals_total', 0)}{flag}"
+        f"goals reached {m.get('goals_reached', 0)}/{m.get('goals_total', 0)}{verdict}{flag}"
     )
 
 
@@ -144,6 +178,8 @@ COMPARED = {
     "joint_path_length_rad": ("joint path length", 1.0, "rad", ".2f"),
     "posture_distance_mean_rad": ("mean distance to the rest posture θ̄", 1.0, "rad", ".3f"),
     "torque_max_ratio_to_limit": ("largest torque", 100.0, "% of its limit", ".0f"),
+    "position_limit_ticks_any": ("ticks at a joint position limit", 1.0, "", ".0f"),
+    "velocity_peak_ratio_to_limit": ("peak joint velocity", 100.0, "% of its limit", ".0f"),
 }
 #: Config entries that never make two runs different experiments.
 _IGNORED = {"name", "description", "source", "overrides", "video"}
@@ -198,6 +234,7 @@ def report(r: Any, runs: list[Any]) -> None:
                     ".2f",
                 ),
                 "yes" if m.get("complete") else "NO",
+                _accepted(m),
             ]
         )
     r.table(
@@ -209,6 +246,7 @@ def report(r: Any, runs: list[Any]) -> None:
             "goals reached (≤ 1 mm)",
             "max deviation from straight line [mm]",
             "complete",
+            "real robot accepts",
         ],
         rows,
     )
@@ -232,9 +270,142 @@ def report(r: Any, runs: list[Any]) -> None:
             f"{m.get('goals_reached', 0)}/{m.get('goals_total', 0)}."
             + ("" if m.get("complete") else f" **Incomplete**: {m.get('stop_reason', '')}.")
         )
+        limits = m.get("limits")
+        if isinstance(limits, dict) and limits.get("ticks"):
+            r.p(_limits_sentence(x, limits))
+        ready = m.get("readiness")
+        if isinstance(ready, dict):
+            from ..readiness import describe
+
+            r.p(
+                f"**Would the real robot accept it?** {describe(ready).capitalize()} "
+                f"(interface limits: {ready.get('source', '')})."
+            )
         for fname, caption in FIGURES:
             r.fig(x.folder / "figures" / fname, f"{x.name}: {caption}")
+    _sim_to_real(r, runs)
     _comparisons(r, runs)
+
+
+def _sim_to_real(r: Any, runs: list[Any]) -> None:
+    """Pairs of runs that differ only in the plant model (ideal URDF vs realistic Panda)."""
+    pairs = [
+        (a, b)
+        for a, b in itertools.permutations(runs, 2)
+        if set(differences(a.config, b.config)) == {"plant.model"}
+        and a.config.get("plant", {}).get("model", "ideal") == "ideal"
+    ]
+    if not pairs:
+        return
+    r.h(3, "Sim-to-real: the ideal plant vs the realistic Panda")
+    franka = pairs[0][1].config.get("plant", {}).get("franka", {})
+    effects = [
+        name
+        for name, on in (
+            ("rotor inertia (armature)", franka.get("armature")),
+            ("Gaz et al.'s joint friction", franka.get("friction")),
+            (
+                f"{franka.get('delay_ticks', 0)} tick(s) of actuation delay",
+                franka.get("delay_ticks"),
+            ),
+            (
+                f"encoder noise (σ = {franka.get('noise_q', 0):g} rad, {franka.get('noise_dq', 0):g} rad/s)",
+                franka.get("noise_q") or franka.get("noise_dq"),
+            ),
+            (
+                f"a torque-rate limit of {franka.get('max_torque_rate', 0):g} N·m/s",
+                franka.get("max_torque_rate"),
+            ),
+        )
+        if on
+    ]
+    r.p(
+        "The same controller and gains on the URDF's rigid bodies and on a plant with what the "
+        f"real Panda adds: {', '.join(effects)}. The controllers keep the URDF model, so the "
+        "mismatch is real, as on hardware."
+    )
+    rows = []
+    for a, b in pairs:
+        ma, mb = a.metrics, b.metrics
+        rows.append(
+            [
+                f"{a.name} → {b.name}",
+                f"{fmt(ma['ee_error_rms_m'], '.3f', 1e3)} → {fmt(mb['ee_error_rms_m'], '.3f', 1e3)}",
+                f"{fmt(ma['ee_error_max_m'], '.2f', 1e3)} → {fmt(mb['ee_error_max_m'], '.2f', 1e3)}",
+                f"{ma.get('goals_reached', 0)}/{ma.get('goals_total', 0)} → "
+                f"{mb.get('goals_reached', 0)}/{mb.get('goals_total', 0)}",
+                f"{fmt(ma['position_limit_ticks_any'], '.0f')} → {fmt(mb['position_limit_ticks_any'], '.0f')}",
+                f"{_accepted(ma)} → {_accepted(mb)}",
+            ]
+        )
+    r.table(
+        [
+            "ideal → realistic",
+            "RMS hand error [mm]",
+            "max hand error [mm]",
+            "goals reached",
+            "ticks at a joint limit",
+            "real robot accepts",
+        ],
+        rows,
+    )
+    worse = [a.name for a, b in pairs if b.metrics["ee_error_rms_m"] > a.metrics["ee_error_rms_m"]]
+    ratios = [b.metrics["ee_error_rms_m"] / a.metrics["ee_error_rms_m"] for a, b in pairs]
+    finite = [x for x in ratios if np.isfinite(x)]
+    if finite:
+        r.p(
+            f"On the realistic plant the RMS hand error is {min(finite):.2f}–{max(finite):.2f}× the "
+            f"ideal one; it grows for {len(worse)} of {len(pairs)} controllers"
+            + (f" ({', '.join(worse)})" if worse else "")
+            + ". The friction and the rotor inertia are forces the controllers' model does not "
+            "contain, so what their feedback must absorb; the delay and the rate limit slow the "
+            "loop; the noise enters every derivative term."
+        )
+
+
+def _accepted(m: dict[str, Any]) -> str:
+    ready = m.get("readiness")
+    if not isinstance(ready, dict):
+        return "—"
+    if ready.get("accepted"):
+        return "yes"
+    v = ready.get("first_violation") or {}
+    return f"no: {v.get('limit')} j{v.get('joint')} at {v.get('t', float('nan')):.3f} s"
+
+
+def _limits_sentence(x: Any, ev: dict[str, Any]) -> str:
+    """What the joint limits did in a run, from its metrics."""
+    ticks = ev["ticks"]
+    at = ev.get("position_limit_ticks", [])
+    joints = [f"{j + 1} ({n:,} ticks)" for j, n in enumerate(at) if n]
+    enforced = x.config.get("plant", {}).get("joint_limits", "hard")
+    if joints:
+        text = (
+            f"**Joint limits.** Joints {', '.join(joints)} were at or past a position limit; "
+            f"{ev['position_limit_ticks_any']:,} of {ticks:,} ticks had a joint there"
+        )
+        if enforced == "hard":
+            text += ": the stops held them there, so this result depends on the stops"
+        else:
+            text += " (this plant has no stops: the joints went past their limits)"
+        stop = max(ev.get("stop_torque_max_Nm", [0.0]) or [0.0])
+        if enforced == "hard" and stop > 0:
+            text += f"; the largest stop torque was {stop:.1f} N·m"
+        text += ". "
+    else:
+        text = f"**Joint limits.** No joint reached a position limit in {ticks:,} ticks. "
+    peak = ev.get("velocity_peak_ratio_to_limit", float("nan"))
+    over = sum(ev.get("velocity_over_limit_ticks", []))
+    text += f"Peak joint velocity {100 * peak:.0f} % of its limit"
+    text += (
+        f" (over the limit on {over:,} joint-ticks; velocity limits are not enforced)."
+        if over
+        else "."
+    )
+    sat = sum(ev.get("torque_saturated_ticks", []))
+    if sat:
+        text += f" The commanded torque exceeded the effort limit on {sat:,} joint-ticks."
+    return text
 
 
 def _comparisons(r: Any, runs: list[Any]) -> None:
@@ -288,4 +459,16 @@ KIND = ExperimentKind(
     check=check,
     description="a controller follows quintic segments through the reachable goals",
     order=20,
+    compared={
+        "ee_error_rms_m": "RMS hand error [m]",
+        "ee_error_max_m": "largest hand error [m]",
+        "goals_reached": "goals reached",
+        "straight_line_deviation_max_m": "largest deviation from the straight line [m]",
+        "joint_path_length_rad": "joint path length [rad]",
+        "posture_distance_mean_rad": "mean distance to θ̄ [rad]",
+        "torque_max_ratio_to_limit": "largest torque / limit",
+        "position_limit_ticks_any": "ticks at a joint position limit",
+        "velocity_peak_ratio_to_limit": "peak joint velocity / limit",
+        "readiness.accepted": "a real Panda accepts (1 = yes)",
+    },
 )

@@ -47,12 +47,15 @@ class StepResult(NamedTuple):
     Attributes:
         tau_cmd: what the controller commanded.
         tau_motor: after saturation at the effort limits.
-        tau_applied: what the joints received (τ_motor − b·q̇).
+        tau_applied: what the joints received from the motors (τ_motor − b·q̇).
+        tau_limit: what the joint stops applied (0 on joints away from their position
+            limits; ``None`` if the plant cannot tell).
     """
 
     tau_cmd: np.ndarray
     tau_motor: np.ndarray
     tau_applied: np.ndarray
+    tau_limit: np.ndarray | None = None
 
 
 class PlantProbe(NamedTuple):

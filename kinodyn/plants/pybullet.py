@@ -6,7 +6,16 @@ PyBullet's hidden damping is removed; the only dissipation is an explicit viscou
 ``b`` [N·m·s/rad]:
 
     τ_motor   = clip(τ_cmd, −τ_max, τ_max)        (URDF effort limits)
-    τ_applied = τ_motor − b·q̇                      (what the joints receive)
+    τ_applied = τ_motor − b·q̇                      (what the joints receive from the motors)
+
+Joint position limits (``joint_limits``): ``"hard"`` (PyBullet's default, and the study's) makes
+the URDF limits stops that PyBullet enforces with a constraint impulse; ``"off"`` removes them.
+With stops, the torque a stop applied in a step is measured from the motion:
+
+    τ_limit = ID(q_k, q̇_k, (q̇_{k+1} − q̇_k)/dt) − τ_applied − Jᵀ f_ext
+
+on the joints at or past a limit (0 on the others), and returned in the step result. Velocity
+limits are not enforced by PyBullet, on either setting.
 
 A link the URDF gives no ``<inertial>`` is massless (the URDF convention, and Pinocchio's);
 PyBullet would give it 1 kg, so the plant's copy of the URDF states mass 0 for such links.
@@ -129,6 +138,12 @@ def _massless_links_explicit(text: str) -> str:
     return _LINK_BODY.sub(body, text)
 
 
+def scipy_free_spd_solve(M_upper: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve M x = b for a symmetric positive definite M given by its upper triangle."""
+    M = np.triu(M_upper) + np.triu(M_upper, 1).T
+    return np.linalg.solve(M, b)
+
+
 class PyBulletPlant:
     """An arm simulated by PyBullet, driven by joint torques (a :class:`~kinodyn.plants.Plant`).
 
@@ -143,6 +158,11 @@ class PyBulletPlant:
         ee_frame: the end-effector frame (external forces act at its origin, :meth:`probe`
             reports its position); ``None``: the model's default for this URDF.
         finger_position: where the other movable joints are held [m or rad] (0 = closed).
+        joint_limits: ``"hard"`` (the URDF position limits are stops) or ``"off"``.
+        joint_model: a :class:`~kinodyn.plants.franka.JointModel` (armature, friction) of the joints
+            beyond the URDF; ``None``: the URDF's rigid bodies only. PyBullet has no armature:
+            it is added exactly by a torque correction, τ_engine = τ − A(M + A)⁻¹(τ − h + Jᵀf),
+            with M, h of this URDF (Pinocchio), so that the arm moves as (M + A)q̈ = τ − h + Jᵀf.
         floor: load ``urdf/floor.urdf`` under the robot (visual only; no contact with the arm).
 
     Raises:
@@ -162,6 +182,8 @@ class PyBulletPlant:
         ee_frame: str | None = None,
         finger_position: float = 0.0,
         floor: bool = False,
+        joint_limits: Literal["hard", "off"] = "hard",
+        joint_model: Any = None,
     ) -> None:
         self.urdf_path = resolve_urdf(urdf_path)
         if arm_joints is None or ee_frame is None:
@@ -170,6 +192,11 @@ class PyBulletPlant:
             model = RobotModel(self.urdf_path, ee_frame=ee_frame, arm_joints=arm_joints)
             arm_joints, ee_frame = model.joint_names, model.ee_frame
         self.ee_frame = ee_frame
+        if joint_limits not in ("hard", "off"):
+            raise InvalidInputError(
+                f"joint_limits: expected 'hard' or 'off', received {joint_limits!r}"
+            )
+        self.joint_limits = joint_limits
         if mode not in ("direct", "gui"):
             raise InvalidInputError(f"mode: expected 'direct' or 'gui', received {mode!r}")
         self.time_step = check_scalar(
@@ -256,7 +283,26 @@ class PyBulletPlant:
         self.last_tau_applied = np.zeros(self.nq)
         lower = np.array([p.getJointInfo(self.body, j)[8] for j in self._arm])
         upper = np.array([p.getJointInfo(self.body, j)[9] for j in self._arm])
+        self.position_limits = (lower, upper)
+        if joint_limits == "off":  # PyBullet keeps limits unless they are pushed out of reach
+            for j in self._arm:
+                p.changeDynamics(self.body, j, jointLowerLimit=-1e9, jointUpperLimit=1e9)
+        self._limited = (lower < upper) & (joint_limits == "hard")  # joints with stops
+        self._q: np.ndarray | None = None  # the position of the last state read
+        self._fresh: PlantState | None = None  # the state read at the end of the last step
         self._ee_link = self.link_index(self.ee_frame)
+        self.joints = joint_model.check(self.nq) if joint_model is not None else None
+        self._rigid: Any = None  # the Pinocchio model of the armature correction
+        if self.joints is not None and self.joints.armature is not None:
+            from ..robot import RobotModel
+
+            self._rigid = RobotModel(
+                self.urdf_path, ee_frame=self.ee_frame, arm_joints=self.joint_names
+            )
+            self._rigid.model.gravity.linear[:] = (0.0, 0.0, self.gravity_z)
+            self._rigid_data = self._rigid.model.createData()
+            self._armature = np.asarray(self.joints.armature, dtype=float)
+            self._diag = np.diag_indices(self.nq)
         self.reset(np.clip(np.zeros(self.nq), lower, np.maximum(lower, upper)))  # inside limits
 
     # ------------------------------------------------------------------ configuration
@@ -308,6 +354,7 @@ class PyBulletPlant:
         self._hold_other_joints()
         self._t = 0.0
         self._force = None
+        self._fresh = None
         return self.state()
 
     def _check_open(self) -> None:
@@ -317,10 +364,12 @@ class PyBulletPlant:
     def state(self) -> PlantState:
         """The measured state (t, q, q̇)."""
         self._check_open()
+        if self._fresh is not None:  # read by the last step already
+            return self._fresh
         states = self._get_states()
         q = np.fromiter((s[0] for s in states), float, self.nq)
         dq = np.fromiter((s[1] for s in states), float, self.nq)
-        self._dq = dq
+        self._q, self._dq = q, dq
         return PlantState(self._t, q, dq)
 
     def step(self, tau: object, dq: np.ndarray | None = None) -> StepResult:
@@ -350,7 +399,14 @@ class PyBulletPlant:
     def _step(self, tau_cmd: np.ndarray, dq: np.ndarray) -> StepResult:
         tau_motor = np.minimum(np.maximum(tau_cmd, self._neg_limit), self.effort_limit)
         tau_applied = tau_motor - self._b * dq
-        self._set_torques(forces=tau_applied.tolist())
+        q_before = self._q if self._q is not None else self.state().q
+        tau_engine = tau_applied
+        if self.joints is not None:
+            tau_applied = tau_applied - self.joints.joint_friction(dq)
+            tau_engine = tau_applied
+            if self._rigid is not None:
+                tau_engine = self._with_armature(q_before, dq, tau_applied)
+        self._set_torques(forces=tau_engine.tolist())
         if self._force is not None:
             p = self._p
             link, force = self._force
@@ -358,13 +414,64 @@ class PyBulletPlant:
             p.applyExternalForce(self.body, link, force.tolist(), pos, pybullet.WORLD_FRAME)
         self._step_simulation()
         self._t += self.time_step
-        self._dq = None  # the arm moved: the next damping needs a new read
+        self._fresh = None
+        after = self.state()  # one read per tick: the caller's next state() returns it
+        self._fresh = after
+        tau_limit = self._limit_torque(q_before, dq, after, tau_applied)
         self.last_tau_cmd, self.last_tau_motor, self.last_tau_applied = (
             tau_cmd,
             tau_motor,
             tau_applied,
         )
-        return StepResult(tau_cmd, tau_motor, tau_applied)
+        return StepResult(tau_cmd, tau_motor, tau_applied, tau_limit)
+
+    def _with_armature(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """The engine torque that makes the rigid bodies move as if the joints had armature."""
+        import pinocchio as pin
+
+        model, data, A = self._rigid.model, self._rigid_data, self._armature
+        rhs = tau - pin.nonLinearEffects(model, data, q, dq)
+        if self._force is not None:
+            _, force = self._force
+            _, J = self._rigid.ee_position_jacobian(q)
+            rhs = rhs + J.T @ force
+        M = pin.crba(model, data, q)  # upper triangle filled
+        M[self._diag] += A
+        return tau - A * scipy_free_spd_solve(M, rhs)
+
+    #: A joint within this distance of a limit [rad or m] counts as at its stop.
+    LIMIT_TOLERANCE = 1e-6
+
+    def _limit_torque(
+        self, q: np.ndarray, dq: np.ndarray, after: PlantState, tau_applied: np.ndarray
+    ) -> np.ndarray:
+        """τ_limit [N·m] of the step from (q, dq) to ``after`` (see the module docstring)."""
+        lower, upper = self.position_limits
+        tol = self.LIMIT_TOLERANCE
+        at = self._limited & (
+            (q <= lower + tol)
+            | (q >= upper - tol)
+            | (after.q <= lower + tol)
+            | (after.q >= upper - tol)
+        )
+        if not at.any():
+            return np.zeros(self.nq)
+        ddq = (after.dq - dq) / self.time_step
+        zero = [0.0] * len(self._movable)
+        full_dq, full_ddq = list(zero), list(zero)
+        for k, i in enumerate(self._arm_in_movable):
+            full_dq[i], full_ddq[i] = float(dq[k]), float(ddq[k])
+        tau = np.array(
+            self._p.calculateInverseDynamics(self.body, self._full(q), full_dq, full_ddq)
+        )[self._arm_in_movable]
+        residual = tau - tau_applied
+        if self._force is not None:
+            link, force = self._force
+            lin, _ = self._p.calculateJacobian(
+                self.body, link, [0.0, 0.0, 0.0], self._full(q), zero, zero
+            )
+            residual = residual - np.array(lin)[:, self._arm_in_movable].T @ force
+        return np.where(at, residual, 0.0)
 
     def set_external_force(self, force_W: object | None, frame: str | None = None) -> None:
         """Push the origin of ``frame`` (the end-effector frame when ``None``) with ``force_W``

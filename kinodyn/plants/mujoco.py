@@ -1,0 +1,297 @@
+"""An arm simulated by MuJoCo, driven by joint torques: the second engine behind the Plant
+protocol. The only module that imports mujoco.
+
+The plant compiles the *same* URDF the model reads with MuJoCo's own URDF compiler, after a
+copy of it is prepared so that the two describe one robot:
+
+- ``<visual>`` and ``<collision>`` geometry is stripped (MuJoCo cannot read the Panda's COLLADA
+  meshes, and contacts are off: the arm moves in free space, as on PyBullet);
+- joints that are not arm joints (the Panda's fingers) become fixed at 0, as the model locks
+  them (a ``finger_position`` other than 0 is not supported here);
+- bodies are not fused (``fusestatic="false"``), so the end-effector frame stays a body;
+  inertias come from the URDF (``inertiafromgeom="false"``).
+
+Then every hidden default is set by the project: the URDF's joint damping, friction loss and
+armature are zeroed (the only dissipation is the explicit b, τ_applied = τ_motor − b q̇, as on
+PyBullet), contacts are disabled, the time step is ``time_step`` and the integrator MuJoCo's
+semi-implicit Euler (``mjINT_EULER``, the default). Joint position limits are MuJoCo's soft
+limit constraints (``joint_limits="hard"``, default solver parameters) or removed (``"off"``);
+the stop torques are MuJoCo's ``qfrc_constraint``. A :class:`~kinodyn.plants.franka.JointModel`
+adds armature natively (``dof_armature``) and friction in the torque path.
+
+Rendering needs an OpenGL context (``MUJOCO_GL=egl`` or ``osmesa``); without one,
+:meth:`MuJoCoPlant.camera_image` raises :class:`~kinodyn.errors.BackendError`.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from .._validation import check_array, check_scalar
+from ..errors import BackendError, FrameNotFoundError, InvalidInputError
+from ..robot import resolve_urdf
+from .base import PlantProbe, PlantState, StepResult
+
+
+def mujoco_urdf(urdf: Path, arm_joints: Sequence[str]) -> str:
+    """The URDF text MuJoCo compiles: geometry stripped, other joints fixed, bodies unfused."""
+    try:
+        root = ET.fromstring(urdf.read_text())
+    except (ET.ParseError, OSError) as exc:
+        raise BackendError(f"cannot read {urdf} as URDF XML: {exc}") from None
+    for link in root.iter("link"):
+        for tag in ("visual", "collision"):
+            for child in list(link.findall(tag)):
+                link.remove(child)
+    for tag in ("transmission", "gazebo"):
+        for child in list(root.findall(tag)):
+            root.remove(child)
+    for joint in root.iter("joint"):
+        if joint.get("name") not in arm_joints and joint.get("type") != "fixed":
+            joint.set("type", "fixed")
+            for tag in ("limit", "axis", "dynamics", "mimic", "safety_controller"):
+                for child in list(joint.findall(tag)):
+                    joint.remove(child)
+    for extra in list(root.findall("mujoco")):
+        root.remove(extra)
+    mj = ET.SubElement(root, "mujoco")
+    ET.SubElement(
+        mj,
+        "compiler",
+        fusestatic="false",
+        discardvisual="true",
+        inertiafromgeom="false",
+        balanceinertia="false",
+        autolimits="true",
+    )
+    return ET.tostring(root, encoding="unicode")
+
+
+class MuJoCoPlant:
+    """An arm simulated by MuJoCo, driven by joint torques (a :class:`~kinodyn.plants.Plant`).
+
+    Args:
+        urdf_path: URDF file (the default robot when ``None``).
+        time_step: integration step [s], default 1 ms.
+        joint_damping: viscous joint damping b [N·m·s/rad], scalar or one per joint, >= 0.
+        gravity: gravitational acceleration along world z [m/s²].
+        arm_joints: the actuated joints; ``None``: those :class:`~kinodyn.robot.RobotModel`
+            picks for this URDF and ``ee_frame``.
+        ee_frame: the end-effector frame (a URDF link); ``None``: the model's default.
+        joint_limits: ``"hard"`` (MuJoCo's limit constraints) or ``"off"``.
+        joint_model: armature (native) and friction beyond the URDF, or ``None``.
+
+    Raises:
+        BackendError: MuJoCo cannot compile the URDF.
+        InvalidInputError: bad damping, time step or joint names.
+    """
+
+    def __init__(
+        self,
+        urdf_path: str | Path | None = None,
+        *,
+        time_step: float = 1e-3,
+        joint_damping: float | Sequence[float] = 0.0,
+        gravity: float = -9.81,
+        arm_joints: Sequence[str] | None = None,
+        ee_frame: str | None = None,
+        joint_limits: Literal["hard", "off"] = "hard",
+        joint_model: Any = None,
+        floor: bool = False,
+    ) -> None:
+        import mujoco
+
+        self._mj = mujoco
+        self.urdf_path = resolve_urdf(urdf_path)
+        if arm_joints is None or ee_frame is None:
+            from ..robot import RobotModel
+
+            m = RobotModel(self.urdf_path, ee_frame=ee_frame, arm_joints=arm_joints)
+            arm_joints, ee_frame = m.joint_names, m.ee_frame
+        if joint_limits not in ("hard", "off"):
+            raise InvalidInputError(
+                f"joint_limits: expected 'hard' or 'off', received {joint_limits!r}"
+            )
+        self.joint_names = tuple(arm_joints)
+        self.ee_frame = ee_frame
+        self.nq = len(self.joint_names)
+        self.joint_limits = joint_limits
+        self.time_step = check_scalar(
+            "time_step", time_step, low=0.0, low_inclusive=False, unit="s"
+        )
+        self.gravity_z = check_scalar("gravity", gravity, unit="m/s^2")
+        try:
+            model = mujoco.MjModel.from_xml_string(mujoco_urdf(self.urdf_path, self.joint_names))
+        except ValueError as exc:
+            raise BackendError(f"MuJoCo could not compile {self.urdf_path}: {exc}") from None
+        self.model, self.data = model, mujoco.MjData(model)
+        model.opt.timestep = self.time_step
+        model.opt.gravity[:] = (0.0, 0.0, self.gravity_z)
+        model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        model.dof_damping[:] = 0.0
+        model.dof_frictionloss[:] = 0.0
+        model.dof_armature[:] = 0.0
+        try:
+            jids = [model.joint(n).id for n in self.joint_names]
+        except KeyError as exc:
+            raise InvalidInputError(f"arm joints not in the MuJoCo model: {exc}") from None
+        if model.nv != self.nq:
+            raise BackendError(
+                f"MuJoCo's model of {self.urdf_path.name} has {model.nv} degrees of freedom, "
+                f"the arm {self.nq}"
+            )
+        self._qadr = np.array([model.jnt_qposadr[j] for j in jids])
+        self._dadr = np.array([model.jnt_dofadr[j] for j in jids])
+        if joint_limits == "off":
+            model.jnt_limited[:] = 0
+        lower = np.array([model.jnt_range[j][0] for j in jids])
+        upper = np.array([model.jnt_range[j][1] for j in jids])
+        self.position_limits = (lower, upper)
+        try:
+            self._ee_body = model.body(ee_frame).id
+        except KeyError:
+            names = [model.body(i).name for i in range(model.nbody)]
+            raise FrameNotFoundError(str(ee_frame), names) from None
+        self.effort_limit = np.array(
+            [
+                float(j.find("limit").get("effort", "inf"))  # type: ignore[union-attr]
+                if (j := _urdf_joint(self.urdf_path, n)) is not None and j.find("limit") is not None
+                else np.inf
+                for n in self.joint_names
+            ]
+        )
+        self.effort_limit.setflags(write=False)
+        self._neg_limit = -self.effort_limit
+        self.joints = joint_model.check(self.nq) if joint_model is not None else None
+        if self.joints is not None and self.joints.armature is not None:
+            model.dof_armature[self._dadr] = np.asarray(self.joints.armature, dtype=float)
+        self.joint_damping = joint_damping  # validated by the setter
+        self._force: np.ndarray | None = None
+        self._closed = False
+        self.reset(np.clip(np.zeros(self.nq), lower, np.maximum(lower, upper)))
+
+    # ------------------------------------------------------------------ configuration
+    @property
+    def joint_damping(self) -> np.ndarray:
+        """Viscous joint damping b [N·m·s/rad], shape (nq,)."""
+        return self._b.copy()
+
+    @joint_damping.setter
+    def joint_damping(self, value: float | Sequence[float]) -> None:
+        b = np.full(self.nq, value, dtype=float) if np.ndim(value) == 0 else value
+        b = check_array("joint_damping", b, (self.nq,))
+        if np.any(b < 0):
+            raise InvalidInputError(
+                f"joint_damping: expected >= 0 N·m·s/rad, received {b.tolist()}"
+            )
+        self._b = b
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise BackendError("the plant is closed; make a new MuJoCoPlant")
+
+    # ------------------------------------------------------------------ the Plant protocol
+    def reset(self, q: object, dq: object | None = None) -> PlantState:
+        """Put the arm at ``q`` [rad] with velocity ``dq`` [rad/s] (0 when ``None``); t = 0."""
+        self._check_open()
+        q = check_array("q", q, (self.nq,))
+        dq = np.zeros(self.nq) if dq is None else check_array("dq", dq, (self.nq,))
+        d = self.data
+        self._mj.mj_resetData(self.model, d)
+        d.qpos[self._qadr] = q
+        d.qvel[self._dadr] = dq
+        self._mj.mj_forward(self.model, d)
+        self._force = None
+        return self.state()
+
+    def state(self) -> PlantState:
+        """The measured state (t, q, q̇)."""
+        self._check_open()
+        d = self.data
+        return PlantState(float(d.time), d.qpos[self._qadr].copy(), d.qvel[self._dadr].copy())
+
+    def step(self, tau: object, dq: np.ndarray | None = None) -> StepResult:
+        """Apply the commanded torque ``tau`` [N·m] for one time step (see PyBulletPlant.step)."""
+        self._check_open()
+        tau_cmd = check_array("tau", tau, (self.nq,))
+        model, d = self.model, self.data
+        dq = d.qvel[self._dadr].copy() if dq is None else dq
+        tau_motor = np.minimum(np.maximum(tau_cmd, self._neg_limit), self.effort_limit)
+        tau_applied = tau_motor - self._b * dq
+        if self.joints is not None:
+            tau_applied = tau_applied - self.joints.joint_friction(dq)
+        d.qfrc_applied[:] = 0.0
+        d.qfrc_applied[self._dadr] = tau_applied
+        if self._force is not None:
+            self._mj.mj_kinematics(model, d)
+            point = d.xpos[self._ee_body].copy()
+            self._mj.mj_applyFT(
+                model, d, self._force, np.zeros(3), point, self._ee_body, d.qfrc_applied
+            )
+        self._mj.mj_step(model, d)
+        tau_limit = d.qfrc_constraint[self._dadr].copy()
+        return StepResult(tau_cmd, tau_motor, tau_applied, tau_limit)
+
+    def set_external_force(self, force_W: object | None, frame: str | None = None) -> None:
+        """Push the end-effector frame's origin with ``force_W`` [N] (world axes); ``None``
+        removes it. Only the end-effector frame is supported here."""
+        if frame not in (None, self.ee_frame):
+            raise InvalidInputError(
+                f"MuJoCoPlant pushes the end-effector frame only, received {frame!r}"
+            )
+        self._force = None if force_W is None else check_array("force_W", force_W, (3,))
+
+    def probe(self, q: object) -> PlantProbe:
+        """End-effector position, G(q) and M(q) as MuJoCo computes them (resets to ``q``)."""
+        q = check_array("q", q, (self.nq,))
+        self.reset(q)
+        model, d = self.model, self.data
+        M = np.zeros((model.nv, model.nv))
+        try:  # MuJoCo >= 3.5: mj_fullM(m, d, dst); earlier: mj_fullM(m, dst, d.qM)
+            self._mj.mj_fullM(model, d, M)
+        except TypeError:
+            self._mj.mj_fullM(model, M, d.qM)
+        idx = self._dadr
+        armature = model.dof_armature[idx]
+        return PlantProbe(
+            d.xpos[self._ee_body].copy(),
+            d.qfrc_bias[idx].copy(),
+            M[np.ix_(idx, idx)] - np.diag(armature),  # the rigid bodies: what the URDF says
+        )
+
+    def camera_image(self, width: int = 640, height: int = 480, **kwargs: Any) -> np.ndarray:
+        """A picture from MuJoCo's renderer, (height, width, 3).
+
+        Raises:
+            BackendError: no OpenGL context (set MUJOCO_GL=egl or osmesa where available).
+        """
+        try:
+            renderer = self._mj.Renderer(self.model, height, width)
+            renderer.update_scene(self.data)
+            return np.asarray(renderer.render())
+        except Exception as exc:
+            raise BackendError(
+                f"MuJoCo cannot render here ({type(exc).__name__}: {exc}); it needs an OpenGL "
+                "context (MUJOCO_GL=egl or osmesa); use plant.engine = 'pybullet' for videos"
+            ) from None
+
+    def close(self) -> None:
+        """Release the model (idempotent)."""
+        self._closed = True
+
+    def __enter__(self) -> MuJoCoPlant:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _urdf_joint(urdf: Path, name: str) -> ET.Element | None:
+    root = ET.fromstring(urdf.read_text())
+    return next((j for j in root.iter("joint") if j.get("name") == name), None)

@@ -14,6 +14,7 @@ nav:
       - Resolved-rate control: experiments/resolved-rate.md
       - Impedance control: experiments/impedance.md
       - Compliance (push): experiments/impedance-push.md
+  - Engines (PyBullet, MuJoCo): engines.md
   - Your own components: own-components.md
   - Library API: api.md
   - Benchmarks: benchmarks.md

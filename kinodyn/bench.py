@@ -30,6 +30,32 @@ def _median_us(fn: Callable[[], Any], calls: int, block: int = 100) -> float:
     return float(np.median(times) * 1e6)
 
 
+def table(result: dict[str, Any], prefix: str = "") -> str:
+    """A benchmark result as aligned ``name  value`` lines, numbers to 3 significant figures,
+    units from the key names (``_us`` µs, ``_s`` s, ``_rate`` fraction, ratios bare)."""
+    lines = []
+    for key, value in result.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            lines.append(table(value, prefix=f"{name}."))
+        elif isinstance(value, bool) or value is None:
+            lines.append(f"{name:<56} {value}")
+        elif isinstance(value, (int, float)):
+            unit = "µs" if key.endswith("_us") else "s" if key.endswith("_s") else ""
+            if "rate" in key and 0 <= value <= 1 and not key.endswith("_per_s"):
+                lines.append(f"{name:<56} {100 * value:.3g} %")
+            else:
+                lines.append(f"{name:<56} {value:.3g} {unit}".rstrip())
+        elif isinstance(value, list):
+            lines.append(
+                f"{name:<56} "
+                + ", ".join(f"{v:.3g}" if isinstance(v, float) else str(v) for v in value)
+            )
+        else:
+            lines.append(f"{name:<56} {value}")
+    return "\n".join(line for line in lines if line)
+
+
 def run(what: str, quick: bool = False) -> dict[str, Any]:
     return {"model": bench_model, "ik": bench_ik, "control": bench_control}[what](quick)
 
@@ -276,4 +302,63 @@ def bench_control(quick: bool = False) -> dict[str, Any]:
             "tick_vs_bare_step": tick_us / out["bare_pybullet_step"],
         }
     plant.close()
+    out["mujoco"] = _bench_mujoco(robot, q_goals, goals, seconds)
+    if out["mujoco"] is not None:
+        m = out["mujoco"]
+        m["plant_step_vs_pybullet_plant_step"] = m["plant_step_us"] / _plant_step_us(robot)
+        m["impedance_tick_vs_pybullet_tick"] = m["impedance_tick_us"] / out["impedance"]["tick_us"]
     return out
+
+
+def _plant_step_us(robot: RobotModel) -> float:
+    """One PyBullet plant step (state read + torque path + step), median [µs]."""
+    from .plants.pybullet import PyBulletPlant
+
+    with PyBulletPlant(joint_damping=0.1) as plant:
+        plant.reset(robot.q_ready)
+        tau = robot.gravity(robot.q_ready)
+
+        def step() -> None:
+            plant.state()
+            plant.step(tau)
+
+        return _median_us(step, 3000)
+
+
+def _bench_mujoco(
+    robot: RobotModel, q_goals: np.ndarray, goals: np.ndarray, seconds: float
+) -> dict[str, Any] | None:
+    """The MuJoCo plant: its bare mj_step, its plant step and an impedance tick [µs]."""
+    try:
+        import mujoco
+    except ImportError:
+        return None
+    from .controllers import ImpedanceController
+    from .plan import Plan
+    from .plants.mujoco import MuJoCoPlant
+    from .runner import run_closed_loop
+
+    with MuJoCoPlant(joint_damping=0.1) as plant:
+        plant.reset(robot.q_ready)
+        tau = robot.gravity(robot.q_ready)
+        bare = _median_us(lambda: mujoco.mj_step(plant.model, plant.data), 3000)
+
+        def step() -> None:
+            plant.state()
+            plant.step(tau)
+
+        step_us = _median_us(step, 3000)
+        plan = Plan.build(robot, robot.q_ready, q_goals, goals, space="cartesian",
+                          time_step=1e-3, segment_duration=seconds / 2, hold=0.0)  # fmt: skip
+        ctrl = ImpedanceController(robot)
+        run_closed_loop(plant, ctrl, plan)  # warm-up
+        runs = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            run_closed_loop(plant, ctrl, plan)
+            runs.append((time.perf_counter() - t0) / len(plan) * 1e6)
+    return {
+        "bare_mj_step_us": bare,
+        "plant_step_us": step_us,
+        "impedance_tick_us": float(np.median(runs)),
+    }

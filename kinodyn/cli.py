@@ -1,19 +1,25 @@
-"""The ``kinodyn`` command: thin — parse, build, run, write.
+"""kinodyn: kinematics, dynamics and control of robot arms, from the command line.
 
-    kinodyn list
-    kinodyn run NAME... | all [--out DIR] [--config FILE] [--set key=value] [--goals FILE]
-                              [--video] [--quiet]
-    kinodyn plot RUN_DIR
-    kinodyn report [RUNS_DIR]
-    kinodyn bench model|ik|control
+Run the reference study (damped least-squares IK, quintic joint trajectories, resolved-rate and
+Cartesian impedance control) or your own experiments; each run writes a folder with its config,
+trace, metrics and figures, and `kinodyn report` turns folders into a report.
 
-Errors from bad input print one line on stderr and exit with status 2 (no traceback).
+examples:
+  kinodyn list                                   what can be run
+  kinodyn run all                                the whole study into runs/, with runs/report.html
+  kinodyn run impedance --set plant.joint_damping=0.0 --out runs/undamped
+  kinodyn run all --robot ur5                    the study on a UR5 (runs-ur5/)
+  kinodyn run --config my-experiment.toml        your own experiment file
+  kinodyn compare runs runs-plant.engine=mujoco  two sets of runs side by side
+  kinodyn bench control                          speed, as ratios to a peer in the same run
+
+Bad input prints one line and exits with status 2, writing nothing; a run that stops midway
+keeps its partial folder and exits with status 1 (130 on Ctrl-C, 143 on SIGTERM).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from collections.abc import Iterator
@@ -40,7 +46,13 @@ def _positive_int(text: str) -> int:
 def _parser() -> argparse.ArgumentParser:
     from . import __version__
 
-    p = argparse.ArgumentParser(prog="kinodyn", description=__doc__.split("\n\n")[0])
+    doc = (__doc__ or "").split("\n\n", 1)
+    p = argparse.ArgumentParser(
+        prog="kinodyn",
+        description=doc[0],
+        epilog=doc[1] if len(doc) > 1 else None,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--version", action="version", version=f"kinodyn {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     sub.add_parser("list", help="list the experiments")
@@ -103,6 +115,7 @@ def _parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmarks (speed as ratios to a peer in the same run)")
     bench.add_argument("what", choices=["model", "ik", "control"])
     bench.add_argument("--quick", action="store_true", help="fewer calls (for smoke tests)")
+    bench.add_argument("--json", action="store_true", help="print JSON instead of a table")
     return p
 
 
@@ -161,8 +174,8 @@ def default_out(robot: str | None, overrides: list[str]) -> str:
     if not parts:
         return "runs"
     slug = re.sub(r"[^A-Za-z0-9._=+-]", "_", "+".join(parts))
-    if len(slug) > 60:
-        slug = slug[:40] + "-" + hashlib.sha1(slug.encode()).hexdigest()[:8]
+    if len(slug) > 80:
+        slug = slug[:60] + "-" + hashlib.sha1(slug.encode()).hexdigest()[:8]
     return f"runs-{slug}"
 
 
@@ -234,6 +247,15 @@ def _run(args: argparse.Namespace) -> int:
     if not args.quiet:
         for line in dict.fromkeys(notices):
             print(f"note: {line}", file=sys.stderr)
+        from .ik_kernels import kernels_cached
+
+        if not kernels_cached():
+            print(
+                "note: compiling the IK kernels (first use after an install: ~20 s of CPU, "
+                "cached for the next runs) ...",
+                file=sys.stderr,
+                flush=True,
+            )
     seen: dict[str, str] = {}
     for cfg in configs:
         if cfg.name in seen:
@@ -485,9 +507,12 @@ def _compare(args: argparse.Namespace) -> int:
 
 def _bench(args: argparse.Namespace) -> int:
     from . import bench
+    from .rundir import dumps_json
 
+    if not args.json:
+        print(f"kinodyn bench {args.what}: measuring ...", file=sys.stderr, flush=True)
     result = bench.run(args.what, quick=args.quick)
-    print(json.dumps(result, indent=2))
+    print(dumps_json(result) if args.json else bench.table(result))
     return 0
 
 

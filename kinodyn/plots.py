@@ -26,9 +26,12 @@ def _plt() -> Any:
     return plt
 
 
-def _save(fig: Any, path: str | Path, dpi: int = 110, rect: Any = None) -> Path:
-    """Lay out, write ``path`` (creating its folder) and release the figure."""
-    fig.tight_layout(rect=rect)
+def _save(
+    fig: Any, path: str | Path, dpi: int = 110, layout: dict[str, float] | None = None
+) -> Path:
+    """Lay out (a fixed layout: ``tight_layout`` costs as much as drawing), write ``path``
+    (creating its folder) and release the figure."""
+    fig.subplots_adjust(**(layout or {"left": 0.08, "right": 0.97, "bottom": 0.1, "top": 0.9}))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=dpi)
@@ -106,7 +109,18 @@ def _grid(
                     lbls.append(lbl)
     fig.legend(handles, lbls, loc="upper right", ncol=3, frameon=False)
     fig.suptitle(title, x=0.02, ha="left")
-    return _save(fig, path, rect=(0, 0, 1, 0.96))
+    return _save(
+        fig,
+        path,
+        layout={
+            "left": 0.09,
+            "right": 0.98,
+            "bottom": 0.06,
+            "top": 0.9,
+            "hspace": 0.3,
+            "wspace": 0.28,
+        },
+    )
 
 
 def tracking_figures(trace: Trace, out_dir: str | Path) -> list[Path]:
@@ -179,6 +193,12 @@ def tracking_figures(trace: Trace, out_dir: str | Path) -> list[Path]:
             out / "ee_velocities.png",
         ),
         hand_path_figure(trace, out / "hand_path.png"),
+        error_figure(trace, out / "errors.png"),
+        torque_figure(
+            trace,
+            np.asarray(lim["effort"], float) if "effort" in lim else None,
+            out / "torques.png",
+        ),
     ]
 
 
@@ -211,7 +231,12 @@ def hand_path_figure(trace: Trace, path: str | Path) -> Path:
         x=0.02,
         ha="left",
     )
-    return _save(fig, path, dpi=110)
+    return _save(
+        fig,
+        path,
+        dpi=110,
+        layout={"left": 0.07, "right": 0.98, "bottom": 0.1, "top": 0.86, "wspace": 0.2},
+    )
 
 
 def image_grid(
@@ -230,22 +255,149 @@ def image_grid(
             ax.set_title(titles[k], fontsize=10)
     if suptitle:
         fig.suptitle(suptitle)
-    return _save(fig, path, dpi=100)
+    return _save(
+        fig,
+        path,
+        dpi=100,
+        layout={"left": 0.02, "right": 0.98, "bottom": 0.02, "top": 0.88, "wspace": 0.05},
+    )
+
+
+#: Okabe-Ito colours (colour-blind safe), and line styles to multiply them: ``styles(n)`` gives
+#: n distinct (colour, line style, marker) combinations for any n.
+OKABE_ITO = ("#D55E00", "#0072B2", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442")
+LINE_STYLES = ("-", "--", "-.", ":")
+MARKERS = ("", "o", "s", "^")
+
+
+def styles(n: int) -> list[dict[str, Any]]:
+    """``n`` plot styles, all distinct: colours first, then line styles, then markers."""
+    out = []
+    for k in range(n):
+        c = OKABE_ITO[k % len(OKABE_ITO)]
+        rest = k // len(OKABE_ITO)
+        ls = LINE_STYLES[rest % len(LINE_STYLES)]
+        marker = MARKERS[(rest // len(LINE_STYLES)) % len(MARKERS)]
+        out.append({"color": c, "linestyle": ls, "marker": marker, "markevery": 0.1})
+    return out
 
 
 def push_figure(runs: list[dict[str, Any]], path: str | Path) -> Path:
-    """Hand deflection along the push direction over time, with the commanded F/P dashed."""
+    """Hand deflection along the push direction over time, the predicted deflection of each case
+    as a thin line of its colour; the legend sits outside the axes so it hides no data."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(9, 4.8))
-    palette = ["#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#0072B2", "#000000"]
-    for k, run in enumerate(runs):
-        c = palette[k % len(palette)]
-        ax.plot(run["t"], 1e3 * np.asarray(run["deflection"]), color=c, label=run["label"])
+    fig, ax = plt.subplots(figsize=(11, 4.8))
+    for run, style in zip(runs, styles(len(runs))):
+        ax.plot(
+            run["t"],
+            1e3 * np.asarray(run["deflection"]),
+            label=run["label"],
+            linewidth=1.2,
+            **style,
+        )
         if run.get("expected") is not None:
-            ax.axhline(1e3 * run["expected"], color=c, linestyle="--", linewidth=0.9)
+            ax.axhline(
+                1e3 * run["expected"], color=style["color"], linestyle=(0, (1, 3)), linewidth=0.9
+            )
     ax.set_xlabel("time [s]")
     ax.set_ylabel("deflection along F [mm]")
-    ax.set_title("Hand pushed by an external force (dashed: predicted deflection)")
+    ax.set_title("Hand pushed by an external force (dotted: the predicted deflection of each case)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, ncol=2)
-    return _save(fig, path, dpi=110)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    return _save(
+        fig, path, dpi=110, layout={"left": 0.07, "right": 0.66, "bottom": 0.11, "top": 0.9}
+    )
+
+
+#: Smallest vertical span of an error plot [m or rad]: noise below it is not magnified.
+MIN_SPAN = {"m": 1e-4, "rad": 1e-4, "N·m": 1.0}
+
+
+def _min_span(ax: Any, span: float) -> None:
+    lo, hi = ax.get_ylim()
+    if hi - lo < span:
+        mid = 0.5 * (hi + lo)
+        ax.set_ylim(mid - span / 2, mid + span / 2)
+
+
+def error_figure(trace: Trace, path: str | Path) -> Path:
+    """Tracking errors over time: the hand position error (norm and per axis) [mm] and each
+    joint's error against the joint plan [rad], goal switches dotted."""
+    plt = _plt()
+    name = trace.meta.get("experiment", "run")
+    switch = list(trace.meta.get("switch_times", [0.0]))
+    t = trace.t
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+    e = 1e3 * (trace.x - trace.x_d)  # (N, 3) [mm]
+    ax1.plot(t, np.linalg.norm(e, axis=1), color="#000000", linewidth=1.4, label="‖p − p_d‖")
+    for k, (axis, style) in enumerate(zip("xyz", styles(3))):
+        ax1.plot(t, e[:, k], label=f"{axis} − {axis}_d", linewidth=0.9, color=style["color"])
+    ax1.set_ylabel("hand position error [mm]")
+    _min_span(ax1, 1e3 * MIN_SPAN["m"])
+    ejoint = trace.q - trace.q_d
+    for k, style in enumerate(styles(ejoint.shape[1])):
+        ax2.plot(t, ejoint[:, k], label=f"θ{k + 1}", linewidth=0.9, color=style["color"],
+                 linestyle=style["linestyle"])  # fmt: skip
+    plan = "the joint plan" if trace.meta.get("space") == "joint" else "the IK joint plan"
+    ax2.set_ylabel(f"joint error vs {plan} [rad]")
+    _min_span(ax2, MIN_SPAN["rad"])
+    for ax in (ax1, ax2):
+        _mark_switches(ax, switch)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    ax2.set_xlabel("time [s]  (dotted: a new goal's segment starts)")
+    fig.suptitle(f"{name}: tracking errors", x=0.02, ha="left")
+    return _save(
+        fig, path, layout={"left": 0.08, "right": 0.84, "bottom": 0.08, "top": 0.92, "hspace": 0.12}
+    )
+
+
+def torque_figure(trace: Trace, effort: np.ndarray | None, path: str | Path) -> Path:
+    """Commanded and applied torque of each joint against its effort limit (shaded beyond)."""
+    plt = _plt()
+    name = trace.meta.get("experiment", "run")
+    n = trace.tau_cmd.shape[1]
+    cols = 1 if n <= 3 else 2
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(10, 1.9 * rows + 0.8), sharex=True, squeeze=False)
+    for k in range(rows * cols):
+        ax = axes[k // cols][k % cols]
+        if k >= n:
+            ax.axis("off")
+            continue
+        ax.plot(trace.t, trace.tau_cmd[:, k], color="#0072B2", linewidth=0.9, label="commanded")
+        ax.plot(trace.t, trace.tau_applied[:, k], color="#D55E00", linewidth=0.9, linestyle="--",
+                label="applied (after saturation, damping)")  # fmt: skip
+        if "tau_limit" in trace.arrays and np.any(trace.tau_limit[:, k]):
+            ax.plot(
+                trace.t, trace.tau_limit[:, k], color="#009E73", linewidth=0.9, label="joint stop"
+            )
+        if effort is not None:
+            _mark_limits(ax, -float(effort[k]), float(effort[k]))
+        _min_span(ax, MIN_SPAN["N·m"])
+        _mark_switches(ax, list(trace.meta.get("switch_times", [0.0])))
+        ax.set_ylabel(f"τ{k + 1} [N·m]")
+        ax.grid(True, alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    handles, labels = [], []
+    for row in axes:
+        for ax in row:
+            for h, lbl in zip(*ax.get_legend_handles_labels()):
+                if lbl not in labels:
+                    handles.append(h)
+                    labels.append(lbl.replace("joint limit", "effort limit"))
+    fig.legend(handles, labels, loc="upper right", ncol=4, frameon=False, fontsize=8)
+    fig.suptitle(f"{name}: joint torques", x=0.02, ha="left")
+    return _save(
+        fig,
+        path,
+        layout={
+            "left": 0.09,
+            "right": 0.98,
+            "bottom": 0.06,
+            "top": 0.9,
+            "hspace": 0.3,
+            "wspace": 0.28,
+        },
+    )

@@ -26,6 +26,8 @@ FIGURES = (
     ("ee_positions.png", "desired and actual end-effector positions"),
     ("ee_velocities.png", "desired and actual end-effector velocities"),
     ("hand_path.png", "hand path seen from above and from the side"),
+    ("errors.png", "tracking errors over time (dotted lines: a new goal's segment starts)"),
+    ("torques.png", "commanded and applied joint torques against the effort limits"),
 )
 
 
@@ -221,8 +223,15 @@ def build(runs: Path) -> ReportBuilder:
 # ---------------------------------------------------------------------- rendering
 def _md(r: ReportBuilder, out: Path) -> str:
     lines: list[str] = []
+    toc = _toc(r)
+    first_h2 = True
     for kind, data in r.blocks:
         if kind == "h":
+            if data[0] == 2 and first_h2:
+                lines += ["## Contents", ""]
+                lines += [f"{'  ' * (lvl - 2)}- [{text}](#{i})" for lvl, text, i in toc]
+                lines.append("")
+                first_h2 = False
             lines += ["#" * data[0] + " " + data[1], ""]
         elif kind == "p":
             lines += [data, ""]
@@ -255,18 +264,55 @@ def _inline_md(text: str) -> str:
     return re.sub(r"`(.+?)`", r"<code>\1</code>", t)
 
 
+def anchor(text: str) -> str:
+    """The id of a heading (GitHub-style: lower case, punctuation dropped, spaces to dashes)."""
+    import re
+
+    slug = re.sub(r"[^\w\- ]", "", text.lower().replace("`", "")).strip()
+    return re.sub(r"\s+", "-", slug)
+
+
+def _toc(r: ReportBuilder) -> list[tuple[int, str, str]]:
+    """(level, text, id) of every level-2 and -3 heading, ids made unique."""
+    seen: dict[str, int] = {}
+    out = []
+    for kind, data in r.blocks:
+        if kind == "h" and data[0] in (2, 3):
+            base = anchor(data[1])
+            n = seen.get(base, 0)
+            seen[base] = n + 1
+            out.append((data[0], data[1], base if n == 0 else f"{base}-{n}"))
+    return out
+
+
 def _html(r: ReportBuilder) -> str:
+    toc = _toc(r)
+    ids = iter(toc)
     parts = [
         "<!doctype html><html lang='en'><head><meta charset='utf-8'><title>kinodyn study report</title>",
         "<style>body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;"
         "line-height:1.45;color:#222}table{border-collapse:collapse;margin:1em 0;font-size:.9em}"
         "td,th{border:1px solid #ccc;padding:.3em .6em;text-align:right}th{background:#f3f3f3}"
         "td:first-child,th:first-child{text-align:left}figure{margin:1.5em 0}img{max-width:100%}"
-        "figcaption{color:#555;font-size:.9em}</style></head><body>",
+        "figcaption{color:#555;font-size:.9em}nav ul{list-style:none;padding-left:0}"
+        "nav li.l3{padding-left:1.5em;font-size:.92em}</style></head><body>",
     ]
+    first_h2 = True
     for kind, data in r.blocks:
         if kind == "h":
-            parts.append(f"<h{data[0]}>{_inline_md(data[1])}</h{data[0]}>")
+            if data[0] in (2, 3):
+                if first_h2:  # the table of contents goes before the first section
+                    parts.append("<nav id='contents'><h2>Contents</h2><ul>")
+                    parts += [
+                        f"<li class='l{lvl}'><a href='#{i}'>{_inline_md(text)}</a></li>"
+                        for lvl, text, i in toc
+                    ]
+                    parts.append("</ul></nav>")
+                    first_h2 = False
+                _, _, hid = next(ids)
+                parts.append(f"<h{data[0]} id='{hid}'>{_inline_md(data[1])}</h{data[0]}>")
+            else:
+                parts.append(f"<h{data[0]}>{_inline_md(data[1])}</h{data[0]}>")
         elif kind == "p":
             parts.append(f"<p>{_inline_md(data)}</p>")
         elif kind == "table":

@@ -99,7 +99,8 @@ class Trace:
         fd, tmp = tempfile.mkstemp(prefix=".trace-", suffix=".npz", dir=path.parent)
         try:
             with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(fh, __meta__=np.array(_strict_json(meta)), **self.arrays)  # type: ignore[arg-type]
+                # uncompressed: 40x faster to write than savez_compressed, ~25 % more disk
+                np.savez(fh, __meta__=np.array(_strict_json(meta)), **self.arrays)  # type: ignore[arg-type]
             umask = os.umask(0)
             os.umask(umask)
             os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600; give it a normal file's mode

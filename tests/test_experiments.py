@@ -90,6 +90,8 @@ def test_figures_regenerate_from_the_folder_alone(joint_space_ff):
         "ee_positions.png",
         "ee_velocities.png",
         "hand_path.png",
+        "errors.png",
+        "torques.png",
     }
     assert all(p.stat().st_size > 10_000 for p in paths)
 
@@ -180,8 +182,13 @@ def test_impedance_at_an_unreachable_goal_settles_at_the_workspace_edge(
         assert np.linalg.norm(trace.dq[-1]) <= 1e-3
 
 
-def test_push_deflection_matches_the_commanded_compliance(runs):
-    m, folder = _run("impedance-push", runs)
+@pytest.fixture(scope="module")
+def push_run(runs):
+    return _run("impedance-push", runs)
+
+
+def test_push_deflection_matches_the_commanded_compliance(push_run):
+    m, folder = push_run
     imp = [c for c in m["cases"] if c["controller"] == "impedance"]
     assert len({c["stiffness_N_per_m"] for c in imp}) >= 3 and len({c["force"] for c in imp}) >= 2
     for c in imp:
@@ -203,11 +210,12 @@ def _md_rows(text: str, header_start: str) -> list[list[str]]:
     return rows
 
 
-def test_report_numbers_are_the_runs_metrics(runs, ik_run, rr_runs, impedance_runs, joint_space_ff):
+def test_report_numbers_are_the_runs_metrics(
+    runs, ik_run, rr_runs, impedance_runs, joint_space_ff, push_run
+):
     from kinodyn.report import collect_runs, write_report
 
     _run("joint-space", runs)
-    _run("impedance-push", runs)
     md, page = write_report(runs)
     text = md.read_text()
     summary = _md_rows(text, "| experiment |")

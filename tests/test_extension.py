@@ -244,7 +244,8 @@ def test_continuous_joints_are_refused_with_a_clear_message():
 
 def test_every_experiment_kind_runs_on_the_ur5(tmp_path, capsys):
     out = tmp_path / "runs-ur5"
-    args = ["run", "all", "--robot", "ur5", "--out", str(out), *SHORT]
+    args = ["run", "ik", "joint-space", "impedance-push", "--robot", "ur5", "--out", str(out)]
+    args += SHORT
     args += ["--set", "push.settle=0.1", "--set", "push.duration=0.3", "--set", "push.average=0.1"]
     args += ["--set", "push.release=0.1"]
     assert main(args) == 0
@@ -256,6 +257,7 @@ def test_every_experiment_kind_runs_on_the_ur5(tmp_path, capsys):
             assert json.loads((folder / "metrics.json").read_text())["complete"]
             kinds.add(cfg["kind"])
     assert kinds == {"ik", "tracking", "push"}
+    assert main(["report", str(out)]) == 0
     text = (out / "report.md").read_text()
     assert "Robot: `ur5_joint_limited_robot.urdf`, end-effector `tool0`, 6 joints" in text
     from kinodyn.trace import load_trace

@@ -150,7 +150,7 @@ def test_ctrl_c_under_jobs_stops_within_seconds_and_starts_nothing_new(tmp_path)
     names = ["joint-space", "impedance", "resolved-rate"]
     proc, fd = _cli_on_a_terminal("run", *names, "--jobs", "2", "--out", str(out))
     _read_until(fd, "running impedance", timeout=60)
-    time.sleep(4.0)  # the workers import and start simulating (each run takes ~10 s)
+    time.sleep(3.0)  # the workers import and start simulating (each run takes ~10 s)
     t0 = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
     _finish(proc, fd, timeout=30)

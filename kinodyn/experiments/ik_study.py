@@ -253,6 +253,19 @@ def report(r: Any, runs: list[Any]) -> None:
                 "hand error."
             )
         r.p(text)
+        goals_file = str(x.config.get("goals", {}).get("file", ""))
+        if goals_file.endswith("data/experiments/goals.csv") and not x.config.get("goals", {}).get(
+            "positions"
+        ):
+            r.p(
+                "The reference study did not publish its goal coordinates: these ten goals are "
+                "the project's own, chosen to match its reachability pattern (goals 2–5, 9 and "
+                "10 reachable). The study reported reachable errors of 9.3–9.9 × 10⁻⁶ m, and its "
+                "nullspace variant missed its own ε of 1e-5 m on four of its six reachable goals "
+                f"(2.2–6.0 × 10⁻⁵ m); here the largest reachable error is "
+                f"{fmt(p.get('max_error_reachable_m'), '.2e')} m without and "
+                f"{fmt(n.get('max_error_reachable_m'), '.2e')} m with the nullspace term."
+            )
         if worse:
             r.p(
                 "With the nullspace term the solution ends further from θ̄ on "

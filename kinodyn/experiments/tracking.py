@@ -63,8 +63,8 @@ def check(cfg: ExperimentConfig, opts: RunOptions) -> None:
     check_plant_applies(cfg, robot)
     if (opts.video or cfg.video.enabled) and cfg.plant.engine != "pybullet":
         raise ConfigError(
-            f"{cfg.name}: videos are rendered by PyBullet's TinyRenderer; MuJoCo's renderer "
-            "needs an OpenGL context this machine may not have: use plant.engine = 'pybullet' "
+            f"{cfg.name}: videos are rendered by PyBullet; the MuJoCo plant carries no geometry "
+            "to draw (it strips the meshes MuJoCo cannot read): use plant.engine = 'pybullet' "
             "for --video"
         )
     goals = goals_of(cfg, opts.goals_file)

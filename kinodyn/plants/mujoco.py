@@ -19,8 +19,9 @@ limit constraints (``joint_limits="hard"``, default solver parameters) or remove
 the stop torques are MuJoCo's ``qfrc_constraint``. A :class:`~kinodyn.plants.franka.JointModel`
 adds armature natively (``dof_armature``) and friction in the torque path.
 
-Rendering needs an OpenGL context (``MUJOCO_GL=egl`` or ``osmesa``); without one,
-:meth:`MuJoCoPlant.camera_image` raises :class:`~kinodyn.errors.BackendError`.
+MuJoCo renders headless with ``MUJOCO_GL=egl``, but this plant strips the geometry (MuJoCo
+cannot read the Panda's COLLADA meshes), so there is nothing to draw: pictures and videos come
+from the PyBullet plant.
 """
 
 from __future__ import annotations

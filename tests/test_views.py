@@ -1,0 +1,151 @@
+"""Figures that carry the result, a report to read, and a CLI without rough edges."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from kinodyn.cli import main
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("views")
+    args = ["run", "impedance", "--out", str(out), "--quiet"]
+    args += ["--set", "trajectory.segment_duration=0.3", "--set", "trajectory.hold=0.1"]
+    assert main(args) == 0
+    return out
+
+
+def test_every_figure_kind_is_drawn_from_a_stored_trace(short_run, tmp_path):
+    from kinodyn.plots import error_figure, hand_path_figure, torque_figure, tracking_figures
+    from kinodyn.trace import load_trace
+
+    trace = load_trace(short_run / "impedance")
+    names = {p.name for p in tracking_figures(trace, tmp_path / "all")}
+    assert names == {
+        "joint_positions.png",
+        "joint_velocities.png",
+        "ee_positions.png",
+        "ee_velocities.png",
+        "hand_path.png",
+        "errors.png",
+        "torques.png",
+    }
+    for path in (
+        error_figure(trace, tmp_path / "e.png"),
+        torque_figure(trace, np.full(7, 87.0), tmp_path / "t.png"),
+        hand_path_figure(trace, tmp_path / "h.png"),
+    ):
+        assert path.stat().st_size > 10_000
+
+
+def test_the_palette_has_a_distinct_style_for_every_case():
+    from kinodyn.plots import styles
+
+    for n in (1, 7, 8, 9, 20, 40):
+        got = styles(n)
+        keys = {(s["color"], s["linestyle"], s["marker"]) for s in got}
+        assert len(keys) == n  # no two cases share colour, line style and marker
+    assert styles(8)[0]["color"] != styles(8)[7]["color"]  # the push figure's 8 cases
+
+
+def test_the_error_plot_does_not_magnify_noise(tmp_path):
+    from kinodyn.plots import error_figure
+    from kinodyn.trace import Trace
+
+    tr = Trace.allocate(500, 7, {"experiment": "x", "switch_times": [0.0]})
+    tr.arrays["t"][:] = np.arange(500) * 1e-3
+    tr.arrays["q"][:, 6] = 1e-9 * np.sin(np.arange(500))  # nanoradian noise
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    error_figure(tr, tmp_path / "e.png")
+    # the figure is closed; redraw the joint axis the same way and read its span
+    fig, ax = plt.subplots()
+    ax.plot(tr.t, tr.q[:, 6])
+    from kinodyn.plots import MIN_SPAN, _min_span
+
+    _min_span(ax, MIN_SPAN["rad"])
+    lo, hi = ax.get_ylim()
+    assert hi - lo >= 1e-4
+    plt.close(fig)
+
+
+def test_the_html_report_has_a_table_of_contents_whose_anchors_resolve(short_run):
+    assert main(["report", str(short_run)]) == 0
+    page = (short_run / "report.html").read_text()
+    links = re.findall(r"<a href='#([^']+)'>", page)
+    ids = set(re.findall(r" id='([^']+)'", page))
+    assert len(links) >= 3 and set(links) <= ids
+    assert page.index("<nav id='contents'>") < page.index("<h2 id='summary'>")
+    md = (short_run / "report.md").read_text()
+    assert "## Contents" in md and "- [Summary](#summary)" in md
+
+
+def test_top_level_help_is_for_users(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert "thin —" not in out and "parse, build" not in out  # not the module docstring
+    assert "kinodyn run all" in out and "examples:" in out
+
+
+def test_bench_prints_a_table_or_json(capsys, monkeypatch):
+    from kinodyn import bench
+
+    fake = {
+        "unit": "µs",
+        "fk_jacobian_us": 2.0123456,
+        "success_rate": 0.99875,
+        "peer": {"x_us": 15.55},
+    }
+    monkeypatch.setattr(bench, "run", lambda what, quick=False: fake)
+    assert main(["bench", "model"]) == 0
+    out = capsys.readouterr()
+    assert "fk_jacobian_us" in out.out and "2.01 µs" in out.out and "99.9 %" in out.out
+    assert "peer.x_us" in out.out and "15.6 µs" in out.out and "measuring" in out.err
+    assert main(["bench", "model", "--json"]) == 0
+    import json
+
+    assert json.loads(capsys.readouterr().out)["fk_jacobian_us"] == pytest.approx(2.0123456)
+
+
+def test_the_first_compilation_is_announced(tmp_path, capsys, monkeypatch):
+    import kinodyn.ik_kernels as kernels
+
+    monkeypatch.setattr(kernels, "kernels_cached", lambda: False)
+    assert main(["run", "ik", "--out", str(tmp_path)]) == 0
+    assert "compiling the IK kernels" in capsys.readouterr().err
+    monkeypatch.setattr(kernels, "kernels_cached", lambda: True)
+    assert main(["run", "ik", "--out", str(tmp_path)]) == 0
+    assert "compiling" not in capsys.readouterr().err
+    assert kernels.__dict__["kernels_cached"]() is True
+
+
+def test_a_set_that_replaces_a_file_value_says_so_and_overrides_get_their_own_folder(
+    tmp_path, capsys, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    args = ["run", "impedance", "--set", "plant.joint_damping=0.3"]
+    args += ["--set", "trajectory.segment_duration=0.2", "--set", "trajectory.hold=0.0"]
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    assert "--set plant.joint_damping=0.3 replaces plant.joint_damping = 0.1" in err
+    folder = "runs-plant.joint_damping=0.3+trajectory.segment_duration=0.2+trajectory.hold=0.0"
+    assert (tmp_path / folder / "impedance" / "metrics.json").is_file()
+    assert not (tmp_path / "runs").exists()  # the default folder is left alone
+    assert f"the runs go to {folder}/" in err
+
+
+def test_run_all_with_a_set_names_the_experiments_it_does_not_apply_to(tmp_path, capsys):
+    args = ["run", "impedance", "ik", "--set", "trajectory.hold=0.0", "--set"]
+    args += ["trajectory.segment_duration=0.2", "--out", str(tmp_path)]
+    assert main(args) == 0
+    assert "--set trajectory.hold=0.0 does not apply to ik" in capsys.readouterr().err
+    assert main(["run", "impedance", "ik", "--set", "nope.key=1", "--out", str(tmp_path)]) == 2
+    assert "none of the experiments reads this key" in capsys.readouterr().err

@@ -34,13 +34,16 @@ def table(result: dict[str, Any], prefix: str = "") -> str:
     """A benchmark result as aligned ``name  value`` lines, numbers to 3 significant figures,
     units from the key names (``_us`` µs, ``_s`` s, ``_rate`` fraction, ratios bare)."""
     lines = []
-    for key, value in result.items():
+    for raw_key, value in result.items():
+        key = str(raw_key)
         name = f"{prefix}{key}"
         if isinstance(value, dict):
             lines.append(table(value, prefix=f"{name}."))
         elif isinstance(value, bool) or value is None:
             lines.append(f"{name:<56} {value}")
-        elif isinstance(value, (int, float)):
+        elif isinstance(value, int):
+            lines.append(f"{name:<56} {value}")
+        elif isinstance(value, float):
             unit = "µs" if key.endswith("_us") else "s" if key.endswith("_s") else ""
             if "rate" in key and 0 <= value <= 1 and not key.endswith("_per_s"):
                 lines.append(f"{name:<56} {100 * value:.3g} %")

@@ -61,6 +61,32 @@ def _mark_limits(ax: Any, lower: float, upper: float) -> None:
     ax.set_ylim(*view)
 
 
+#: The fixed layout of the one-subplot-per-joint figures.
+GRID_LAYOUT = {
+    "left": 0.09,
+    "right": 0.98,
+    "bottom": 0.06,
+    "top": 0.9,
+    "hspace": 0.3,
+    "wspace": 0.28,
+}
+
+
+def _figure_legend(
+    fig: Any, axes: Any, ncol: int, rename: dict[str, str] | None = None, **kwargs: Any
+) -> None:
+    """One legend for the figure, with every entry drawn in any of its subplots once."""
+    handles, labels = [], []
+    for row in axes:
+        for ax in row:
+            for h, lbl in zip(*ax.get_legend_handles_labels()):
+                lbl = (rename or {}).get(lbl, lbl)
+                if lbl not in labels:
+                    handles.append(h)
+                    labels.append(lbl)
+    fig.legend(handles, labels, loc="upper right", ncol=ncol, frameon=False, **kwargs)
+
+
 def _grid(
     t: np.ndarray,
     actual: np.ndarray,
@@ -100,27 +126,9 @@ def _grid(
         axes[-1][-1].set_xlabel("")
         axes[-2][-1].set_xlabel("time [s]")
         axes[-2][-1].tick_params(labelbottom=True)
-    handles, lbls = axes[0][0].get_legend_handles_labels()
-    for row in axes:  # a limit line drawn in any subplot gets its legend entry
-        for ax in row:
-            for h, lbl in zip(*ax.get_legend_handles_labels()):
-                if lbl not in lbls:
-                    handles.append(h)
-                    lbls.append(lbl)
-    fig.legend(handles, lbls, loc="upper right", ncol=3, frameon=False)
+    _figure_legend(fig, axes, ncol=3)
     fig.suptitle(title, x=0.02, ha="left")
-    return _save(
-        fig,
-        path,
-        layout={
-            "left": 0.09,
-            "right": 0.98,
-            "bottom": 0.06,
-            "top": 0.9,
-            "hspace": 0.3,
-            "wspace": 0.28,
-        },
-    )
+    return _save(fig, path, layout=GRID_LAYOUT)
 
 
 def tracking_figures(trace: Trace, out_dir: str | Path) -> list[Path]:
@@ -380,24 +388,6 @@ def torque_figure(trace: Trace, effort: np.ndarray | None, path: str | Path) -> 
         ax.grid(True, alpha=0.3)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
-    handles, labels = [], []
-    for row in axes:
-        for ax in row:
-            for h, lbl in zip(*ax.get_legend_handles_labels()):
-                if lbl not in labels:
-                    handles.append(h)
-                    labels.append(lbl.replace("joint limit", "effort limit"))
-    fig.legend(handles, labels, loc="upper right", ncol=4, frameon=False, fontsize=8)
+    _figure_legend(fig, axes, ncol=4, rename={"joint limit": "effort limit"}, fontsize=8)
     fig.suptitle(f"{name}: joint torques", x=0.02, ha="left")
-    return _save(
-        fig,
-        path,
-        layout={
-            "left": 0.09,
-            "right": 0.98,
-            "bottom": 0.06,
-            "top": 0.9,
-            "hspace": 0.3,
-            "wspace": 0.28,
-        },
-    )
+    return _save(fig, path, layout=GRID_LAYOUT)

@@ -147,6 +147,15 @@ def controller_spec(name: str, obj: Any) -> ControllerSpec:
     return ControllerSpec(name, gains, reference, factory, doc[0] if doc else "")
 
 
+def gains_kwargs(gains: Any) -> dict[str, Any]:
+    """A gains dataclass as constructor arguments; an empty ``rest_posture`` (the config's
+    "the ready pose") becomes ``None`` (the constructors' "the ready pose")."""
+    kwargs = dataclasses.asdict(gains)
+    if "rest_posture" in kwargs:
+        kwargs["rest_posture"] = kwargs["rest_posture"] or None
+    return kwargs
+
+
 def _builtins(registry: Registry[ControllerSpec]) -> None:
     from .impedance import ImpedanceController
     from .joint_space import JointSpaceController

@@ -8,14 +8,14 @@ an optional posture torque projected so that (to first order) it exerts no force
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
 from .._validation import check_array, check_gain, check_scalar
 from ..robot import RobotModel
-from .base import ArmState, Reference
+from .base import ArmState, Reference, gains_kwargs
 from .terms import gravity_torque, posture_torque, projected_posture_torque
 
 #: A gain as a config gives it: a scalar, a diagonal (3 values) or a full 3×3 matrix.
@@ -93,9 +93,7 @@ class ImpedanceController:
 
     @classmethod
     def from_gains(cls, robot: RobotModel, gains: ImpedanceGains) -> ImpedanceController:
-        kwargs = asdict(gains)
-        kwargs["rest_posture"] = kwargs["rest_posture"] or None
-        return cls(robot, **kwargs)
+        return cls(robot, **gains_kwargs(gains))
 
     def force(self, state: ArmState, reference: Reference) -> np.ndarray:
         """The commanded hand force F_E_W = P(p_d − p) + D(ṗ_d − ṗ) [N], world axes, (3,)."""

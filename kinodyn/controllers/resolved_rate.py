@@ -10,7 +10,7 @@ compensation is on by default.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
@@ -18,7 +18,7 @@ import numpy as np
 from .._validation import check_array, check_scalar
 from ..linalg import damped_pinv, nullspace_projector
 from ..robot import RobotModel
-from .base import ArmState, Reference
+from .base import ArmState, Reference, gains_kwargs
 from .terms import gravity_torque
 
 
@@ -90,9 +90,7 @@ class ResolvedRateController:
 
     @classmethod
     def from_gains(cls, robot: RobotModel, gains: ResolvedRateGains) -> ResolvedRateController:
-        kwargs = asdict(gains)
-        kwargs["rest_posture"] = kwargs["rest_posture"] or None
-        return cls(robot, **kwargs)
+        return cls(robot, **gains_kwargs(gains))
 
     def joint_velocity(self, state: ArmState, reference: Reference) -> np.ndarray:
         """θ̇_des [rad/s], (n,)."""

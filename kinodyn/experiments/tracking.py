@@ -36,7 +36,10 @@ from .common import (
 TABLES = ("robot", "goals", "ik", "plant", "trajectory", "controller", "video")
 
 
-def _plan(cfg: ExperimentConfig, robot: Any, opts: RunOptions) -> tuple[Plan, Any, np.ndarray]:
+def _goals(
+    cfg: ExperimentConfig, robot: Any, opts: RunOptions
+) -> tuple[np.ndarray, Any, np.ndarray]:
+    """The goals, their IK and which are kept; refuses no reachable goal and oversized runs."""
     goals = goals_of(cfg, opts.goals_file)
     ik = solve_goals(robot, cfg, goals)
     keep = ik.converged if cfg.goals.select == "reachable" else np.ones(len(goals), bool)
@@ -44,6 +47,12 @@ def _plan(cfg: ExperimentConfig, robot: Any, opts: RunOptions) -> tuple[Plan, An
     tr = cfg.trajectory
     seconds = tr.segment_duration * int(keep.sum()) + tr.hold
     check_run_size(cfg.name, int(seconds / cfg.plant.time_step), robot.nq)
+    return goals, ik, keep
+
+
+def _plan(cfg: ExperimentConfig, robot: Any, opts: RunOptions) -> tuple[Plan, Any, np.ndarray]:
+    goals, ik, keep = _goals(cfg, robot, opts)
+    tr = cfg.trajectory
     plan = Plan.build(
         robot,
         robot.q_ready,
@@ -67,13 +76,7 @@ def check(cfg: ExperimentConfig, opts: RunOptions) -> None:
             "to draw (it strips the meshes MuJoCo cannot read): use plant.engine = 'pybullet' "
             "for --video"
         )
-    goals = goals_of(cfg, opts.goals_file)
-    ik = solve_goals(robot, cfg, goals)
-    keep = ik.converged if cfg.goals.select == "reachable" else np.ones(len(goals), bool)
-    require(bool(keep.any()), f"{cfg.name}: none of the {len(goals)} goals is reachable")
-    tr = cfg.trajectory
-    seconds = tr.segment_duration * int(keep.sum()) + tr.hold
-    check_run_size(cfg.name, int(seconds / cfg.plant.time_step), robot.nq)
+    _goals(cfg, robot, opts)
     cfg.controller.build(robot)
 
 

@@ -20,7 +20,7 @@ The runner (:mod:`kinodyn.runner`) talks to plants only through this protocol.
 
 from __future__ import annotations
 
-from typing import NamedTuple, Protocol, runtime_checkable
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -88,6 +88,25 @@ class Plant(Protocol):
     def set_external_force(self, force_W: object | None) -> None: ...
 
     def close(self) -> None: ...
+
+
+def check_joint_damping(value: Any, nq: int) -> np.ndarray:
+    """Viscous joint damping b [N·m·s/rad] as a (nq,) array >= 0 (a scalar serves every joint).
+
+    Raises:
+        InvalidInputError: wrong shape, non-finite or negative.
+    """
+    from .._validation import check_array
+    from ..errors import InvalidInputError
+
+    b = np.full(nq, value, dtype=float) if np.ndim(value) == 0 else value
+    b = check_array("joint_damping", b, (nq,))
+    if np.any(b < 0):
+        raise InvalidInputError(
+            f"joint_damping: expected >= 0 N·m·s/rad, received {b.tolist()} "
+            "(the reference study's 'damping factor -0.1' is b = 0.1 here)"
+        )
+    return b
 
 
 #: Largest model/plant disagreement accepted by :func:`check_plant_matches_model`.

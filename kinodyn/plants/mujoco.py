@@ -36,7 +36,7 @@ import numpy as np
 from .._validation import check_array, check_scalar
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
 from ..robot import resolve_urdf
-from .base import PlantProbe, PlantState, StepResult
+from .base import PlantProbe, PlantState, StepResult, check_joint_damping
 
 
 def mujoco_urdf(urdf: Path, arm_joints: Sequence[str]) -> str:
@@ -185,13 +185,7 @@ class MuJoCoPlant:
 
     @joint_damping.setter
     def joint_damping(self, value: float | Sequence[float]) -> None:
-        b = np.full(self.nq, value, dtype=float) if np.ndim(value) == 0 else value
-        b = check_array("joint_damping", b, (self.nq,))
-        if np.any(b < 0):
-            raise InvalidInputError(
-                f"joint_damping: expected >= 0 N·m·s/rad, received {b.tolist()}"
-            )
-        self._b = b
+        self._b = check_joint_damping(value, self.nq)
 
     def _check_open(self) -> None:
         if self._closed:

@@ -39,7 +39,7 @@ import numpy as np
 from .._validation import check_array, check_positive_int, check_scalar
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
 from ..robot import find_share_dir, resolve_urdf
-from .base import PlantProbe, PlantState, StepResult
+from .base import PlantProbe, PlantState, StepResult, check_joint_damping
 
 #: Folder of the URDFs this project owns (floor, goal marker).
 URDF_DIR = Path(__file__).resolve().parent.parent / "data" / "urdf"
@@ -289,6 +289,11 @@ class PyBulletPlant:
                 p.changeDynamics(self.body, j, jointLowerLimit=-1e9, jointUpperLimit=1e9)
         self._limited = (lower < upper) & (joint_limits == "hard")  # joints with stops
         self._q: np.ndarray | None = None  # the position of the last state read
+        self._lo_tol: np.ndarray | None = None
+        self._hi_tol: np.ndarray = np.zeros(0)
+        self._was_at: np.ndarray | None = None  # which joints ended the last step at a limit
+        self._zeros = np.zeros(len(arm_joints))
+        self._zeros.setflags(write=False)
         self._fresh: PlantState | None = None  # the state read at the end of the last step
         self._ee_link = self.link_index(self.ee_frame)
         self.joints = joint_model.check(self.nq) if joint_model is not None else None
@@ -313,14 +318,7 @@ class PyBulletPlant:
 
     @joint_damping.setter
     def joint_damping(self, value: float | Sequence[float]) -> None:
-        b = np.full(self.nq, value, dtype=float) if np.ndim(value) == 0 else value
-        b = check_array("joint_damping", b, (self.nq,))
-        if np.any(b < 0):
-            raise InvalidInputError(
-                f"joint_damping: expected >= 0 N·m·s/rad, received {b.tolist()} "
-                "(the seed's 'damping factor -0.1' is b = 0.1 here)"
-            )
-        self._b = b
+        self._b = check_joint_damping(value, self.nq)
 
     def _hold_other_joints(self) -> None:
         p = self._p
@@ -355,7 +353,11 @@ class PyBulletPlant:
         self._t = 0.0
         self._force = None
         self._fresh = None
-        return self.state()
+        self._was_at = None
+        state = self.state()
+        if self._lo_tol is not None:
+            self._was_at = (state.q <= self._lo_tol) | (state.q >= self._hi_tol)
+        return state
 
     def _check_open(self) -> None:
         if self._p is None:
@@ -446,14 +448,17 @@ class PyBulletPlant:
         self, q: np.ndarray, dq: np.ndarray, after: PlantState, tau_applied: np.ndarray
     ) -> np.ndarray:
         """τ_limit [N·m] of the step from (q, dq) to ``after`` (see the module docstring)."""
-        lower, upper = self.position_limits
-        tol = self.LIMIT_TOLERANCE
-        at = self._limited & (
-            (q <= lower + tol)
-            | (q >= upper - tol)
-            | (after.q <= lower + tol)
-            | (after.q >= upper - tol)
-        )
+        if self._lo_tol is None:  # the thresholds, once
+            lower, upper = self.position_limits
+            self._lo_tol = np.where(self._limited, lower + self.LIMIT_TOLERANCE, -np.inf)
+            self._hi_tol = np.where(self._limited, upper - self.LIMIT_TOLERANCE, np.inf)
+        lo, hi = self._lo_tol, self._hi_tol
+        at_after = (after.q <= lo) | (after.q >= hi)
+        was_at = self._was_at
+        self._was_at = at_after
+        if not (at_after.any() or (was_at is not None and was_at.any())):
+            return self._zeros
+        at = at_after if was_at is None else at_after | was_at
         if not at.any():
             return np.zeros(self.nq)
         ddq = (after.dq - dq) / self.time_step

@@ -354,7 +354,8 @@ _WORKER_GRACE = 10.0
 def _execute_parallel(
     configs: list[Any], out: Path, opts: Any, jobs: int, quiet: bool
 ) -> Iterator[tuple[Any, Any, float]]:
-    """``_execute`` in ``jobs`` spawned processes, started one per experiment as slots free up.
+    """``_execute`` in ``jobs`` spawned worker processes that take experiments from a queue
+    (each worker imports the stack once and runs several experiments).
 
     On Ctrl-C or SIGTERM no further experiment starts; the running ones are asked to stop
     (they keep their partial folders, as a serial run does) and are killed if they have not
@@ -366,37 +367,42 @@ def _execute_parallel(
 
     quiet_opts = dataclasses.replace(opts, progress=False)  # bars would interleave
     context = multiprocessing.get_context("spawn")  # no fork after PyBullet and numba loaded
+    tasks: Any = context.Queue()
     results: Any = context.Queue()
-    pending = list(enumerate(configs))
-    running: dict[int, Any] = {}
-    started: dict[int, float] = {}
-    done = 0
+    for item in enumerate(configs):
+        tasks.put(item)
+    n_workers = min(jobs, len(configs))
+    for _ in range(n_workers):
+        tasks.put(None)  # one stop sign per worker
+    workers = [
+        context.Process(target=_worker, args=(tasks, results, out, quiet_opts), daemon=True)
+        for _ in range(n_workers)
+    ]
+    for w in workers:
+        w.start()
+    done, running = 0, 0
     try:
-        while pending or running:
-            while pending and len(running) < jobs:
-                i, cfg = pending.pop(0)
-                proc = context.Process(
-                    target=_run_in_worker, args=(i, cfg, out, quiet_opts, results), daemon=True
-                )
-                proc.start()
-                running[i], started[i] = proc, time.perf_counter()
-                if not quiet:
-                    print(f"running {cfg.name} ...", file=sys.stderr, flush=True)
+        while done < len(configs):
             try:
-                i, kind, payload, seconds = results.get(timeout=0.2)
+                msg = results.get(timeout=0.2)
             except queue.Empty:
-                for i, proc in list(running.items()):
-                    if not proc.is_alive() and proc.exitcode not in (0, None):
-                        running.pop(i)
-                        raise KinodynError(
-                            f"the worker running {configs[i].name} died (exit code {proc.exitcode})"
-                        ) from None
+                dead = [w for w in workers if not w.is_alive() and w.exitcode not in (0, None)]
+                if dead:
+                    raise KinodynError(
+                        f"a worker process died (exit code {dead[0].exitcode})"
+                    ) from None
                 continue
-            running.pop(i).join()
-            done += 1
+            if msg[0] == "started":
+                running += 1
+                if not quiet:
+                    print(f"running {configs[msg[1]].name} ...", file=sys.stderr, flush=True)
+                continue
+            _, i, kind, payload, seconds = msg
+            done, running = done + 1, running - 1
             if not quiet:
+                waiting = len(configs) - done - running
                 print(
-                    f"[{done}/{len(configs)} done, {len(running)} running, {len(pending)} waiting]",
+                    f"[{done}/{len(configs)} done, {running} running, {waiting} waiting]",
                     file=sys.stderr,
                     flush=True,
                 )
@@ -407,17 +413,16 @@ def _execute_parallel(
                 payload = RunStoppedError(message, interrupted=interrupted, folder=folder)
             yield configs[i], payload, seconds
     finally:
-        pending.clear()
-        for proc in running.values():  # interrupted (or an error): stop the others cleanly
-            if proc.is_alive():
+        for w in workers:  # interrupted (or an error): stop the others cleanly
+            if w.is_alive():
                 with _suppress_oserror():
-                    proc.terminate()  # SIGTERM: the worker stops as on Ctrl-C
+                    w.terminate()  # SIGTERM: the worker stops as on Ctrl-C
         deadline = time.perf_counter() + _WORKER_GRACE
-        for proc in running.values():
-            proc.join(max(0.0, deadline - time.perf_counter()))
-            if proc.is_alive():
-                proc.kill()
-                proc.join()
+        for w in workers:
+            w.join(max(0.0, deadline - time.perf_counter()))
+            if w.is_alive():
+                w.kill()
+                w.join()
 
 
 def _suppress_oserror() -> Any:
@@ -426,24 +431,36 @@ def _suppress_oserror() -> Any:
     return contextlib.suppress(OSError)
 
 
-def _run_in_worker(i: int, cfg: Any, out: Path, opts: Any, results: Any) -> None:
-    """One experiment in a worker process; outcomes go back as data (errors may not pickle)."""
+def _worker(tasks: Any, results: Any, out: Path, opts: Any) -> None:
+    """A worker process: run experiments from ``tasks`` until a stop sign or SIGTERM; outcomes
+    go back as data (errors may not pickle)."""
     import signal
 
     from .experiments import run_experiment
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the parent, which tells us
     _terminate_as_interrupt()
-    t0 = time.perf_counter()
     try:
-        results.put((i, "ok", run_experiment(cfg, out, opts), time.perf_counter() - t0))
-    except RunStoppedError as exc:
-        payload = (str(exc), exc.interrupted, exc.folder)
-        results.put((i, "stopped", payload, time.perf_counter() - t0))
-    except KinodynError as exc:
-        results.put((i, "error", str(exc), time.perf_counter() - t0))
-    except KeyboardInterrupt:  # stopped before the run loop started: nothing was written
-        results.put((i, "error", f"{cfg.name} interrupted", time.perf_counter() - t0))
+        while True:
+            item = tasks.get()
+            if item is None:
+                return
+            i, cfg = item
+            results.put(("started", i))
+            t0 = time.perf_counter()
+            try:
+                outcome: tuple[str, Any] = ("ok", run_experiment(cfg, out, opts))
+            except RunStoppedError as exc:
+                outcome = ("stopped", (str(exc), exc.interrupted, exc.folder))
+            except KinodynError as exc:
+                outcome = ("error", str(exc))
+            except KeyboardInterrupt:  # stopped before the run loop: nothing was written
+                outcome = ("error", f"{cfg.name} interrupted")
+            results.put(("done", i, *outcome, time.perf_counter() - t0))
+            if outcome[0] == "stopped" and outcome[1][1]:  # interrupted: take nothing new
+                return
+    except KeyboardInterrupt:  # SIGTERM while waiting for a task
+        return
 
 
 _TERMINATED = False  # set when SIGTERM arrived: exit 143 instead of 130

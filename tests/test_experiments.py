@@ -134,8 +134,12 @@ def test_resolved_rate_near_an_unreachable_goal_stays_bounded(runs):
 
 
 @pytest.fixture(scope="module")
-def impedance_runs(runs):
-    return {"damped": _run("impedance", runs)[0], "undamped": _run("impedance-no-damping", runs)[0]}
+def impedance_runs(runs, impedance_study):
+    import shutil
+
+    metrics, folder = impedance_study  # the same run the MuJoCo comparison uses
+    shutil.copytree(folder, runs / "impedance", dirs_exist_ok=True)
+    return {"damped": metrics, "undamped": _run("impedance-no-damping", runs)[0]}
 
 
 def test_impedance_tracks_within_1mm_with_joint_damping(impedance_runs):

@@ -302,10 +302,34 @@ def solve_ik(
     """One-shot IK: ``solve_ik(robot, [0.5, 0.2, 0.4], nullspace_gain=0.5)``.
 
     ``options`` are :class:`IKOptions` fields; an unknown name raises an error listing them.
-    For many targets build an :class:`IKSolver` once and reuse it.
+    The solver built for a robot and a set of options is kept (a few per robot, released with
+    the robot), so repeated calls cost what :meth:`IKSolver.solve` costs; the answers are the
+    same as with a new solver (its random restarts come from ``options.seed``).
     """
     valid = set(IKOptions.__dataclass_fields__)
     unknown = sorted(set(options) - valid)
     if unknown:
         raise InvalidInputError(f"unknown IK options {unknown}; valid options: {sorted(valid)}")
-    return IKSolver(robot, IKOptions(**options)).solve(target, q0)
+    return _cached_solver(robot, IKOptions(**options)).solve(target, q0)
+
+
+_SOLVERS: Any = None  # weakref.WeakKeyDictionary: robot -> {options: IKSolver}
+
+
+def _cached_solver(robot: RobotModel, options: IKOptions) -> IKSolver:
+    import weakref
+
+    global _SOLVERS
+    if _SOLVERS is None:
+        _SOLVERS = weakref.WeakKeyDictionary()
+    try:
+        key = hash(options)
+    except TypeError:  # an array-valued option: no cache
+        return IKSolver(robot, options)
+    per_robot = _SOLVERS.setdefault(robot, {})
+    solver = per_robot.get(key)
+    if solver is None or solver.options != options:
+        if len(per_robot) >= 8:
+            per_robot.pop(next(iter(per_robot)))
+        solver = per_robot[key] = IKSolver(robot, options)
+    return solver

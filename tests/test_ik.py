@@ -145,3 +145,14 @@ def test_bad_targets_are_rejected(solver, target):
 def test_unknown_frame(robot):
     with pytest.raises(FrameNotFoundError):
         IKSolver(robot, frame="tool0")
+
+
+def test_solve_ik_reuses_its_solver_and_answers_as_a_new_one(robot):
+    from kinodyn.ik import IKOptions, IKSolver, _cached_solver, solve_ik
+
+    a = solve_ik(robot, [0.5, 0.2, 0.4], nullspace_gain=0.1)
+    b = IKSolver(robot, IKOptions(nullspace_gain=0.1)).solve([0.5, 0.2, 0.4])
+    assert np.array_equal(a.q, b.q) and a.iterations == b.iterations
+    s1 = _cached_solver(robot, IKOptions(nullspace_gain=0.1))
+    assert _cached_solver(robot, IKOptions(nullspace_gain=0.1)) is s1  # built once
+    assert _cached_solver(robot, IKOptions(nullspace_gain=0.2)) is not s1

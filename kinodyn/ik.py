@@ -306,26 +306,36 @@ def solve_ik(
     the robot), so repeated calls cost what :meth:`IKSolver.solve` costs; the answers are the
     same as with a new solver (its random restarts come from ``options.seed``).
     """
-    valid = set(IKOptions.__dataclass_fields__)
-    unknown = sorted(set(options) - valid)
-    if unknown:
-        raise InvalidInputError(f"unknown IK options {unknown}; valid options: {sorted(valid)}")
-    return _cached_solver(robot, IKOptions(**options)).solve(target, q0)
+    global _SOLVERS
+    try:  # the fast path: the same robot and options as an earlier call
+        key = tuple(sorted(options.items()))
+        solver = _SOLVERS.get(robot, {}).get(key) if _SOLVERS is not None else None
+    except TypeError:  # an unhashable option value (an array)
+        key, solver = None, None
+    if solver is None:
+        valid = set(IKOptions.__dataclass_fields__)
+        unknown = sorted(set(options) - valid)
+        if unknown:
+            raise InvalidInputError(f"unknown IK options {unknown}; valid options: {sorted(valid)}")
+        solver = _cached_solver(robot, IKOptions(**options), key)
+    return solver.solve(target, q0)
 
 
 _SOLVERS: Any = None  # weakref.WeakKeyDictionary: robot -> {options: IKSolver}
 
 
-def _cached_solver(robot: RobotModel, options: IKOptions) -> IKSolver:
+def _cached_solver(robot: RobotModel, options: IKOptions, key: Any = None) -> IKSolver:
+    """The solver of ``robot`` and ``options`` (kept under ``key``, by default the options)."""
     import weakref
 
     global _SOLVERS
     if _SOLVERS is None:
         _SOLVERS = weakref.WeakKeyDictionary()
-    try:
-        key = hash(options)
-    except TypeError:  # an array-valued option: no cache
-        return IKSolver(robot, options)
+    if key is None:
+        try:
+            key = hash(options)
+        except TypeError:  # an array-valued option: no cache
+            return IKSolver(robot, options)
     per_robot = _SOLVERS.setdefault(robot, {})
     solver = per_robot.get(key)
     if solver is None or solver.options != options:

@@ -60,7 +60,17 @@ def table(result: dict[str, Any], prefix: str = "") -> str:
 
 
 def run(what: str, quick: bool = False) -> dict[str, Any]:
-    return {"model": bench_model, "ik": bench_ik, "control": bench_control}[what](quick)
+    """The benchmark ``what`` (``model``, ``ik`` or ``control``).
+
+    Raises:
+        InvalidInputError: an unknown benchmark.
+    """
+    from .errors import InvalidInputError
+
+    benches = {"model": bench_model, "ik": bench_ik, "control": bench_control}
+    if what not in benches:
+        raise InvalidInputError(f"unknown benchmark {what!r}; known: {', '.join(benches)}")
+    return benches[what](quick)
 
 
 def bench_model(quick: bool = False) -> dict[str, Any]:

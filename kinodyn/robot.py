@@ -155,8 +155,9 @@ class RobotModel:
 
     Example:
         >>> robot = RobotModel()
-        >>> robot.position(robot.q_ready).round(3).tolist()
-        [0.307, 0.0, 0.487]
+        >>> p_WE = robot.position(robot.q_ready)  # [m]
+        >>> p_WE[[0, 2]].round(3).tolist()  # x and z; y is 0 (to rounding, -0.0)
+        [0.307, 0.487]
     """
 
     def __init__(

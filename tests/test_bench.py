@@ -9,8 +9,11 @@ from kinodyn import bench
 
 def test_bench_model_reports_model_and_peer_figures():
     out = bench.run("model", quick=True)
-    for key in ("fk_jacobian", "gravity", "mass_matrix", "plant_step"):
-        assert out[key] > 0
+    peer, ratios = out["peer_pybullet"], out["ratios"]
+    # each ratio is the quotient of the two figures measured in the same run
+    assert ratios["gravity_vs_pybullet"] == pytest.approx(out["gravity"] / peer["gravity"])
+    assert ratios["plant_step_vs_bare_step"] == pytest.approx(out["plant_step"] / peer["bare_step"])
+    assert out["plant_step"] > peer["bare_step"]  # the plant step contains a bare step
     assert set(out["ratios"]) == {
         "fk_jacobian_vs_pybullet_jacobian",
         "gravity_vs_pybullet",
@@ -24,8 +27,9 @@ def test_bench_ik_solves_and_compares_with_pybullet():
     assert out["kinodyn"]["success_rate"] >= 0.99 and out["kinodyn"]["batch_success_rate"] >= 0.999
     assert set(out["peer_pybullet"]) == {"with_limits", "without_limits"}
     rates = out["kinodyn"]["pose_success_rate_by_restarts"]
-    assert rates[30] >= rates[10] >= 0.9
-    assert 0.0 <= out["peer_pybullet"]["with_limits"]["success_rate"] <= 1.0
+    assert rates[30] >= rates[10] >= 0.9  # more restarts never solve fewer poses
+    # PyBullet's IK with limits rarely meets 1e-5 m (the comparison the page states)
+    assert out["peer_pybullet"]["with_limits"]["success_rate"] < out["kinodyn"]["success_rate"]
 
 
 def test_bench_control_times_every_controller():
@@ -33,8 +37,19 @@ def test_bench_control_times_every_controller():
     for name in ("joint-space", "resolved-rate", "impedance"):
         assert out[name]["tick_us"] > out[name]["controller_us"] > 0
         assert out[name]["tick_vs_bare_step"] > 1.0  # a tick includes a step
+        ratio = out[name]["tick_us"] / out["bare_pybullet_step"]
+        assert out[name]["tick_vs_bare_step"] == pytest.approx(ratio)
+    m = out["mujoco"]
+    assert m["plant_step_us"] > m["bare_mj_step_us"]
+    assert m["impedance_tick_vs_pybullet_tick"] == pytest.approx(
+        m["impedance_tick_us"] / out["impedance"]["tick_us"]
+    )
 
 
-def test_unknown_benchmark():
-    with pytest.raises(KeyError):
+def test_unknown_benchmark_is_a_kinodyn_error():
+    from kinodyn.errors import KinodynError
+
+    with pytest.raises(
+        KinodynError, match="unknown benchmark 'nothing'; known: model, ik, control"
+    ):
         bench.run("nothing")

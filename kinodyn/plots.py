@@ -253,14 +253,14 @@ def image_grid(
     """Tile camera images with titles into one PNG."""
     plt = _plt()
     n = len(images)
-    cols = min(n, 2)
+    cols = min(n, 3)
     rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.1 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.0 * cols, 4.1 * rows), squeeze=False)
     for k, ax in enumerate(axes.flat):
         ax.axis("off")
         if k < n:
             ax.imshow(images[k])
-            ax.set_title(titles[k], fontsize=10)
+            ax.set_title(titles[k], fontsize=9)
     if suptitle:
         fig.suptitle(suptitle)
     return _save(

@@ -22,6 +22,8 @@ from .base import ExperimentKind, RunOptions
 from .common import base_meta, fmt, goals_of
 
 VARIANTS = (("plain", False), ("nullspace", True))
+#: Arm colours of the two variants in the figures (Okabe-Ito blue and orange, RGBA).
+ARM_COLORS = {"plain": (0.0, 0.45, 0.70, 1.0), "nullspace": (0.90, 0.62, 0.0, 1.0)}
 
 
 def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
@@ -151,21 +153,35 @@ def plot(run_dir: Path, figures_dir: Path | None = None) -> list[Path]:
             for variant in ("plain", "nullspace"):
                 r = by[(goal, variant)]
                 plant.reset(np.array(r["q"]))
+                plant.set_arm_color(ARM_COLORS[variant])
                 plant.show_marker([r["x"], r["y"], r["z"]])
                 center, goal_p = np.array([0.25, 0.0, 0.4]), np.array([r["x"], r["y"], r["z"]])
                 target = 0.5 * (center + goal_p)  # frame both the arm and the goal
                 distance = max(1.35, 1.3 * float(np.linalg.norm(goal_p - center)) + 0.6)
                 images.append(plant.camera_image(520, 400, distance=distance, target=tuple(target)))
-                label = "without nullspace" if variant == "plain" else "with nullspace projector"
+                label = (
+                    "without nullspace (blue)" if variant == "plain" else "with nullspace (orange)"
+                )
                 titles.append(
                     f"{label}: error {_fmt_err(r['error_m'])} m, ‖q−θ̄‖ = {r['rest_distance_rad']:.2f} rad"
                 )
+            a, b = by[(goal, "plain")], by[(goal, "nullspace")]
+            overlay = (0.5 * images[0].astype(float) + 0.5 * images[1].astype(float)).astype(
+                np.uint8
+            )
+            images.append(overlay)
+            delta = float(np.linalg.norm(np.array(a["q"]) - np.array(b["q"])))
+            closer = (
+                "closer to" if b["rest_distance_rad"] < a["rest_distance_rad"] else "further from"
+            )
+            titles.append(f"both: the postures differ by ‖Δq‖ = {delta:.2f} rad")
             paths.append(
                 image_grid(
                     images,
                     titles,
                     figures / f"ik_{kind}_goal{goal}.png",
-                    f"IK solution for goal {goal} ({kind}); red sphere = goal",
+                    f"IK solution for goal {goal} ({kind}; red sphere = goal): with the nullspace "
+                    f"term the arm ends {closer} θ̄",
                 )
             )
     return paths
@@ -277,8 +293,8 @@ def report(r: Any, runs: list[Any]) -> None:
             article = "an" if kind == "unreachable" else "a"
             r.fig(
                 f,
-                f"IK solution for {article} {kind} goal (goal {goal}): without (left) and with "
-                "(right) the nullspace projector",
+                f"IK solution for {article} {kind} goal (goal {goal}): without (left, blue) and "
+                "with (middle, orange) the nullspace projector, and both overlaid (right)",
             )
 
 

@@ -561,6 +561,12 @@ class PyBulletPlant:
         )
 
     # ------------------------------------------------------------------ pictures
+    def set_arm_color(self, rgba: Sequence[float]) -> None:
+        """Colour every link of the robot ``rgba`` (0-1 each) in pictures."""
+        color = check_array("rgba", rgba, (4,)).tolist()
+        for link in [-1, *range(self._p.getNumJoints(self.body))]:
+            self._p.changeVisualShape(self.body, link, rgbaColor=color)
+
     def show_marker(self, p_W: object, color: Sequence[float] = (0.9, 0.1, 0.1, 0.8)) -> None:
         """Place the goal marker (``urdf/goal_marker.urdf``, visual only) at ``p_W`` [m]."""
         pos = check_array("p_W", p_W, (3,)).tolist()

@@ -15,6 +15,7 @@ nav:
       - Impedance control: experiments/impedance.md
       - Compliance (push): experiments/impedance-push.md
   - Engines (PyBullet, MuJoCo): engines.md
+  - Parameter sweeps: sweeps.md
   - Your own components: own-components.md
   - Library API: api.md
   - Benchmarks: benchmarks.md

@@ -105,6 +105,21 @@ def _parser() -> argparse.ArgumentParser:
         metavar="OTHER_RUNS",
         help="add a section comparing with another folder of runs (repeatable)",
     )
+    sw = sub.add_parser(
+        "sweep", help="one experiment over a grid of parameter values (a run folder per point)"
+    )
+    sw.add_argument("experiment", help="an experiment name (kinodyn list) or a TOML file")
+    sw.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="KEY=[V1,V2,...]",
+        help="a parameter and its values (repeatable; every combination is a point)",
+    )
+    sw.add_argument("--set", action="append", default=[], dest="overrides", metavar="KEY=VALUE")
+    sw.add_argument("--out", required=True, help="the sweep's folder (rerun into it to resume)")
+    sw.add_argument("--jobs", type=_positive_int, default=1, metavar="N")
+    sw.add_argument("--quiet", action="store_true")
     cmp_ = sub.add_parser(
         "compare", help="two folders of runs side by side: every metric and a verdict per run"
     )
@@ -140,6 +155,7 @@ def _dispatch(args: argparse.Namespace) -> int:
             "plot": _plot,
             "report": _report,
             "compare": _compare,
+            "sweep": _sweep,
             "bench": _bench,
         }
         return commands[args.command](args)
@@ -506,6 +522,23 @@ def _report(args: argparse.Namespace) -> int:
     print(md)
     print(html)
     return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from .config import find_experiment
+    from .sweep import parse_grid, run_sweep
+
+    grid = parse_grid(args.grid)
+    path = Path(args.experiment)
+    experiment = path if path.suffix == ".toml" else find_experiment(args.experiment)
+    result = run_sweep(
+        experiment, grid, Path(args.out), jobs=args.jobs, quiet=args.quiet, overrides=args.overrides
+    )
+    print(
+        f"sweep: {result['points']} points ({result['ran']} run, {result['skipped']} resumed, "
+        f"{result['failed']} failed) -> {result['table']}"
+    )
+    return 1 if result["failed"] else 0
 
 
 def _compare(args: argparse.Namespace) -> int:

@@ -148,9 +148,12 @@ def test_ctrl_c_under_jobs_stops_within_seconds_and_starts_nothing_new(tmp_path)
     (out / "resolved-rate").mkdir(parents=True)
     (out / "resolved-rate" / "earlier.txt").write_text("an earlier result")
     names = ["joint-space", "impedance", "resolved-rate"]
-    proc, fd = _cli_on_a_terminal("run", *names, "--jobs", "2", "--out", str(out))
-    _read_until(fd, "running impedance", timeout=60)
-    time.sleep(3.0)  # the workers import and start simulating (each run takes ~10 s)
+    long = ["--set", "trajectory.segment_duration=20.0"]  # ~2 min of simulation each: both
+    proc, fd = _cli_on_a_terminal("run", *names, "--jobs", "2", "--out", str(out), *long)
+    seen = _read_until(fd, "running impedance", timeout=60)
+    if "running joint-space" not in seen:
+        _read_until(fd, "running joint-space", timeout=60)
+    time.sleep(3.0)  # both workers are simulating (each run has ~2 min to go)
     t0 = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
     _finish(proc, fd, timeout=30)

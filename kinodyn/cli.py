@@ -20,6 +20,7 @@ keeps its partial folder and exits with status 1 (130 on Ctrl-C, 143 on SIGTERM)
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 from collections.abc import Iterator
@@ -143,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _dispatch(args)
     finally:
-        with _suppress_value_error():
+        with contextlib.suppress(ValueError):
             signal.signal(signal.SIGTERM, previous)
 
 
@@ -296,8 +297,7 @@ def _run(args: argparse.Namespace) -> int:
                 "(runs/ keeps the plain study)",
                 file=sys.stderr,
             )
-    if Path(args.out).exists() and not Path(args.out).is_dir():
-        raise ConfigError(f"--out {args.out!r} is a file, not a folder")
+    check_output_dir(args.out, create=False)  # before any check: a file as --out fails fast
     from .errors import NotApplicableError
 
     kept = []
@@ -314,7 +314,7 @@ def _run(args: argparse.Namespace) -> int:
                 raise
             raise ConfigError(f"{cfg.name}: {exc}") from None
     configs = kept
-    out = check_output_dir(args.out)
+    out = check_output_dir(args.out)  # now made
     start = time.perf_counter()
     stopped: list[RunStoppedError] = []
     for cfg, outcome, seconds in _execute(configs, out, opts, args.jobs, args.quiet):
@@ -431,7 +431,7 @@ def _execute_parallel(
     finally:
         for w in workers:  # interrupted (or an error): stop the others cleanly
             if w.is_alive():
-                with _suppress_oserror():
+                with contextlib.suppress(OSError):
                     w.terminate()  # SIGTERM: the worker stops as on Ctrl-C
         deadline = time.perf_counter() + _WORKER_GRACE
         for w in workers:
@@ -439,12 +439,6 @@ def _execute_parallel(
             if w.is_alive():
                 w.kill()
                 w.join()
-
-
-def _suppress_oserror() -> Any:
-    import contextlib
-
-    return contextlib.suppress(OSError)
 
 
 def _worker(tasks: Any, results: Any, out: Path, opts: Any) -> None:
@@ -496,14 +490,8 @@ def _terminate_as_interrupt() -> None:
         _TERMINATED = True
         raise Terminated()
 
-    with _suppress_value_error():  # not the main thread: leave the default
+    with contextlib.suppress(ValueError):  # not the main thread: leave the default
         signal.signal(signal.SIGTERM, handler)
-
-
-def _suppress_value_error() -> Any:
-    import contextlib
-
-    return contextlib.suppress(ValueError)
 
 
 def _plot(args: argparse.Namespace) -> int:

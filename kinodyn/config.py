@@ -160,6 +160,10 @@ class VideoConfig:
     height: int = 360
 
 
+#: The controller type of a ``[controller]`` table that names none.
+DEFAULT_CONTROLLER = "impedance"
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """Which controller (``type``: a registered name or ``"package.module:Name"``), its gains
@@ -168,7 +172,7 @@ class ControllerConfig:
     changes by at most this rate (franka_ros's example controllers saturate at 1 N·m per 1 ms
     tick, i.e. 1000 N·m/s); 0 leaves the command as the controller gives it."""
 
-    type: str = "impedance"
+    type: str = DEFAULT_CONTROLLER
     gains: Any = None
     max_torque_rate: float = 0.0
 
@@ -450,7 +454,7 @@ def _controller(table: Any) -> ControllerConfig:
     if not isinstance(table, dict):
         raise ConfigError(f"controller: expected a table, received {table!r}"[:300])
     table = dict(table)
-    ctype = table.pop("type", "impedance")
+    ctype = table.pop("type", DEFAULT_CONTROLLER)
     rate = _coerce("controller.max_torque_rate", table.pop("max_torque_rate", 0.0), float)
     non_negative("controller.max_torque_rate", rate)
     if not isinstance(ctype, str):
@@ -540,7 +544,7 @@ def override_applies(data: dict[str, Any], item: str) -> bool:
             return True
         from .controllers import CONTROLLERS
 
-        ctype = data.get("controller", {}).get("type", "impedance")
+        ctype = data.get("controller", {}).get("type", DEFAULT_CONTROLLER)
         try:
             tp = CONTROLLERS.get(ctype).gains
         except ConfigError:

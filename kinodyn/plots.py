@@ -131,6 +131,18 @@ def _grid(
     return _save(fig, path, layout=GRID_LAYOUT)
 
 
+#: Every tracking run's figures, with their captions.
+TRACKING_FIGURES = (
+    ("joint_positions.png", "desired and actual joint positions"),
+    ("joint_velocities.png", "desired and actual joint velocities"),
+    ("ee_positions.png", "desired and actual end-effector positions"),
+    ("ee_velocities.png", "desired and actual end-effector velocities"),
+    ("hand_path.png", "hand path seen from above and from the side"),
+    ("errors.png", "tracking errors over time (dotted lines: a new goal's segment starts)"),
+    ("torques.png", "commanded and applied joint torques against the effort limits"),
+)
+
+
 def tracking_figures(trace: Trace, out_dir: str | Path) -> list[Path]:
     """The four desired-vs-actual figures of a run (the seed's Figures 5-8 and kin), and the path.
 

@@ -19,17 +19,6 @@ from .config import RUN_ORDER
 from .errors import InvalidInputError
 from .rundir import dumps_json
 
-#: Every tracking run's figures, with their captions.
-FIGURES = (
-    ("joint_positions.png", "desired and actual joint positions"),
-    ("joint_velocities.png", "desired and actual joint velocities"),
-    ("ee_positions.png", "desired and actual end-effector positions"),
-    ("ee_velocities.png", "desired and actual end-effector velocities"),
-    ("hand_path.png", "hand path seen from above and from the side"),
-    ("errors.png", "tracking errors over time (dotted lines: a new goal's segment starts)"),
-    ("torques.png", "commanded and applied joint torques against the effort limits"),
-)
-
 
 class Metrics(dict):  # type: ignore[type-arg]
     """metrics.json of a run; a number an incomplete run never produced reads as NaN."""
@@ -167,13 +156,19 @@ def collect_runs(runs: Path) -> list[RunRecord]:
     return records
 
 
+def _default_urdf() -> str:
+    from .robots import DEFAULT_ROBOT, load_preset
+
+    return f"{Path(load_preset(DEFAULT_ROBOT).robot['urdf']).name} (default)"
+
+
 def _robots(records: list[RunRecord]) -> str:
     seen = []
     for r in records:
         robot = r.config.get("robot", {})
         if not isinstance(robot, dict):
             continue
-        urdf = Path(str(robot.get("urdf") or "panda.urdf (default)")).name
+        urdf = Path(str(robot.get("urdf") or _default_urdf())).name
         joints = r.metrics.get("meta", {}).get("joints") or r.config.get("joints")
         text = f"`{urdf}`" + (
             f", end-effector `{robot['ee_frame']}`" if robot.get("ee_frame") else ""

@@ -118,7 +118,9 @@ class RobotPreset:
             old = data.get("goals", {})
             data["goals"] = {**({"select": old["select"]} if "select" in old else {}), **self.goals}
         if "controller" in tables and isinstance(data.get("controller"), dict):
-            ctype = data["controller"].get("type", "impedance")
+            from .config import DEFAULT_CONTROLLER
+
+            ctype = data["controller"].get("type", DEFAULT_CONTROLLER)
             data["controller"] = {**data["controller"], **self.controllers.get(ctype, {})}
         for table, values in self.experiments.get(experiment, {}).items():
             if table in tables and isinstance(values, dict):

@@ -41,8 +41,9 @@ def check_run_name(name: object, what: str = "name") -> str:
     return name
 
 
-def check_output_dir(out: str | Path) -> Path:
-    """``out`` as a folder that exists or can be made, and can be written.
+def check_output_dir(out: str | Path, *, create: bool = True) -> Path:
+    """``out`` as a folder that exists or can be made (made when ``create``), and can be
+    written.
 
     Raises:
         InvalidInputError: ``out`` is a file, or cannot be created or written.
@@ -50,6 +51,8 @@ def check_output_dir(out: str | Path) -> Path:
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InvalidInputError(f"--out {str(out)!r} is a file, not a folder")
+    if not create:
+        return out
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -53,23 +53,21 @@ def test_the_palette_has_a_distinct_style_for_every_case():
 
 
 def test_the_error_plot_does_not_magnify_noise(tmp_path):
-    from kinodyn.plots import error_figure
-    from kinodyn.trace import Trace
-
-    tr = Trace.allocate(500, 7, {"experiment": "x", "switch_times": [0.0]})
-    tr.arrays["t"][:] = np.arange(500) * 1e-3
-    tr.arrays["q"][:, 6] = 1e-9 * np.sin(np.arange(500))  # nanoradian noise
+    """A nanoradian error is drawn on an axis at least MIN_SPAN tall, not blown up to fill it."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    error_figure(tr, tmp_path / "e.png")
-    # the figure is closed; redraw the joint axis the same way and read its span
-    fig, ax = plt.subplots()
-    ax.plot(tr.t, tr.q[:, 6])
-    from kinodyn.plots import MIN_SPAN, _min_span
+    from kinodyn.plots import MIN_SPAN, _min_span, error_figure
+    from kinodyn.trace import Trace
 
+    tr = Trace.allocate(500, 7, {"experiment": "x", "switch_times": [0.0]})
+    tr.arrays["t"][:] = np.arange(500) * 1e-3
+    tr.arrays["q"][:, 6] = 1e-9 * np.sin(np.arange(500))  # nanoradian noise
+    assert error_figure(tr, tmp_path / "e.png").stat().st_size > 10_000  # it draws
+    fig, ax = plt.subplots()  # the rule error_figure applies to each of its axes
+    ax.plot(tr.t, tr.q[:, 6])
     _min_span(ax, MIN_SPAN["rad"])
     lo, hi = ax.get_ylim()
     assert hi - lo >= 1e-4
@@ -118,13 +116,14 @@ def test_bench_prints_a_table_or_json(capsys, monkeypatch):
 def test_the_first_compilation_is_announced(tmp_path, capsys, monkeypatch):
     import kinodyn.ik_kernels as kernels
 
+    real_check = kernels.kernels_cached
     monkeypatch.setattr(kernels, "kernels_cached", lambda: False)
     assert main(["run", "ik", "--out", str(tmp_path)]) == 0
     assert "compiling the IK kernels" in capsys.readouterr().err
     monkeypatch.setattr(kernels, "kernels_cached", lambda: True)
     assert main(["run", "ik", "--out", str(tmp_path)]) == 0
     assert "compiling" not in capsys.readouterr().err
-    assert kernels.__dict__["kernels_cached"]() is True
+    assert real_check() is True  # the kernels have run here, so numba's cache holds them
 
 
 def test_a_set_that_replaces_a_file_value_says_so_and_overrides_get_their_own_folder(

@@ -218,7 +218,7 @@ def _trend(a: float, b: float) -> str:
 def report(r: Any, runs: list[Any]) -> None:
     """Tracking results: a table of every tracking run, then each run with its parameters,
     numbers and figures, then comparisons of runs that differ in one or two settings."""
-    from ..report import FIGURES
+    from ..plots import TRACKING_FIGURES
 
     r.h(2, "Tracking")
     rows = []
@@ -284,7 +284,7 @@ def report(r: Any, runs: list[Any]) -> None:
                 f"**Would the real robot accept it?** {describe(ready).capitalize()} "
                 f"(interface limits: {ready.get('source', '')})."
             )
-        for fname, caption in FIGURES:
+        for fname, caption in TRACKING_FIGURES:
             r.fig(x.folder / "figures" / fname, f"{x.name}: {caption}")
     _sim_to_real(r, runs)
     _comparisons(r, runs)

@@ -109,6 +109,19 @@ def check_joint_damping(value: Any, nq: int) -> np.ndarray:
     return b
 
 
+def joint_damping_property() -> property:
+    """The ``joint_damping`` property every engine plant has: b [N·m·s/rad], shape (nq,),
+    validated by :func:`check_joint_damping` on assignment (stored in ``_b``)."""
+
+    def get(self: Any) -> np.ndarray:
+        return np.array(self._b, copy=True)
+
+    def set_(self: Any, value: Any) -> None:
+        self._b = check_joint_damping(value, self.nq)
+
+    return property(get, set_, doc="Viscous joint damping b [N·m·s/rad], shape (nq,).")
+
+
 #: Largest model/plant disagreement accepted by :func:`check_plant_matches_model`.
 MODEL_TOLERANCE = {"position [m]": 1e-6, "gravity [N·m]": 1e-6, "mass matrix [kg·m²]": 1e-6}
 

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import check_array, check_positive_int, check_scalar
+from ..errors import InvalidInputError
 from .base import PlantProbe, PlantState, StepResult
 
 #: Gaz et al. (IEEE RA-L 2019) friction coefficients of the Panda's joints 1-7: φ1 [N·m],
@@ -67,7 +68,7 @@ class JointModel:
         if self.armature is not None:
             a = check_array("armature", self.armature, (nq,))
             if np.any(a < 0):
-                raise ValueError("armature must be >= 0")
+                raise InvalidInputError(f"armature: expected >= 0 kg·m², received {a.tolist()}")
         if self.friction is not None:
             for key in ("phi1", "phi2", "phi3"):
                 check_array(f"friction.{key}", self.friction[key], (nq,))

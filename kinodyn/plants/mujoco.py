@@ -36,7 +36,7 @@ import numpy as np
 from .._validation import check_array, check_scalar
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
 from ..robot import resolve_urdf
-from .base import PlantProbe, PlantState, StepResult, check_joint_damping
+from .base import PlantProbe, PlantState, StepResult, joint_damping_property
 
 
 def mujoco_urdf(urdf: Path, arm_joints: Sequence[str]) -> str:
@@ -159,14 +159,7 @@ class MuJoCoPlant:
         except KeyError:
             names = [model.body(i).name for i in range(model.nbody)]
             raise FrameNotFoundError(str(ee_frame), names) from None
-        self.effort_limit = np.array(
-            [
-                float(j.find("limit").get("effort", "inf"))  # type: ignore[union-attr]
-                if (j := _urdf_joint(self.urdf_path, n)) is not None and j.find("limit") is not None
-                else np.inf
-                for n in self.joint_names
-            ]
-        )
+        self.effort_limit = _effort_limits(self.urdf_path, self.joint_names)
         self.effort_limit.setflags(write=False)
         self._neg_limit = -self.effort_limit
         self.joints = joint_model.check(self.nq) if joint_model is not None else None
@@ -177,15 +170,8 @@ class MuJoCoPlant:
         self._closed = False
         self.reset(np.clip(np.zeros(self.nq), lower, np.maximum(lower, upper)))
 
-    # ------------------------------------------------------------------ configuration
-    @property
-    def joint_damping(self) -> np.ndarray:
-        """Viscous joint damping b [N·m·s/rad], shape (nq,)."""
-        return self._b.copy()
-
-    @joint_damping.setter
-    def joint_damping(self, value: float | Sequence[float]) -> None:
-        self._b = check_joint_damping(value, self.nq)
+    joint_damping = joint_damping_property()
+    _b: np.ndarray  # b [N·m·s/rad], set through joint_damping
 
     def _check_open(self) -> None:
         if self._closed:
@@ -287,6 +273,12 @@ class MuJoCoPlant:
         self.close()
 
 
-def _urdf_joint(urdf: Path, name: str) -> ET.Element | None:
+def _effort_limits(urdf: Path, names: Sequence[str]) -> np.ndarray:
+    """The URDF's ``<limit effort=...>`` of each joint [N·m] (inf where none), one parse."""
     root = ET.fromstring(urdf.read_text())
-    return next((j for j in root.iter("joint") if j.get("name") == name), None)
+    effort = {}
+    for joint in root.iter("joint"):
+        limit = joint.find("limit")
+        if limit is not None:
+            effort[joint.get("name")] = float(limit.get("effort", "inf"))
+    return np.array([effort.get(n, np.inf) for n in names])

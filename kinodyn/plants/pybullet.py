@@ -39,7 +39,7 @@ import numpy as np
 from .._validation import check_array, check_positive_int, check_scalar
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
 from ..robot import find_share_dir, resolve_urdf
-from .base import PlantProbe, PlantState, StepResult, check_joint_damping
+from .base import PlantProbe, PlantState, StepResult, joint_damping_property
 
 #: Folder of the URDFs this project owns (floor, goal marker).
 URDF_DIR = Path(__file__).resolve().parent.parent / "data" / "urdf"
@@ -138,7 +138,7 @@ def _massless_links_explicit(text: str) -> str:
     return _LINK_BODY.sub(body, text)
 
 
-def scipy_free_spd_solve(M_upper: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _spd_solve(M_upper: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Solve M x = b for a symmetric positive definite M given by its upper triangle."""
     M = np.triu(M_upper) + np.triu(M_upper, 1).T
     return np.linalg.solve(M, b)
@@ -311,14 +311,8 @@ class PyBulletPlant:
         self.reset(np.clip(np.zeros(self.nq), lower, np.maximum(lower, upper)))  # inside limits
 
     # ------------------------------------------------------------------ configuration
-    @property
-    def joint_damping(self) -> np.ndarray:
-        """Viscous joint damping b [N·m·s/rad], shape (nq,)."""
-        return self._b.copy()
-
-    @joint_damping.setter
-    def joint_damping(self, value: float | Sequence[float]) -> None:
-        self._b = check_joint_damping(value, self.nq)
+    joint_damping = joint_damping_property()
+    _b: np.ndarray  # b [N·m·s/rad], set through joint_damping
 
     def _hold_other_joints(self) -> None:
         p = self._p
@@ -439,7 +433,7 @@ class PyBulletPlant:
             rhs = rhs + J.T @ force
         M = pin.crba(model, data, q)  # upper triangle filled
         M[self._diag] += A
-        return tau - A * scipy_free_spd_solve(M, rhs)
+        return tau - A * _spd_solve(M, rhs)
 
     #: A joint within this distance of a limit [rad or m] counts as at its stop.
     LIMIT_TOLERANCE = 1e-6

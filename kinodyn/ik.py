@@ -109,7 +109,7 @@ class IKResult:
     """Outcome of one IK solve.
 
     Attributes:
-        q: best joint configuration found [rad], shape (7,), inside the joint limits.
+        q: best joint configuration found [rad], shape (nq,), inside the joint limits.
         error: position residual ‖x_d − p_WE(q)‖ [m] at ``q`` (the true residual).
         orientation_error: rotation residual [rad] (0 for position targets).
         iterations: iterations over all attempts.

@@ -41,6 +41,8 @@ _EXPORTS = {
     "JointSpaceController": "controllers.joint_space",
     "ResolvedRateController": "controllers.resolved_rate",
     "ImpedanceController": "controllers.impedance",
+    "PoseImpedanceController": "controllers.pose_impedance",
+    "OperationalSpaceController": "controllers.osc",
     "run_closed_loop": "runner",
     "Trace": "trace",
     "load_trace": "trace",

@@ -672,6 +672,10 @@ RUN_ORDER = (
     "impedance-no-damping",
     "impedance-no-damping-no-stops",
     "impedance-push",
+    "pose-impedance",
+    "pose-impedance-example-gains",
+    "pose-osc",
+    "pose-goals-impedance",
 )
 
 

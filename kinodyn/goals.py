@@ -1,8 +1,12 @@
-"""Goal positions from files: CSV (x, y, z rows, optional header, # comments) or JSON.
+"""Goals from files: CSV (rows, optional header, # comments) or JSON; positions or full poses.
 
-CSV: one goal per line, ``x,y,z`` in metres, world frame. The first line may be a header of
-names (``x,y,z``); any other line that does not parse is an error naming the line, never
-skipped. JSON: a list of ``[x, y, z]`` or ``{"goals": [...]}``. A byte-order mark is allowed.
+CSV: one goal per line, world frame: ``x,y,z`` [m] (a position goal) or
+``x,y,z,qx,qy,qz,qw`` (a pose goal: the position and the hand orientation R_WE as a unit
+quaternion in **xyzw** order, Pinocchio's, Eigen's and ROS's; normalised on reading, refused
+when its norm is off by more than 1e-3). Every row of a file has the same width. The first
+line may be a header of names (``x,y,z`` or ``x,y,z,qx,qy,qz,qw``); any other line that does
+not parse is an error naming the line, never skipped. JSON: a list of rows (3 or 7 numbers)
+or ``{"goals": [...]}``. A byte-order mark is allowed.
 """
 
 from __future__ import annotations
@@ -15,9 +19,12 @@ import numpy as np
 
 from ._validation import read_text_file
 from .errors import InvalidInputError
+from .rotations import normalize_quaternion, quaternion_to_matrix
 
 #: Most goals a file may hold (each is an IK solve and a trajectory segment).
 MAX_GOALS = 10_000
+#: Numbers per goal: a position, or a position and an xyzw quaternion.
+GOAL_WIDTHS = (3, 7)
 _HEADER_CELL = re.compile(r"[A-Za-z_][A-Za-z0-9_ \[\]()./-]*")
 
 
@@ -35,7 +42,7 @@ def _number(cell: str) -> bool:
 
 
 def load_goals(path: Path) -> list[list[float]]:
-    """Goal positions [m] from CSV (x,y,z rows; a header line is allowed) or JSON.
+    """Goals from CSV or JSON: rows of x, y, z [m], or x, y, z, qx, qy, qz, qw (see above).
 
     Raises:
         InvalidInputError: unreadable or special file, wrong columns, or non-finite values.
@@ -54,7 +61,8 @@ def load_goals(path: Path) -> list[list[float]]:
                 for r in rows
             ):
                 raise InvalidInputError(
-                    f'{path}: expected a JSON list of [x, y, z] numbers (or {{"goals": [...]}})'
+                    f"{path}: expected a JSON list of [x, y, z] (or [x, y, z, qx, qy, qz, qw]) "
+                    'numbers (or {"goals": [...]})'
                 )
         else:
             rows = []
@@ -71,11 +79,18 @@ def load_goals(path: Path) -> list[list[float]]:
                     row = [float(c) for c in cells]
                 except ValueError:
                     raise InvalidInputError(
-                        f"{path}:{n}: expected numbers x,y,z, received {line[:80]!r}"
+                        f"{path}:{n}: expected numbers x,y,z (or x,y,z,qx,qy,qz,qw), "
+                        f"received {line[:80]!r}"
                     ) from None
-                if len(row) != 3:
+                if not rows and len(row) not in GOAL_WIDTHS:
                     raise InvalidInputError(
-                        f"{path}:{n}: expected 3 numbers x,y,z, received {len(row)}"
+                        f"{path}:{n}: expected 3 numbers x,y,z or 7 x,y,z,qx,qy,qz,qw, "
+                        f"received {len(row)}"
+                    )
+                if rows and len(row) != len(rows[0]):
+                    raise InvalidInputError(
+                        f"{path}:{n}: expected {len(rows[0])} numbers like the file's first "
+                        f"goal, received {len(row)}"
                     )
                 rows.append(row)
         if len(rows) > MAX_GOALS:
@@ -87,8 +102,25 @@ def load_goals(path: Path) -> list[list[float]]:
         raise InvalidInputError(
             f"{path}: expected rows of x, y, z in metres: {str(exc)[:120]}"
         ) from None
-    if arr.ndim != 2 or arr.shape[1] != 3 or len(arr) == 0:
-        raise InvalidInputError(f"{path}: expected N rows of x, y, z, received shape {arr.shape}")
+    if arr.ndim != 2 or arr.shape[1] not in GOAL_WIDTHS or len(arr) == 0:
+        raise InvalidInputError(
+            f"{path}: expected N rows of x, y, z (or x, y, z, qx, qy, qz, qw), received shape "
+            f"{arr.shape}"
+        )
     if not np.all(np.isfinite(arr)):
         raise InvalidInputError(f"{path}: every goal coordinate must be finite")
+    if arr.shape[1] == 7:
+        arr[:, 3:] = normalize_quaternion(arr[:, 3:], f"{path}: goal orientation")
     return arr.tolist()
+
+
+def split_goals(goals: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """(p_WE goals [m] (k, 3), R_WE goals (k, 3, 3) or ``None`` for position goals) from rows
+    of 3 or 7 numbers as :func:`load_goals` returns them."""
+    goals = np.asarray(goals, dtype=np.float64)
+    if goals.ndim != 2 or goals.shape[1] not in GOAL_WIDTHS:
+        raise InvalidInputError(f"goals: expected (k, 3) or (k, 7) rows, received {goals.shape}")
+    if goals.shape[1] == 3:
+        return goals, None
+    q = normalize_quaternion(goals[:, 3:], "goal orientation")
+    return np.ascontiguousarray(goals[:, :3]), quaternion_to_matrix(q)

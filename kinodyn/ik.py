@@ -49,15 +49,19 @@ class IKOptions:
         epsilon_rotation: orientation tolerance [rad] for pose targets.
         damping: Tikhonov λ [m²] in [1e-8, 1e-4] (the seed's range). 1e-6 keeps steps bounded
             near singularities (σ < 1e-3 m/rad) while costing nothing elsewhere.
-        max_iterations: iteration limit per attempt.
+        max_iterations: iteration limit per attempt for position targets.
+        pose_max_iterations: iteration limit per attempt for full-pose targets. Pose descents
+            that have not converged in 30 iterations rarely do later (a stalled attempt took
+            up to 2,600 iterations); a fresh start is cheaper than grinding on.
         nullspace_gain: k in the posture term [1/iteration]; 0 switches it off. With k > 0 the
             descent goes on after reaching ε while ‖θ − θ̄‖ still falls by 0.1 % between
             converged iterates: the solution slides along the self-motion toward θ̄.
         rest_posture: θ̄ [rad], shape (7,); the Panda's ready pose when ``None``.
-        restarts: how many seeded random restarts after a stalled attempt. Position targets
-            rarely need one; full poses from the ready pose need some 30 % of the time, and 30
-            restarts solve 99.9-100 % of random reachable poses, 10 restarts ~99 %
-            (``kinodyn bench ik``: ``pose_success_rate_by_restarts``).
+        restarts: how many seeded random restarts after a stalled attempt at a position
+            target (position targets rarely need one).
+        pose_restarts: the same for full-pose targets, which need one some 30 % of the time
+            from the ready pose; with 30-iteration attempts, 200 restarts solve all of 2,000
+            random reachable poses (``kinodyn bench ik``).
         seed: seed of the restart configurations (same seed, same answers).
         stall_iterations: an attempt stalls when the best error improved by less than
             ``stall_ratio`` over this many iterations.
@@ -71,9 +75,11 @@ class IKOptions:
     epsilon_rotation: float = 1e-4
     damping: float = 1e-6
     max_iterations: int = 200
+    pose_max_iterations: int = 30
     nullspace_gain: float = 0.0
     rest_posture: np.ndarray | None = None
     restarts: int = 30
+    pose_restarts: int = 200
     seed: int = 0
     stall_iterations: int = 20
     stall_ratio: float = 1e-4
@@ -87,10 +93,16 @@ class IKOptions:
         )
         check_scalar("damping", self.damping, low=LAMBDA_RANGE[0], high=LAMBDA_RANGE[1], unit="m^2")
         check_positive_int("max_iterations", self.max_iterations)
-        if self.max_iterations > MAX_ITERATIONS or self.restarts > MAX_RESTARTS:
+        check_positive_int("pose_max_iterations", self.pose_max_iterations)
+        check_positive_int("pose_restarts", self.pose_restarts, minimum=0)
+        if (
+            max(self.max_iterations, self.pose_max_iterations) > MAX_ITERATIONS
+            or max(self.restarts, self.pose_restarts) > MAX_RESTARTS
+        ):
             raise InvalidInputError(
-                f"max_iterations and restarts: at most {MAX_ITERATIONS} and {MAX_RESTARTS}, "
-                f"received {self.max_iterations} and {self.restarts}"
+                f"max_iterations and restarts (position and pose): at most {MAX_ITERATIONS} and "
+                f"{MAX_RESTARTS}, received {self.max_iterations}/{self.pose_max_iterations} and "
+                f"{self.restarts}/{self.pose_restarts}"
             )
         check_scalar("nullspace_gain", self.nullspace_gain, low=0.0, high=1.0)
         check_positive_int("restarts", self.restarts, minimum=0)
@@ -181,7 +193,11 @@ class IKSolver:
         self._rest = np.ascontiguousarray(rest, dtype=np.float64)
         lo, hi = self.robot.limits.lower, self.robot.limits.upper
         rng = np.random.default_rng(self.options.seed)
-        self._starts = np.ascontiguousarray(rng.uniform(lo, hi, size=(self.options.restarts, n)))
+        most = max(self.options.restarts, self.options.pose_restarts)
+        starts = np.ascontiguousarray(rng.uniform(lo, hi, size=(most, n)))
+        # the same seeded sequence for both target kinds; each uses its first `restarts` rows
+        self._starts_pos = starts[: self.options.restarts]
+        self._starts_pose = starts[: self.options.pose_restarts]
         self._lo, self._hi = lo.copy(), hi.copy()
         self._ready = np.ascontiguousarray(np.clip(self.robot.q_ready, lo, hi))
         self._eye = np.eye(3)
@@ -228,7 +244,7 @@ class IKSolver:
                 o.epsilon,
                 o.epsilon_rotation,
                 o.damping,
-                o.max_iterations,
+                o.pose_max_iterations if is_pose else o.max_iterations,
                 o.nullspace_gain,
                 o.stall_iterations,
                 o.stall_ratio,
@@ -240,8 +256,10 @@ class IKSolver:
     def _shared(self, is_pose: bool) -> tuple[np.ndarray, ...]:
         """The kernel arguments common to every target: restarts, limits, θ̄, options, chain."""
         c = self.chain
-        prm = self._prm_pose if is_pose else self._prm_pos
-        return (self._starts, self._lo, self._hi, self._rest, prm, c.placements, c.axes, c.tip)
+        prm, starts = (
+            (self._prm_pose, self._starts_pose) if is_pose else (self._prm_pos, self._starts_pos)
+        )
+        return (starts, self._lo, self._hi, self._rest, prm, c.placements, c.axes, c.tip)
 
     # ------------------------------------------------------------------ solving
     def solve(self, target: object, q0: object | None = None) -> IKResult:

@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from .rotations import quaternion_to_matrix, rotation_angle
 from .trace import Trace
 
 #: A goal counts as reached when the hand ends its segment within this distance [m].
@@ -82,7 +83,11 @@ def tracking_metrics(
     Keys (units in the name's suffix): ``joint_error_rms_rad``, ``joint_error_max_rad``,
     ``ee_error_rms_m``, ``ee_error_max_m``, ``goals`` (per goal: final error to the goal, reached,
     largest deviation from the straight line), ``posture_distance_mean_rad``,
-    ``joint_path_length_rad``, ``torque_saturated_fraction``, ``complete``; with ``limits``
+    ``joint_path_length_rad``, ``torque_saturated_fraction``, ``complete``; for a trace that
+    records orientations, ``orientation_error_rms_rad`` and ``orientation_error_max_rad`` (the
+    angle between R_WE and the plan's R_d per tick; for a position-only controller on position
+    goals that is how far the hand turned from its start orientation) and per goal
+    ``final_orientation_error_rad``; with ``limits``
     (:class:`~kinodyn.robot.JointLimits`) also ``limits`` (see :func:`limit_events`) and
     ``position_limit_ticks_any`` and ``velocity_peak_ratio_to_limit`` at the top level.
     """
@@ -101,6 +106,11 @@ def tracking_metrics(
     out["joint_error_max_rad"] = float(np.abs(dq_err).max())
     out["ee_error_rms_m"] = float(np.sqrt(np.mean(ex**2)))
     out["ee_error_max_m"] = float(ex.max())
+    eo = None
+    if trace.has_orientation:
+        eo = rotation_angle(quaternion_to_matrix(trace.quat), quaternion_to_matrix(trace.quat_d))
+        out["orientation_error_rms_rad"] = float(np.sqrt(np.mean(eo**2)))
+        out["orientation_error_max_rad"] = float(eo.max())
     switch = np.asarray(meta.get("switch_times", [0.0]), dtype=float)
     goals = np.asarray(meta.get("goals", []), dtype=float).reshape(-1, 3)
     ends = _segment_ends(t, switch)
@@ -123,6 +133,8 @@ def tracking_metrics(
                 "straight_line_deviation_m": straight_line_deviation(x[seg], start_p, goal),
             }
         )
+        if eo is not None:
+            per_goal[-1]["final_orientation_error_rad"] = float(eo[end])
     out["goals"] = per_goal
     out["goals_reached"] = int(sum(g["reached"] for g in per_goal))
     out["goals_total"] = len(per_goal)

@@ -140,6 +140,11 @@ TRACKING_FIGURES = (
     ("hand_path.png", "hand path seen from above and from the side"),
     ("errors.png", "tracking errors over time (dotted lines: a new goal's segment starts)"),
     ("torques.png", "commanded and applied joint torques against the effort limits"),
+    (
+        "orientation.png",
+        "hand orientation as a rotation vector from the start orientation (world axes), desired "
+        "dashed, and the orientation error",
+    ),
 )
 
 
@@ -219,7 +224,7 @@ def tracking_figures(trace: Trace, out_dir: str | Path) -> list[Path]:
             np.asarray(lim["effort"], float) if "effort" in lim else None,
             out / "torques.png",
         ),
-    ]
+    ] + ([orientation_figure(trace, out / "orientation.png")] if trace.has_orientation else [])
 
 
 def hand_path_figure(trace: Trace, path: str | Path) -> Path:
@@ -367,6 +372,44 @@ def error_figure(trace: Trace, path: str | Path) -> Path:
         ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     ax2.set_xlabel("time [s]  (dotted: a new goal's segment starts)")
     fig.suptitle(f"{name}: tracking errors", x=0.02, ha="left")
+    return _save(
+        fig, path, layout={"left": 0.08, "right": 0.84, "bottom": 0.08, "top": 0.92, "hspace": 0.12}
+    )
+
+
+def orientation_figure(trace: Trace, path: str | Path) -> Path:
+    """The hand orientation over time: r = log(R R₀ᵀ) [rad] (world axes; R₀ the planned start
+    orientation), actual solid and desired dashed, and the error angle ‖log(R R_dᵀ)‖ [mrad]."""
+    from .rotations import log_so3, quaternion_to_matrix
+
+    plt = _plt()
+    name = trace.meta.get("experiment", "run")
+    switch = list(trace.meta.get("switch_times", [0.0]))
+    t = trace.t
+    R = quaternion_to_matrix(trace.quat)
+    R_d = quaternion_to_matrix(trace.quat_d)
+    R0_T = R_d[0].T
+    r, r_d = log_so3(R @ R0_T), log_so3(R_d @ R0_T)
+    e = log_so3(R @ np.swapaxes(R_d, 1, 2))
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+    for k, (axis, style) in enumerate(zip("xyz", styles(3))):
+        ax1.plot(t, r[:, k], color=style["color"], linewidth=1.2, label=f"r_{axis}")
+        ax1.plot(t, r_d[:, k], color=style["color"], linewidth=1.0, linestyle="--",
+                 label=f"r_{axis}, desired")  # fmt: skip
+    ax1.set_ylabel("rotation from the start [rad]")
+    _min_span(ax1, MIN_SPAN["rad"])
+    ax2.plot(t, 1e3 * np.linalg.norm(e, axis=1), color="#000000", linewidth=1.4,
+             label="‖log(R R_dᵀ)‖")  # fmt: skip
+    for k, (axis, style) in enumerate(zip("xyz", styles(3))):
+        ax2.plot(t, 1e3 * e[:, k], color=style["color"], linewidth=0.9, label=f"e_{axis}")
+    ax2.set_ylabel("orientation error [mrad]")
+    _min_span(ax2, 1e3 * MIN_SPAN["rad"])
+    for ax in (ax1, ax2):
+        _mark_switches(ax, switch)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    ax2.set_xlabel("time [s]  (dotted: a new goal's segment starts)")
+    fig.suptitle(f"{name}: hand orientation", x=0.02, ha="left")
     return _save(
         fig, path, layout={"left": 0.08, "right": 0.84, "bottom": 0.08, "top": 0.92, "hspace": 0.12}
     )

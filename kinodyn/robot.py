@@ -331,6 +331,16 @@ class RobotModel:
         """
         return self._position_jacobian(q, self._ee_id)
 
+    def ee_kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(p_WE [m] (3,), R_WE (3, 3), J_WE_W [m/rad; rad/rad] (6, nq), linear rows first) of
+        the end-effector frame from one kinematics pass; ``q`` trusted as in
+        :meth:`ee_position_jacobian`."""
+        fid = self._ee_id
+        J = pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        pin.updateFramePlacement(self.model, self.data, fid)
+        X = self.data.oMf[fid]
+        return X.translation.copy(), X.rotation.copy(), J
+
     def _position_jacobian(self, q: np.ndarray, fid: int) -> tuple[np.ndarray, np.ndarray]:
         """Unchecked fast path for controllers and IK (``q`` already validated)."""
         J = pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL_WORLD_ALIGNED)

@@ -19,6 +19,7 @@ from .errors import SimulationError
 from .plan import Plan
 from .plants.base import Plant
 from .progress import Progress
+from .rotations import matrix_to_quaternion
 from .trace import Trace
 
 #: Schedules an external force: tick time [s] -> force on the hand [N] (world axes) or None.
@@ -77,8 +78,12 @@ def run_closed_loop(
     a["dq_d"][:] = plan.dq
     a["x_d"][:] = plan.p
     a["dx_d"][:] = plan.dp
+    if plan.R is not None:
+        a["quat_d"][:] = matrix_to_quaternion(plan.R)
+        a["w_d"][:] = plan.w
     state = plant.reset(plan.q[0] if q0 is None else q0)
     q_arr, dq_arr, x_arr, dx_arr = a["q"], a["dq"], a["x"], a["dx"]
+    R_arr, w_arr = np.empty((n_ticks, 3, 3)), a["w"]
     cmd, mot, app, fext = a["tau_cmd"], a["tau_motor"], a["tau_applied"], a["f_ext"]
     lim = a["tau_limit"]
     done, reason = 0, ""
@@ -88,6 +93,7 @@ def run_closed_loop(
             for i in range(n_ticks):
                 s = ArmState.measure(robot, plan.t[i], state.q, state.dq)
                 q_arr[i], dq_arr[i], x_arr[i], dx_arr[i] = s.q, s.dq, s.p_WE, s.v_WE
+                R_arr[i], w_arr[i] = s.R_WE, s.w_WE
                 tau = controller.torque(s, plan.at(i))
                 if not math.isfinite(tau.sum()):  # NaN in the state shows up here too
                     reason = f"non-finite torque or state at t = {plan.t[i]:.3f} s"
@@ -108,11 +114,13 @@ def run_closed_loop(
                 if i % 200 == 0:
                     bar.update(i)
     except (Exception, KeyboardInterrupt) as exc:
+        a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
         partial = trace.truncated(done)
         partial.meta.update(complete=False, stop_reason=f"{type(exc).__name__}: {exc}", ticks=done)
         raise RunInterrupted(partial, exc) from exc
     finally:
         plant.set_external_force(None)
+    a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
     if reason:
         trace = trace.truncated(done)
     trace.meta.update(complete=not reason, stop_reason=reason, ticks=done)

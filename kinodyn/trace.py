@@ -17,7 +17,14 @@ Array names and units (N ticks, n joints):
 ``x_d``        m            (N, 3) desired end-effector position
 ``dx_d``       m/s          (N, 3) desired end-effector velocity
 ``f_ext``      N            (N, 3) external force on the hand (world axes)
+``quat``       —            (N, 4) hand orientation R_WE, unit quaternion xyzw
+``quat_d``     —            (N, 4) desired hand orientation, xyzw
+``w``          rad/s        (N, 3) hand angular velocity ω_WE (world axes)
+``w_d``        rad/s        (N, 3) desired hand angular velocity
 =============  ===========  =========================================
+
+Traces written before orientations were recorded have no ``quat``/``quat_d``/``w``/``w_d``;
+readers treat those as absent (:meth:`Trace.has_orientation`).
 """
 
 from __future__ import annotations
@@ -48,9 +55,14 @@ UNITS: dict[str, str] = {
     "x_d": "m",
     "dx_d": "m/s",
     "f_ext": "N",
+    "quat": "",
+    "quat_d": "",
+    "w": "rad/s",
+    "w_d": "rad/s",
 }
 JOINT_ARRAYS = ("q", "dq", "q_d", "dq_d", "tau_cmd", "tau_motor", "tau_applied", "tau_limit")
-CARTESIAN_ARRAYS = ("x", "dx", "x_d", "dx_d", "f_ext")
+CARTESIAN_ARRAYS = ("x", "dx", "x_d", "dx_d", "f_ext", "w", "w_d")
+QUATERNION_ARRAYS = ("quat", "quat_d")
 
 
 @dataclass
@@ -71,7 +83,13 @@ class Trace:
         arrays = {"t": np.zeros(n_ticks)}
         arrays |= {k: np.zeros((n_ticks, n_joints)) for k in JOINT_ARRAYS}
         arrays |= {k: np.zeros((n_ticks, 3)) for k in CARTESIAN_ARRAYS}
+        arrays |= {k: np.zeros((n_ticks, 4)) for k in QUATERNION_ARRAYS}
         return cls(arrays, dict(meta or {}))
+
+    @property
+    def has_orientation(self) -> bool:
+        """Whether the trace records the hand's actual and desired orientation."""
+        return all(k in self.arrays for k in ("quat", "quat_d"))
 
     def __getattr__(self, name: str) -> np.ndarray:
         arrays = self.__dict__.get("arrays", {})

@@ -87,7 +87,10 @@ def test_goals_from_a_file(tmp_path, capsys):
     bad = tmp_path / "bad.csv"
     bad.write_text("x,y,z\n0.5,0.1\n")
     assert main(["run", "ik", "--goals", str(bad), "--out", str(tmp_path), "--quiet"]) == 2
-    assert "bad.csv:2: expected 3 numbers x,y,z, received 2" in capsys.readouterr().err
+    assert (
+        "bad.csv:2: expected 3 numbers x,y,z or 7 x,y,z,qx,qy,qz,qw, received 2"
+        in capsys.readouterr().err
+    )
 
 
 def test_console_script_runs_as_a_subprocess(tmp_path):

@@ -92,6 +92,7 @@ def test_figures_regenerate_from_the_folder_alone(joint_space_ff):
         "hand_path.png",
         "errors.png",
         "torques.png",
+        "orientation.png",
     }
     assert all(p.stat().st_size > 10_000 for p in paths)
 
@@ -233,7 +234,8 @@ def test_report_numbers_are_the_runs_metrics(
         m = json.loads((runs / row[0] / "metrics.json").read_text())
         assert float(row[1]) == pytest.approx(1e3 * m["ee_error_rms_m"], abs=6e-4)
         assert float(row[2]) == pytest.approx(1e3 * m["ee_error_max_m"], abs=6e-4)
-        assert row[4] == f"{m['goals_reached']}/{m['goals_total']}"
+        assert float(row[3]) == pytest.approx(1e3 * m["orientation_error_rms_rad"], abs=6e-3)
+        assert row[5] == f"{m['goals_reached']}/{m['goals_total']}"
     table = json.loads((runs / "ik" / "table.json").read_text())
     plain = {r["goal"]: r for r in table if r["variant"] == "plain"}
     for row in _md_rows(text, "| goal |"):

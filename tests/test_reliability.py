@@ -228,10 +228,13 @@ def test_ik_with_no_reachable_goal_and_run_all_check_everything_first(tmp_path, 
 @pytest.mark.parametrize(
     "text, message",
     [
-        ("O.2,0,0.5\n0.4,0,0.5\n", ":1: expected numbers x,y,z, received 'O.2,0,0.5'"),
+        (
+            "O.2,0,0.5\n0.4,0,0.5\n",
+            ":1: expected numbers x,y,z (or x,y,z,qx,qy,qz,qw), received 'O.2,0,0.5'",
+        ),
         ('"0.5","0","0.4"\n', ":1: expected numbers x,y,z"),
-        ("0.5,0.0,0.4\n0.4,0.1\n", ":2: expected 3 numbers x,y,z, received 2"),
-        ("x,y,z\n", "expected N rows of x, y, z, received shape (0,)"),
+        ("0.5,0.0,0.4\n0.4,0.1\n", ":2: expected 3 numbers like the file's first goal, received 2"),
+        ("x,y,z\n", "qz, qw), received shape (0,)"),
     ],
 )
 def test_a_goal_line_that_does_not_parse_is_never_dropped(tmp_path, text, message):

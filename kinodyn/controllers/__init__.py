@@ -2,7 +2,7 @@
 
 ``CONTROLLERS.get("impedance")`` (or ``"package.module:Name"``) gives a
 :class:`~kinodyn.controllers.base.ControllerSpec`: the gains schema, the reference the
-controller follows and how to build it. See ``docs/own-controller.md``.
+controller follows and how to build it. See ``docs/own-components.md``.
 """
 
 from __future__ import annotations
@@ -18,6 +18,8 @@ from .base import (
 )
 from .impedance import ImpedanceController, ImpedanceGains
 from .joint_space import JointSpaceController, JointSpaceGains
+from .osc import OperationalSpaceController, OSCGains
+from .pose_impedance import PoseImpedanceController, PoseImpedanceGains
 from .resolved_rate import ResolvedRateController, ResolvedRateGains
 
 __all__ = [
@@ -29,6 +31,10 @@ __all__ = [
     "ImpedanceGains",
     "JointSpaceController",
     "JointSpaceGains",
+    "OSCGains",
+    "OperationalSpaceController",
+    "PoseImpedanceController",
+    "PoseImpedanceGains",
     "Reference",
     "ResolvedRateController",
     "ResolvedRateGains",

@@ -10,7 +10,8 @@ A controller **declares** (as class attributes):
   ``__post_init__``. It is the controller's config schema: the ``[controller]`` table of an
   experiment is read into it strictly (a misspelt key is an error naming the valid keys).
 - ``reference``: ``"joint"`` (it follows q_d, q̇_d, q̈_d) or ``"cartesian"`` (it follows
-  p_d, ṗ_d): which plan a tracking experiment builds for it.
+  the hand's p_d, ṗ_d, p̈_d and, if it controls the full pose, R_d, ω_d, ω̇_d): which plan a
+  tracking experiment builds for it.
 - optionally ``from_gains(robot, gains)`` (a classmethod); otherwise ``cls(robot, gains)``
   builds it.
 
@@ -42,8 +43,12 @@ class ArmState(NamedTuple):
         q: joint positions [rad], (n,).
         dq: joint velocities [rad/s], (n,).
         p_WE: end-effector position in world [m], (3,).
-        v_WE: end-effector linear velocity in world [m/s], (3,) = J_WE_W q̇.
-        J_WE: translational LOCAL_WORLD_ALIGNED Jacobian [m/rad], (3, n).
+        v_WE: end-effector linear velocity in world [m/s], (3,) = J_WE q̇.
+        J_WE: translational rows of J_WE_W [m/rad], (3, n).
+        R_WE: end-effector orientation (hand axes → world axes), (3, 3).
+        w_WE: end-effector angular velocity, world axes [rad/s], (3,).
+        J_WE_W: the frame Jacobian in LOCAL_WORLD_ALIGNED, (6, n): rows 0-2 map q̇ to
+            v_WE [m/rad], rows 3-5 to w_WE [rad/rad].
     """
 
     t: float
@@ -52,12 +57,28 @@ class ArmState(NamedTuple):
     p_WE: np.ndarray
     v_WE: np.ndarray
     J_WE: np.ndarray
+    R_WE: np.ndarray | None = None
+    w_WE: np.ndarray | None = None
+    J_WE_W: np.ndarray | None = None
 
     @classmethod
     def measure(cls, robot: RobotModel, t: float, q: np.ndarray, dq: np.ndarray) -> ArmState:
         """Build the state from joint measurements (q, q̇ assumed validated, float64)."""
-        p, J = robot.ee_position_jacobian(q)
-        return cls(t, q, dq, p, J @ dq, J)
+        p, R, J = robot.ee_kinematics(q)
+        V = J @ dq
+        return cls(t, q, dq, p, V[:3], J[:3], R, V[3:], J)
+
+    @property
+    def X_WE(self) -> np.ndarray:
+        """The hand pose as a homogeneous transform [m], (4, 4)."""
+        X = np.eye(4)
+        X[:3, :3], X[:3, 3] = self.R_WE, self.p_WE
+        return X
+
+    @property
+    def V_WE_W(self) -> np.ndarray:
+        """The hand's spatial velocity [v_WE; w_WE] [m/s; rad/s], world axes, (6,)."""
+        return np.concatenate([self.v_WE, self.w_WE])  # type: ignore[list-item]
 
 
 class Reference(NamedTuple):
@@ -69,7 +90,12 @@ class Reference(NamedTuple):
         ddq: desired joint accelerations [rad/s²], (n,).
         p: desired end-effector position p_WE [m], (3,).
         dp: desired end-effector velocity [m/s], (3,).
-        ddp: desired end-effector acceleration [m/s²], (3,) (``None`` where not planned).
+        ddp: desired end-effector acceleration [m/s²], (3,) (``None`` where not planned, NaN
+            on a joint plan).
+        R: desired end-effector orientation R_WE, (3, 3) (``None`` where not planned).
+        w: desired angular velocity ω_WE [rad/s], world axes, (3,).
+        dw: desired angular acceleration ω̇_WE [rad/s²], world axes, (3,) (NaN on a joint
+            plan).
     """
 
     q: np.ndarray
@@ -78,6 +104,9 @@ class Reference(NamedTuple):
     p: np.ndarray
     dp: np.ndarray
     ddp: np.ndarray | None = None
+    R: np.ndarray | None = None
+    w: np.ndarray | None = None
+    dw: np.ndarray | None = None
 
 
 class Controller(Protocol):
@@ -159,9 +188,17 @@ def gains_kwargs(gains: Any) -> dict[str, Any]:
 def _builtins(registry: Registry[ControllerSpec]) -> None:
     from .impedance import ImpedanceController
     from .joint_space import JointSpaceController
+    from .osc import OperationalSpaceController
+    from .pose_impedance import PoseImpedanceController
     from .resolved_rate import ResolvedRateController
 
-    for cls in (JointSpaceController, ResolvedRateController, ImpedanceController):
+    for cls in (
+        JointSpaceController,
+        ResolvedRateController,
+        ImpedanceController,
+        PoseImpedanceController,
+        OperationalSpaceController,
+    ):
         registry.register(cls.name, cls)
 
 

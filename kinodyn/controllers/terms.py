@@ -35,3 +35,55 @@ def projected_posture_torque(J: np.ndarray, tau0: np.ndarray, pinv_damping: floa
     """
     J_pinv = damped_pinv(J, pinv_damping)  # (n, m); J^{T#} = J†ᵀ
     return tau0 - J.T @ (J_pinv.T @ tau0)
+
+
+#: How a full-pose controller measures the orientation error e_o [rad], world axes:
+#: ``"log"``: the rotation vector log(R R_dᵀ) (franka_ros's current example controller, the
+#: angle-axis of orientation · orientation_d⁻¹; e_o = θ·u exactly); ``"quaternion"``: the
+#: vector part of the error quaternion, −R (q⁻¹ q_d).xyz, as earlier franka_ros versions
+#: computed it (sin(θ/2)·u: half the rotation vector for small angles).
+ORIENTATION_ERRORS = ("log", "quaternion")
+
+
+def orientation_error(R: np.ndarray, R_d: np.ndarray, kind: str = "log") -> np.ndarray:
+    """e_o [rad], world axes, (3,): zero at R = R_d; for R = exp([δu]×) R_d with small δ,
+    e_o ≈ δ·u (``"log"``) or δ/2·u (``"quaternion"``). See :data:`ORIENTATION_ERRORS`."""
+    if kind == "log":
+        return pin.log3(R @ R_d.T)
+    q = pin.Quaternion(R).coeffs()  # xyzw
+    q_d = pin.Quaternion(R_d).coeffs()
+    if q_d.dot(q) < 0.0:
+        q = -q
+    v, w, v_d, w_d = q[:3], q[3], q_d[:3], q_d[3]
+    # vector part of q⁻¹ ⊗ q_d (the rotation from the actual to the desired orientation, hand
+    # axes), with q⁻¹ = (−v, w)
+    err = w * v_d - w_d * v - np.cross(v, v_d)
+    return -R @ err
+
+
+def coriolis_gravity_torque(
+    model: pin.Model,
+    data: pin.Data,
+    q: np.ndarray,
+    dq: np.ndarray,
+    *,
+    coriolis: bool,
+    gravity: bool,
+) -> np.ndarray:
+    """C(q, q̇)q̇ and/or G(q) [N·m], shape (n,), from one Pinocchio call where possible."""
+    if coriolis and gravity:
+        return pin.nonLinearEffects(model, data, q, dq).copy()
+    if gravity:
+        return pin.computeGeneralizedGravity(model, data, q).copy()
+    if coriolis:
+        return pin.nonLinearEffects(model, data, q, dq) - pin.computeGeneralizedGravity(
+            model, data, q
+        )
+    return np.zeros(model.nv)
+
+
+def critical_damping(stiffness: np.ndarray, ratio: float) -> np.ndarray:
+    """D = 2ζ·K^½ for a symmetric PSD stiffness matrix K (franka_ros's and robosuite's "damping
+    ratio": with a unit mass, ζ = 1 is critically damped)."""
+    w, V = np.linalg.eigh(stiffness)
+    return 2.0 * ratio * (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T

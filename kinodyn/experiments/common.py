@@ -9,14 +9,15 @@ import numpy as np
 
 from ..config import ExperimentConfig
 from ..errors import ConfigError, RunStoppedError
-from ..goals import load_goals
+from ..goals import load_goals, split_goals
 from ..ik import IKBatchResult, IKSolver
 from ..robot import RobotModel
 from ..rundir import versions
 
 
 def goals_of(cfg: ExperimentConfig, goals_file: str | None = None) -> np.ndarray:
-    """The configured goal positions [m], (k, 3)."""
+    """The configured goals: positions [m] (k, 3), or poses as position and xyzw quaternion
+    (k, 7) (see :mod:`kinodyn.goals`)."""
     if goals_file:
         return np.array(load_goals(Path(goals_file)))
     if cfg.goals.positions:
@@ -24,10 +25,21 @@ def goals_of(cfg: ExperimentConfig, goals_file: str | None = None) -> np.ndarray
     return np.array(load_goals(cfg.resolve(cfg.goals.file)))
 
 
+def ik_targets(goals: np.ndarray) -> np.ndarray:
+    """IK targets of goal rows: the positions (k, 3), or the poses X_WE (k, 4, 4) of pose goals."""
+    p, R = split_goals(goals)
+    if R is None:
+        return p
+    X = np.tile(np.eye(4), (len(p), 1, 1))
+    X[:, :3, :3], X[:, :3, 3] = R, p
+    return X
+
+
 def solve_goals(robot: RobotModel, cfg: ExperimentConfig, goals: np.ndarray) -> IKBatchResult:
-    """IK of every goal from the ready pose, as in the ik study (so both use the same θ_goal)."""
+    """IK of every goal (position or full pose) from the ready pose, as in the ik study (so
+    both use the same θ_goal)."""
     solver = IKSolver(robot, cfg.ik.options(cfg.seed, cfg.ik.use_nullspace))
-    return solver.solve_batch(goals, robot.q_ready, parallel=False)
+    return solver.solve_batch(ik_targets(goals), robot.q_ready, parallel=False)
 
 
 def check_plant_applies(cfg: ExperimentConfig, robot: RobotModel) -> None:
@@ -125,7 +137,9 @@ def check_run_size(name: str, n_ticks: int, nq: int, runs: int = 1) -> None:
     Raises:
         ConfigError: the estimate exceeds :data:`MAX_RUN_BYTES`; the message gives the numbers.
     """
-    per_tick = 8 * ((1 + 8 * nq + 5 * 3) + (3 * nq + 3 * 3))  # trace + plan, float64
+    # trace (t, 8 joint arrays, 7 of 3, 2 quaternions) + plan (3 joint, p/ṗ/p̈, R, ω, ω̇) + the
+    # loop's R_WE buffer, float64
+    per_tick = 8 * ((1 + 8 * nq + 7 * 3 + 2 * 4) + (3 * nq + 3 * 3 + 9 + 6) + 9)
     need = per_tick * n_ticks * runs
     if need > MAX_RUN_BYTES:
         raise ConfigError(

@@ -19,7 +19,7 @@ from ..config import COMMON_TABLES, ExperimentConfig
 from ..ik import IKSolver
 from ..rundir import RunFolder
 from .base import ExperimentKind, RunOptions
-from .common import base_meta, fmt, goals_of
+from .common import base_meta, fmt, goals_of, ik_targets
 
 VARIANTS = (("plain", False), ("nullspace", True))
 #: Arm colours of the two variants in the figures (Okabe-Ito blue and orange, RGBA).
@@ -29,11 +29,12 @@ ARM_COLORS = {"plain": (0.0, 0.45, 0.70, 1.0), "nullspace": (0.90, 0.62, 0.0, 1.
 def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
     robot = cfg.build_robot()
     goals = goals_of(cfg, opts.goals_file)
+    targets = ik_targets(goals)
     rows: list[dict[str, Any]] = []
     for variant, use_null in VARIANTS:
         solver = IKSolver(robot, cfg.ik.options(cfg.seed, use_null))
         for k, goal in enumerate(goals):
-            r = solver.solve(goal, robot.q_ready)  # same start for both variants
+            r = solver.solve(targets[k], robot.q_ready)  # same start for both variants
             rows.append(
                 {
                     "goal": k + 1,
@@ -42,6 +43,7 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
                     "y": goal[1],
                     "z": goal[2],
                     "error_m": r.error,
+                    "orientation_error_rad": r.orientation_error,
                     "iterations": r.iterations,
                     "converged": r.converged,
                     "restarts": r.restarts,

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..config import COMMON_TABLES, ExperimentConfig
 from ..errors import ConfigError
+from ..goals import split_goals
 from ..metrics import tracking_metrics
 from ..plan import Plan
 from ..rundir import RunFolder
@@ -53,15 +54,17 @@ def _goals(
 def _plan(cfg: ExperimentConfig, robot: Any, opts: RunOptions) -> tuple[Plan, Any, np.ndarray]:
     goals, ik, keep = _goals(cfg, robot, opts)
     tr = cfg.trajectory
+    p_goals, R_goals = split_goals(goals[keep])
     plan = Plan.build(
         robot,
         robot.q_ready,
         ik.q[keep],
-        goals[keep],
+        p_goals,
         space=cfg.controller.reference,
         time_step=cfg.plant.time_step,
         segment_duration=tr.segment_duration,
         hold=tr.hold,
+        R_goals=R_goals,
     )
     return plan, ik, keep
 
@@ -89,6 +92,7 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
         "space": plan.space,
         "switch_times": plan.switch_times.tolist(),
         "goals": plan.goals.tolist(),
+        "pose_goals": plan.goal_orientations is not None,
         "goal_numbers": (np.flatnonzero(keep) + 1).tolist(),
         "ik_errors_m": ik.error[keep].tolist(),
         "controller": cfg.controller.type,
@@ -125,6 +129,7 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
             trace, cfg.controller.rest_posture(robot), robot.limits.effort, robot.limits
         )
         metrics |= readiness_of(trace, robot)
+        metrics["pose_goals"] = plan.goal_orientations is not None
         with RunFolder(out) as folder:
             folder.write_json("config.json", cfg.to_dict())
             trace.save(folder.path / "trace.npz")
@@ -166,8 +171,13 @@ def headline(m: dict[str, Any]) -> str:
         from ..readiness import describe
 
         verdict = "; " + describe(ready).replace("a real arm", "the real robot")
+    orientation = (
+        f" and {fmt(m.get('orientation_error_rms_rad'), '.2f', 1e3)} mrad"
+        if m.get("pose_goals")
+        else ""
+    )
     return (
-        f"RMS hand error {fmt(m.get('ee_error_rms_m'), '.2f', 1e3)} mm, "
+        f"RMS hand error {fmt(m.get('ee_error_rms_m'), '.2f', 1e3)} mm{orientation}, "
         f"goals reached {m.get('goals_reached', 0)}/{m.get('goals_total', 0)}{verdict}{flag}"
     )
 
@@ -229,6 +239,7 @@ def report(r: Any, runs: list[Any]) -> None:
                 x.name,
                 r.num(f"{x.name}.ee_error_rms_m", 1e3 * m["ee_error_rms_m"], ".3f"),
                 r.num(f"{x.name}.ee_error_max_m", 1e3 * m["ee_error_max_m"], ".3f"),
+                _orientation_cell(r, x),
                 r.num(f"{x.name}.joint_error_rms_rad", m["joint_error_rms_rad"], ".4f"),
                 f"{m.get('goals_reached', 0)}/{m.get('goals_total', 0)}",
                 r.num(
@@ -245,6 +256,7 @@ def report(r: Any, runs: list[Any]) -> None:
             "experiment",
             "RMS hand error [mm]",
             "max hand error [mm]",
+            "RMS orientation error [mrad]",
             "RMS joint error vs IK plan [rad]",
             "goals reached (≤ 1 mm)",
             "max deviation from straight line [mm]",
@@ -256,7 +268,11 @@ def report(r: Any, runs: list[Any]) -> None:
     r.p(
         "Each error is against the run's own reference. For the Cartesian controllers the joint "
         "error is measured against the joint-space plan (quintic between IK solutions), which "
-        "they do not follow: it shows how differently they move the joints, not a tracking failure."
+        "they do not follow: it shows how differently they move the joints, not a tracking failure. "
+        "The orientation error is the angle between the hand's orientation and the plan's: on "
+        "pose goals the goal orientations, on position goals the start orientation held (for a "
+        "Cartesian plan) or FK of the joint plan — so for a controller of the position only it "
+        "measures how far the hand turned, which nothing asked it to prevent."
     )
     for x in runs:
         m = x.metrics
@@ -286,8 +302,69 @@ def report(r: Any, runs: list[Any]) -> None:
             )
         for fname, caption in TRACKING_FIGURES:
             r.fig(x.folder / "figures" / fname, f"{x.name}: {caption}")
+    _pose_goals(r, runs)
     _sim_to_real(r, runs)
     _comparisons(r, runs)
+
+
+def _orientation_cell(r: Any, x: Any) -> str:
+    value = x.metrics.get("orientation_error_rms_rad")
+    if value is None:
+        return "—"
+    return r.num(f"{x.name}.orientation_error_rms_rad", 1e3 * value, ".2f")
+
+
+def _pose_goals(r: Any, runs: list[Any]) -> None:
+    """Every controller run on the same pose goals (position and orientation), side by side."""
+    groups: dict[str, list[Any]] = {}
+    for x in runs:
+        if x.metrics.get("pose_goals"):
+            key = repr(sorted((x.config.get("goals") or {}).items()))
+            groups.setdefault(key, []).append(x)
+    for group in groups.values():
+        goals = group[0].config.get("goals", {})
+        r.h(3, "Full-pose goals: the Cartesian controllers side by side")
+        r.p(
+            f"The same {group[0].metrics.get('goals_total', 0)} pose goals "
+            f"(`{goals.get('file', 'inline')}`: a position and a hand orientation each), with "
+            "the hand moving on straight lines and turning about a fixed axis (the geodesic) to "
+            "each goal's orientation, both on the quintic timing. A controller of the position "
+            "only follows the lines and leaves the orientation to the arm's dynamics."
+        )
+        rows = []
+        for x in sorted(group, key=lambda x: x.metrics.get("ee_error_rms_m", np.inf)):
+            m = x.metrics
+            finals = [g.get("final_orientation_error_rad") for g in m.get("goals", [])]
+            finals = [f for f in finals if f is not None]
+            rows.append(
+                [
+                    x.name,
+                    x.controller_type(),
+                    fmt(m.get("ee_error_rms_m"), ".3f", 1e3),
+                    fmt(m.get("ee_error_max_m"), ".2f", 1e3),
+                    fmt(m.get("orientation_error_rms_rad"), ".2f", 1e3),
+                    fmt(m.get("orientation_error_max_rad"), ".1f", 1e3),
+                    fmt(max(finals) if finals else None, ".2f", 1e3),
+                    f"{m.get('goals_reached', 0)}/{m.get('goals_total', 0)}",
+                    fmt(m.get("position_limit_ticks_any"), ".0f"),
+                    _accepted(m),
+                ]
+            )
+        r.table(
+            [
+                "experiment",
+                "controller",
+                "RMS position error [mm]",
+                "max position error [mm]",
+                "RMS orientation error [mrad]",
+                "max orientation error [mrad]",
+                "largest orientation error at a goal [mrad]",
+                "goals reached (≤ 1 mm)",
+                "ticks at a joint limit",
+                "real robot accepts",
+            ],
+            rows,
+        )
 
 
 def _sim_to_real(r: Any, runs: list[Any]) -> None:
@@ -472,6 +549,7 @@ KIND = ExperimentKind(
         "torque_max_ratio_to_limit": "largest torque / limit",
         "position_limit_ticks_any": "ticks at a joint position limit",
         "velocity_peak_ratio_to_limit": "peak joint velocity / limit",
+        "orientation_error_rms_rad": "RMS orientation error [rad]",
         "readiness.accepted": "a real Panda accepts (1 = yes)",
     },
 )

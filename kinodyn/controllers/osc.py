@@ -1,0 +1,171 @@
+"""Operational-space control (Khatib 1987; robosuite's OSC): decoupled hand dynamics.
+
+    a = [p̈_d; ω̇_d] + K_p [p_d − p; −e_o] + K_d ([ṗ_d; ω_d] − J q̇)
+    Λ = (J M⁻¹ Jᵀ)⁻¹,   F = Λ (a − J̇ q̇)
+    τ = Jᵀ F + (I − Jᵀ J̄ᵀ) M (K_n(θ̄ − θ) − D_n θ̇) + C(θ, θ̇)θ̇ + G(θ)
+
+with J = J_WE_W (6 × n; its first 3 rows for ``task = "position"``), e_o = log(R R_dᵀ) (world
+axes), J̄ = M⁻¹ Jᵀ Λ the dynamically consistent pseudo-inverse (its nullspace torque causes no
+hand acceleration), K_d = 2ζ K_p^½. On the model the hand then obeys ë + K_d ė + K_p e = 0 exactly:
+the gains are accelerations per error [1/s²], not stiffnesses, and the same for every pose.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+import pinocchio as pin
+
+from .._validation import check_array, check_gain, check_scalar
+from ..errors import ConfigError, InvalidInputError
+from ..robot import RobotModel
+from .base import ArmState, Reference, gains_kwargs
+from .impedance import Gain3
+from .terms import coriolis_gravity_torque, critical_damping, orientation_error
+
+TASKS = ("pose", "position")
+
+
+@dataclass(frozen=True)
+class OSCGains:
+    """Gains of :class:`OperationalSpaceController` (``type = "osc"``).
+
+    Attributes:
+        position_gain: K_p of the position [1/s²]: scalar, 3 values or 3×3 (robosuite: 150).
+        orientation_gain: K_p of the orientation [1/s²] (robosuite: 150).
+        damping_ratio: ζ of K_d = 2ζ K_p^½ (robosuite: 1).
+        task: ``"pose"`` (6D) or ``"position"`` (the hand position only, 3D).
+        nullspace_gain: K_n of the posture acceleration [1/s²] (robosuite: 10; 0: off).
+        rest_posture: θ̄ [rad]; empty: the robot's ready pose.
+        gravity_compensation: add G(θ) (C q̇ is always compensated).
+    """
+
+    position_gain: Gain3 = 150.0
+    orientation_gain: Gain3 = 150.0
+    damping_ratio: float = 1.0
+    task: Literal["pose", "position"] = "pose"
+    nullspace_gain: float = 10.0
+    rest_posture: tuple[float, ...] = ()
+    gravity_compensation: bool = True
+
+    def __post_init__(self) -> None:
+        check_gain("position_gain", self.position_gain, 3, unit="1/s^2")
+        check_gain("orientation_gain", self.orientation_gain, 3, unit="1/s^2")
+        check_scalar("damping_ratio", self.damping_ratio, low=0.0)
+        check_scalar("nullspace_gain", self.nullspace_gain, low=0.0, unit="1/s^2")
+        if self.task not in TASKS:
+            raise InvalidInputError(f"task: expected one of {TASKS}, received {self.task!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class OperationalSpaceController:
+    """Operational-space control of the hand pose (or position) with a dynamically consistent
+    posture term.
+
+    Args: as :class:`OSCGains`, plus ``robot``.
+    """
+
+    name: ClassVar[str] = "osc"
+    reference: ClassVar[str] = "cartesian"
+    Gains: ClassVar[type] = OSCGains
+
+    robot: RobotModel
+    position_gain: Any = 150.0
+    orientation_gain: Any = 150.0
+    damping_ratio: float = 1.0
+    task: str = "pose"
+    nullspace_gain: float = 10.0
+    rest_posture: np.ndarray | None = None
+    gravity_compensation: bool = True
+
+    def __post_init__(self) -> None:
+        g = OSCGains(
+            self.position_gain,
+            self.orientation_gain,
+            self.damping_ratio,
+            self.task,  # type: ignore[arg-type]
+            self.nullspace_gain,
+            (),
+            self.gravity_compensation,
+        )  # validates every gain once
+        set_ = object.__setattr__
+        Kp = np.zeros((6, 6))
+        Kp[:3, :3] = check_gain("position_gain", self.position_gain, 3)
+        Kp[3:, 3:] = check_gain("orientation_gain", self.orientation_gain, 3)
+        m = 6 if self.task == "pose" else 3
+        set_(self, "task_dim", m)
+        set_(self, "kp", Kp[:m, :m].copy())  # K_p [1/s²], (m, m)
+        set_(self, "kd", critical_damping(Kp, g.damping_ratio)[:m, :m].copy())  # K_d [1/s]
+        set_(self, "nullspace_damping", 2.0 * g.damping_ratio * np.sqrt(self.nullspace_gain))
+        rest = self.robot.q_ready if self.rest_posture is None else self.rest_posture
+        set_(self, "rest_posture", check_array("rest_posture", rest, (self.robot.nq,)))
+        set_(self, "_data", self.robot.model.createData())
+        set_(self, "_fid", self.robot.frame_id())
+
+    @classmethod
+    def from_gains(cls, robot: RobotModel, gains: OSCGains) -> OperationalSpaceController:
+        return cls(robot, **gains_kwargs(gains))
+
+    # ------------------------------------------------------------------ the pieces
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(θ) [kg·m²], (n, n), symmetric."""
+        M = pin.crba(self.robot.model, self._data, q)  # type: ignore[attr-defined]
+        return np.triu(M) + np.triu(M, 1).T
+
+    def task_jacobian(self, state: ArmState) -> np.ndarray:
+        """J: the rows of J_WE_W the task uses, (m, n)."""
+        return state.J_WE_W[: self.task_dim]  # type: ignore[index,attr-defined]
+
+    def task_inertia(self, J: np.ndarray, M_inv: np.ndarray) -> np.ndarray:
+        """Λ = (J M⁻¹ Jᵀ)⁻¹ [kg; kg·m²], (m, m)."""
+        return np.linalg.inv(J @ M_inv @ J.T)
+
+    def bias_acceleration(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """J̇ q̇ = [p̈; ω̇] of the hand at q̈ = 0 [m/s²; rad/s²], world axes, (m,)."""
+        model, data, fid = self.robot.model, self._data, self._fid  # type: ignore[attr-defined]
+        pin.forwardKinematics(model, data, q, dq, np.zeros(model.nv))
+        a = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        return np.concatenate([a.linear, a.angular])[: self.task_dim]  # type: ignore[attr-defined]
+
+    def task_acceleration(self, state: ArmState, reference: Reference) -> np.ndarray:
+        """a: the commanded hand acceleration [m/s²; rad/s²], world axes, (m,)."""
+        m = self.task_dim  # type: ignore[attr-defined]
+        e = np.empty(6)  # desired − actual
+        de = np.empty(6)
+        ff = np.zeros(6)
+        e[:3] = reference.p - state.p_WE
+        de[:3] = reference.dp - state.v_WE
+        if reference.ddp is not None and np.all(np.isfinite(reference.ddp)):
+            ff[:3] = reference.ddp
+        if m == 6:
+            if reference.R is None:
+                raise ConfigError(f"{self.name}: task 'pose' needs a reference orientation R_d")
+            e[3:] = -orientation_error(state.R_WE, reference.R, "log")  # type: ignore[arg-type]
+            de[3:] = reference.w - state.w_WE  # type: ignore[operator]
+            if reference.dw is not None and np.all(np.isfinite(reference.dw)):
+                ff[3:] = reference.dw
+        return ff[:m] + self.kp @ e[:m] + self.kd @ de[:m]  # type: ignore[attr-defined]
+
+    def torque(self, state: ArmState, reference: Reference) -> np.ndarray:
+        q, dq = state.q, state.dq
+        M = self.mass_matrix(q)
+        M_inv = np.linalg.inv(M)
+        J = self.task_jacobian(state)
+        Lam = self.task_inertia(J, M_inv)
+        F = Lam @ (self.task_acceleration(state, reference) - self.bias_acceleration(q, dq))
+        tau = J.T @ F
+        if self.nullspace_gain > 0.0:
+            ddq0 = self.nullspace_gain * (self.rest_posture - q) - self.nullspace_damping * dq  # type: ignore[attr-defined,operator]
+            tau0 = M @ ddq0
+            J_bar = M_inv @ J.T @ Lam  # dynamically consistent pseudo-inverse, (n, m)
+            tau = tau + tau0 - J.T @ (J_bar.T @ tau0)
+        return tau + coriolis_gravity_torque(
+            self.robot.model,
+            self._data,  # type: ignore[attr-defined]
+            q,
+            dq,
+            coriolis=True,
+            gravity=self.gravity_compensation,
+        )

@@ -152,13 +152,16 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
     solver.solve_batch(targets, parallel=False)
     t_ser = time.perf_counter() - t0
     batch_ok = batch.converged & robot.limits.contains(batch.q)
-    # Full-pose targets (position + orientation) from the same random configurations: how
-    # often a descent from the ready pose converges, with the default restarts and with 10.
+    # Full-pose targets (position + orientation) from other random configurations, solved from
+    # the ready pose one at a time: success within ε and ε_rotation and inside the limits.
     poses = np.array([robot.pose(q) for q in robot.random_configurations(rng, n)])
-    pose_rates = {
-        k: float(solver.with_options(restarts=k).solve_batch(poses).converged.mean())
-        for k in (10, solver.options.restarts)
-    }
+    pose_times = np.empty(n)
+    pose_ok = np.empty(n, bool)
+    for i in range(n):
+        t0 = time.perf_counter()
+        r = solver.solve(poses[i])
+        pose_times[i] = time.perf_counter() - t0
+        pose_ok[i] = r.converged and bool(robot.limits.contains(r.q))
     out: dict[str, Any] = {
         "targets": n,
         "epsilon_m": eps,
@@ -170,8 +173,8 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
             "batch_success_rate": float(batch_ok.mean()),
             "batch_solves_per_s": n_batch / t_par,
             "batch_serial_solves_per_s": n_batch / t_ser,
-            "pose_success_rate_by_restarts": pose_rates,
         },
+        "kinodyn_pose": _timing_summary(pose_ok, pose_times),
     }
     # Peer: PyBullet's damped least-squares IK (null-space variant, with the URDF limits).
     with PyBulletPlant() as plant:
@@ -216,22 +219,39 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
             }
     out["peer_pybullet"] = peers
     rtb = _bench_rtb(robot, targets[:n], eps)
-    if rtb is not None:
+    rtb_pose = _bench_rtb(robot, poses, eps, solver.options.epsilon_rotation)
+    if rtb is not None and rtb_pose is not None:
         out["peer_roboticstoolbox_ik_LM"] = rtb
+        out["peer_roboticstoolbox_ik_LM_pose"] = rtb_pose
     out["ratios"] = {
         "median_time_vs_pybullet": out["kinodyn"]["median_us"] / peers["with_limits"]["median_us"],
         "batch_parallel_vs_serial": t_ser / t_par,
     }
-    if rtb is not None:
+    if rtb is not None and rtb_pose is not None:
         out["ratios"]["median_time_vs_roboticstoolbox"] = (
             out["kinodyn"]["median_us"] / rtb["median_us"]
         )
+        kp = out["kinodyn_pose"]
+        out["ratios"]["pose_mean_time_vs_roboticstoolbox"] = kp["mean_us"] / rtb_pose["mean_us"]
+        out["ratios"]["pose_p95_time_vs_roboticstoolbox"] = kp["p95_us"] / rtb_pose["p95_us"]
     return out
 
 
-def _bench_rtb(robot: RobotModel, targets: np.ndarray, eps: float) -> dict[str, Any] | None:
-    """roboticstoolbox-python's C++ ``ets().ik_LM`` on the same URDF, when it is installed
-    (``pip install -e ".[peers]"``); None otherwise."""
+def _timing_summary(ok: np.ndarray, times: np.ndarray) -> dict[str, float]:
+    return {
+        "success_rate": float(ok.mean()),
+        "mean_us": float(times.mean() * 1e6),
+        "median_us": float(np.median(times) * 1e6),
+        "p95_us": float(np.percentile(times, 95) * 1e6),
+    }
+
+
+def _bench_rtb(
+    robot: RobotModel, targets: np.ndarray, eps: float, eps_rotation: float | None = None
+) -> dict[str, Any] | None:
+    """roboticstoolbox-python's C++ ``ets().ik_LM`` on the same URDF and targets (positions
+    (N, 3), or poses (N, 4, 4) with ``eps_rotation``), judged by kinodyn's criteria, when it is
+    installed (``pip install -e ".[peers]"``); None otherwise."""
     try:
         import warnings
 
@@ -249,22 +269,28 @@ def _bench_rtb(robot: RobotModel, targets: np.ndarray, eps: float) -> dict[str, 
             ets = rtb.Robot.URDF(str(robot.urdf_path)).ets(end=robot.ee_frame)
     except Exception:  # not installed, or a version whose loaders differ
         return None
-    mask = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])  # position only
-    X = np.eye(4)
+    from .rotations import rotation_angle
+
+    pose = targets.ndim == 3
+    mask = np.ones(6) if pose else np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
     times = np.empty(len(targets))
     ok = np.empty(len(targets), bool)
-    for i, p_d in enumerate(targets):
-        X[:3, 3] = p_d
+    X = np.eye(4)
+    for i, target in enumerate(targets):
+        if pose:
+            X = target
+        else:
+            X[:3, 3] = target
         t0 = time.perf_counter()
         sol = ets.ik_LM(X, q0=robot.q_ready, mask=mask, joint_limits=True, tol=1e-12)
         times[i] = time.perf_counter() - t0
         q = np.asarray(sol.q, dtype=float)
-        ok[i] = bool(np.linalg.norm(robot.position(q) - p_d) <= eps and robot.limits.contains(q))
-    return {
-        "success_rate": float(ok.mean()),
-        "median_us": float(np.median(times) * 1e6),
-        "p95_us": float(np.percentile(times, 95) * 1e6),
-    }
+        X_got = robot.pose(q)
+        good = np.linalg.norm(X_got[:3, 3] - X[:3, 3]) <= eps and bool(robot.limits.contains(q))
+        if pose and eps_rotation is not None:
+            good = good and rotation_angle(X_got[:3, :3], X[:3, :3]) <= eps_rotation
+        ok[i] = good
+    return _timing_summary(ok, times)
 
 
 def bench_control(quick: bool = False) -> dict[str, Any]:

@@ -51,7 +51,7 @@ class IKOptions:
             near singularities (σ < 1e-3 m/rad) while costing nothing elsewhere.
         max_iterations: iteration limit per attempt for position targets.
         pose_max_iterations: iteration limit per attempt for full-pose targets. Pose descents
-            that have not converged in 30 iterations rarely do later (a stalled attempt took
+            that have not converged in 20 iterations rarely do later (a stalled attempt took
             up to 2,600 iterations); a fresh start is cheaper than grinding on.
         nullspace_gain: k in the posture term [1/iteration]; 0 switches it off. With k > 0 the
             descent goes on after reaching ε while ‖θ − θ̄‖ still falls by 0.1 % between
@@ -60,8 +60,8 @@ class IKOptions:
         restarts: how many seeded random restarts after a stalled attempt at a position
             target (position targets rarely need one).
         pose_restarts: the same for full-pose targets, which need one some 30 % of the time
-            from the ready pose; with 30-iteration attempts, 200 restarts solve all of 2,000
-            random reachable poses (``kinodyn bench ik``).
+            from the ready pose; with 20-iteration attempts, 300 restarts solved all of 2,000
+            random reachable poses here, in 0.12 ms on average (``kinodyn bench ik``).
         seed: seed of the restart configurations (same seed, same answers).
         stall_iterations: an attempt stalls when the best error improved by less than
             ``stall_ratio`` over this many iterations.
@@ -75,11 +75,11 @@ class IKOptions:
     epsilon_rotation: float = 1e-4
     damping: float = 1e-6
     max_iterations: int = 200
-    pose_max_iterations: int = 30
+    pose_max_iterations: int = 20
     nullspace_gain: float = 0.0
     rest_posture: np.ndarray | None = None
     restarts: int = 30
-    pose_restarts: int = 200
+    pose_restarts: int = 300
     seed: int = 0
     stall_iterations: int = 20
     stall_ratio: float = 1e-4

@@ -26,8 +26,12 @@ def test_bench_ik_solves_and_compares_with_pybullet():
     out = bench.run("ik", quick=True)
     assert out["kinodyn"]["success_rate"] >= 0.99 and out["kinodyn"]["batch_success_rate"] >= 0.999
     assert set(out["peer_pybullet"]) == {"with_limits", "without_limits"}
-    rates = out["kinodyn"]["pose_success_rate_by_restarts"]
-    assert rates[30] >= rates[10] >= 0.9  # more restarts never solve fewer poses
+    assert out["kinodyn_pose"]["success_rate"] >= 0.995  # full poses, one solve each
+    assert out["kinodyn_pose"]["p95_us"] >= out["kinodyn_pose"]["median_us"]
+    if "peer_roboticstoolbox_ik_LM_pose" in out:  # the peers extra: both judged alike
+        ratio = out["ratios"]["pose_mean_time_vs_roboticstoolbox"]
+        rtb = out["peer_roboticstoolbox_ik_LM_pose"]
+        assert ratio == out["kinodyn_pose"]["mean_us"] / rtb["mean_us"]
     # PyBullet's IK with limits rarely meets 1e-5 m (the comparison the page states)
     assert out["peer_pybullet"]["with_limits"]["success_rate"] < out["kinodyn"]["success_rate"]
 

@@ -20,7 +20,13 @@ def short_run(tmp_path_factory):
 
 
 def test_every_figure_kind_is_drawn_from_a_stored_trace(short_run, tmp_path):
-    from kinodyn.plots import error_figure, hand_path_figure, torque_figure, tracking_figures
+    from kinodyn.plots import (
+        error_figure,
+        hand_path_figure,
+        orientation_figure,
+        torque_figure,
+        tracking_figures,
+    )
     from kinodyn.trace import load_trace
 
     trace = load_trace(short_run / "impedance")
@@ -33,13 +39,20 @@ def test_every_figure_kind_is_drawn_from_a_stored_trace(short_run, tmp_path):
         "hand_path.png",
         "errors.png",
         "torques.png",
+        "orientation.png",
     }
     for path in (
         error_figure(trace, tmp_path / "e.png"),
+        orientation_figure(trace, tmp_path / "o.png"),
         torque_figure(trace, np.full(7, 87.0), tmp_path / "t.png"),
         hand_path_figure(trace, tmp_path / "h.png"),
     ):
         assert path.stat().st_size > 10_000
+    # a trace written before orientations were recorded still draws, without that figure
+    old = type(trace)(
+        {k: v for k, v in trace.arrays.items() if k not in ("quat", "quat_d")}, trace.meta
+    )
+    assert "orientation.png" not in {p.name for p in tracking_figures(old, tmp_path / "old")}
 
 
 def test_the_palette_has_a_distinct_style_for_every_case():

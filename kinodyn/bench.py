@@ -286,9 +286,11 @@ def _bench_rtb(
         times[i] = time.perf_counter() - t0
         q = np.asarray(sol.q, dtype=float)
         X_got = robot.pose(q)
-        good = np.linalg.norm(X_got[:3, 3] - X[:3, 3]) <= eps and bool(robot.limits.contains(q))
+        good = bool(np.linalg.norm(X_got[:3, 3] - X[:3, 3]) <= eps) and bool(
+            robot.limits.contains(q)
+        )
         if pose and eps_rotation is not None:
-            good = good and rotation_angle(X_got[:3, :3], X[:3, :3]) <= eps_rotation
+            good = good and bool(rotation_angle(X_got[:3, :3], X[:3, :3]) <= eps_rotation)
         ok[i] = good
     return _timing_summary(ok, times)
 

@@ -14,6 +14,7 @@ nav:
       - Resolved-rate control: experiments/resolved-rate.md
       - Impedance control: experiments/impedance.md
       - Compliance (push): experiments/impedance-push.md
+      - Full-pose control: experiments/pose-control.md
   - Engines (PyBullet, MuJoCo): engines.md
   - Parameter sweeps: sweeps.md
   - Your own components: own-components.md

@@ -326,7 +326,8 @@ def _pose_goals(r: Any, runs: list[Any]) -> None:
         r.h(3, "Full-pose goals: the Cartesian controllers side by side")
         r.p(
             f"The same {group[0].metrics.get('goals_total', 0)} pose goals "
-            f"(`{goals.get('file', 'inline')}`: a position and a hand orientation each), with "
+            f"(`{Path(str(goals.get('file', 'inline'))).name}`: a position and a hand orientation "
+            "each), with "
             "the hand moving on straight lines and turning about a fixed axis (the geodesic) to "
             "each goal's orientation, both on the quintic timing. A controller of the position "
             "only follows the lines and leaves the orientation to the arm's dynamics."

@@ -7,9 +7,11 @@ ratio survives the noise better than an absolute figure.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -60,14 +62,19 @@ def table(result: dict[str, Any], prefix: str = "") -> str:
 
 
 def run(what: str, quick: bool = False) -> dict[str, Any]:
-    """The benchmark ``what`` (``model``, ``ik`` or ``control``).
+    """The benchmark ``what`` (``model``, ``ik``, ``control`` or ``sweep``).
 
     Raises:
         InvalidInputError: an unknown benchmark.
     """
     from .errors import InvalidInputError
 
-    benches = {"model": bench_model, "ik": bench_ik, "control": bench_control}
+    benches = {
+        "model": bench_model,
+        "ik": bench_ik,
+        "control": bench_control,
+        "sweep": bench_sweep,
+    }
     if what not in benches:
         raise InvalidInputError(f"unknown benchmark {what!r}; known: {', '.join(benches)}")
     return benches[what](quick)
@@ -402,4 +409,48 @@ def _bench_mujoco(
         "bare_mj_step_us": bare,
         "plant_step_us": step_us,
         "impedance_tick_us": float(np.median(runs)),
+    }
+
+
+def bench_sweep(quick: bool = False) -> dict[str, Any]:
+    """A small impedance sweep: points per minute with 1 and 2 local workers, and the sweep
+    machinery's overhead per point against plain in-process runs of the same configurations
+    (the sweep's table, figures and page included)."""
+    import tempfile
+
+    from .config import find_experiment, load_config
+    from .experiments import RunOptions, run_experiment
+    from .sweep import SweepSpec, run_sweep, sweep_points
+
+    n = 2 if quick else 8
+    seconds = 0.2 if quick else 2.0
+    sets = (f"trajectory.segment_duration={seconds}", "trajectory.hold=0.0")
+    grid = {"controller.stiffness": [300.0 + 100.0 * i for i in range(n)]}
+    opts = RunOptions(progress=False)
+    with tempfile.TemporaryDirectory(prefix="kinodyn-bench-sweep-") as tmp:
+        root = Path(tmp)
+        warm = load_config(find_experiment("impedance"), [*sets, 'name="warm-up"'])
+        run_experiment(warm, root / "warm", opts)  # imports, kernels, first plant
+        spec = SweepSpec(("impedance",), grid=grid, overrides=sets, jobs=1)
+        configs = [p.config for p in sweep_points(spec, root / "names")]
+        t0 = time.perf_counter()
+        for cfg in configs:
+            run_experiment(cfg, root / "plain", opts)
+        t_plain = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        run_sweep(spec, root / "sweep1", quiet=True)
+        t_one = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        run_sweep(dataclasses.replace(spec, jobs=2), root / "sweep2", quiet=True)
+        t_two = time.perf_counter() - t0
+    return {
+        "points": n,
+        "simulated_s_per_point": seconds,
+        "plain_runs_s": t_plain,
+        "points_per_min_1_worker": 60.0 * n / t_one,
+        "points_per_min_2_workers": 60.0 * n / t_two,
+        "ratios": {
+            "sweep_overhead_per_point": t_one / t_plain - 1.0,
+            "two_workers_vs_one": t_one / t_two,
+        },
     }

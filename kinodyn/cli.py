@@ -23,11 +23,11 @@ import argparse
 import contextlib
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from .errors import KinodynError, RunStoppedError
+from .execution import execute, terminate_as_interrupt, terminated
 
 EXIT_USAGE = 2
 
@@ -107,9 +107,17 @@ def _parser() -> argparse.ArgumentParser:
         help="add a section comparing with another folder of runs (repeatable)",
     )
     sw = sub.add_parser(
-        "sweep", help="one experiment over a grid of parameter values (a run folder per point)"
+        "sweep",
+        help="experiments over a grid of values and/or random samples (a run folder per point)",
+        description="Run experiments over a grid and/or random samples; each point is a run "
+        "folder, and the sweep writes results.csv/.json/.npz, figures and sweep.html. Rerun "
+        "into the same --out to resume. Backends: local processes (--jobs N) or Ray "
+        "(--backend ray, a local Ray started on demand or --address of a cluster).",
     )
-    sw.add_argument("experiment", help="an experiment name (kinodyn list) or a TOML file")
+    sw.add_argument(
+        "experiment", nargs="?", help="an experiment name (kinodyn list) or a TOML file"
+    )
+    sw.add_argument("--file", help="a sweep file (TOML), or a shipped sweep's name (kinodyn list)")
     sw.add_argument(
         "--grid",
         action="append",
@@ -117,9 +125,22 @@ def _parser() -> argparse.ArgumentParser:
         metavar="KEY=[V1,V2,...]",
         help="a parameter and its values (repeatable; every combination is a point)",
     )
+    sw.add_argument("--samples", type=int, default=None, metavar="N",
+                    help="random samples per grid point")  # fmt: skip
+    sw.add_argument("--seed", type=int, default=None, help="seed of the random samples")
+    sw.add_argument("--random-goals", type=int, default=None, metavar="K", dest="goals",
+                    help="each sample follows its own sequence of K random reachable goals")  # fmt: skip
+    sw.add_argument("--range", action="append", default=[], dest="ranges",
+                    metavar="KEY=[LOW,HIGH]", help="a parameter drawn uniformly per sample")  # fmt: skip
+    sw.add_argument("--metric", action="append", default=[], dest="metrics",
+                    help="a metric the figures show (repeatable; default the hand error)")  # fmt: skip
     sw.add_argument("--set", action="append", default=[], dest="overrides", metavar="KEY=VALUE")
     sw.add_argument("--out", required=True, help="the sweep's folder (rerun into it to resume)")
-    sw.add_argument("--jobs", type=_positive_int, default=1, metavar="N")
+    sw.add_argument("--jobs", type=_positive_int, default=None, metavar="N",
+                    help="local worker processes, or the CPUs of a Ray started here")  # fmt: skip
+    sw.add_argument("--backend", choices=["local", "ray"], default=None)
+    sw.add_argument("--address", default=None, help="an existing Ray cluster ('auto', ray://...)")
+    sw.add_argument("--robot", default=None, help="a robot preset name or file")
     sw.add_argument("--quiet", action="store_true")
     cmp_ = sub.add_parser(
         "compare", help="two folders of runs side by side: every metric and a verdict per run"
@@ -129,7 +150,7 @@ def _parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--rtol", type=float, default=0.01, help="relative tolerance (default 0.01)")
     cmp_.add_argument("--json", action="store_true", help="print JSON instead of Markdown")
     bench = sub.add_parser("bench", help="benchmarks (speed as ratios to a peer in the same run)")
-    bench.add_argument("what", choices=["model", "ik", "control"])
+    bench.add_argument("what", choices=["model", "ik", "control", "sweep"])
     bench.add_argument("--quick", action="store_true", help="fewer calls (for smoke tests)")
     bench.add_argument("--json", action="store_true", help="print JSON instead of a table")
     return p
@@ -140,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
 
     args = _parser().parse_args(argv)
     previous = signal.getsignal(signal.SIGTERM)
-    _terminate_as_interrupt()
+    terminate_as_interrupt()
     try:
         return _dispatch(args)
     finally:
@@ -198,7 +219,7 @@ def default_out(robot: str | None, overrides: list[str]) -> str:
 
 def _interrupted_status() -> int:
     """130 after Ctrl-C (128 + SIGINT), 143 after SIGTERM (128 + SIGTERM)."""
-    return 143 if _TERMINATED else 130
+    return 143 if terminated() else 130
 
 
 def _list(args: argparse.Namespace) -> int:
@@ -221,6 +242,11 @@ def _list(args: argparse.Namespace) -> int:
     print("robots (kinodyn run ... --robot NAME):")
     for name in preset_names():
         print(f"  {name:<26} {load_preset(name).description}")
+    from .sweep import describe, find_sweep, sweep_names
+
+    print("sweeps (kinodyn sweep --file NAME --out DIR):")
+    for name in sweep_names():
+        print(f"  {name:<26} {describe(find_sweep(name))}")
     return 0
 
 
@@ -317,7 +343,7 @@ def _run(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out)  # now made
     start = time.perf_counter()
     stopped: list[RunStoppedError] = []
-    for cfg, outcome, seconds in _execute(configs, out, opts, args.jobs, args.quiet):
+    for cfg, outcome, seconds in execute(configs, out, opts, args.jobs, args.quiet):
         if isinstance(outcome, RunStoppedError):  # its partial folder is kept; the others run
             if outcome.interrupted or len(configs) == 1:
                 raise outcome
@@ -342,158 +368,6 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _execute(
-    configs: list[Any], out: Path, opts: Any, jobs: int, quiet: bool
-) -> Iterator[tuple[Any, Any, float]]:
-    """Run the experiments, one by one or in ``jobs`` processes; yield (config, metrics or the
-    RunStoppedError, seconds) as each finishes. Other errors propagate."""
-    from .experiments import run_experiment
-
-    if jobs <= 1 or len(configs) == 1:
-        for cfg in configs:
-            t0 = time.perf_counter()
-            if not quiet:
-                print(f"running {cfg.name} ...", file=sys.stderr, flush=True)
-            try:
-                outcome: Any = run_experiment(cfg, out, opts)
-            except RunStoppedError as exc:
-                outcome = exc
-            yield cfg, outcome, time.perf_counter() - t0
-        return
-    yield from _execute_parallel(configs, out, opts, jobs, quiet)
-
-
-#: How long [s] the workers get, after Ctrl-C or SIGTERM, to write their partial folders.
-_WORKER_GRACE = 10.0
-
-
-def _execute_parallel(
-    configs: list[Any], out: Path, opts: Any, jobs: int, quiet: bool
-) -> Iterator[tuple[Any, Any, float]]:
-    """``_execute`` in ``jobs`` spawned worker processes that take experiments from a queue
-    (each worker imports the stack once and runs several experiments).
-
-    On Ctrl-C or SIGTERM no further experiment starts; the running ones are asked to stop
-    (they keep their partial folders, as a serial run does) and are killed if they have not
-    within ``_WORKER_GRACE`` seconds; then the interruption propagates.
-    """
-    import dataclasses
-    import multiprocessing
-    import queue
-
-    quiet_opts = dataclasses.replace(opts, progress=False)  # bars would interleave
-    context = multiprocessing.get_context("spawn")  # no fork after PyBullet and numba loaded
-    tasks: Any = context.Queue()
-    results: Any = context.Queue()
-    for item in enumerate(configs):
-        tasks.put(item)
-    n_workers = min(jobs, len(configs))
-    for _ in range(n_workers):
-        tasks.put(None)  # one stop sign per worker
-    workers = [
-        context.Process(target=_worker, args=(tasks, results, out, quiet_opts), daemon=True)
-        for _ in range(n_workers)
-    ]
-    for w in workers:
-        w.start()
-    done, running = 0, 0
-    try:
-        while done < len(configs):
-            try:
-                msg = results.get(timeout=0.2)
-            except queue.Empty:
-                dead = [w for w in workers if not w.is_alive() and w.exitcode not in (0, None)]
-                if dead:
-                    raise KinodynError(
-                        f"a worker process died (exit code {dead[0].exitcode})"
-                    ) from None
-                continue
-            if msg[0] == "started":
-                running += 1
-                if not quiet:
-                    print(f"running {configs[msg[1]].name} ...", file=sys.stderr, flush=True)
-                continue
-            _, i, kind, payload, seconds = msg
-            done, running = done + 1, running - 1
-            if not quiet:
-                waiting = len(configs) - done - running
-                print(
-                    f"[{done}/{len(configs)} done, {running} running, {waiting} waiting]",
-                    file=sys.stderr,
-                    flush=True,
-                )
-            if kind == "error":
-                raise KinodynError(payload)
-            if kind == "stopped":
-                message, interrupted, folder = payload
-                payload = RunStoppedError(message, interrupted=interrupted, folder=folder)
-            yield configs[i], payload, seconds
-    finally:
-        for w in workers:  # interrupted (or an error): stop the others cleanly
-            if w.is_alive():
-                with contextlib.suppress(OSError):
-                    w.terminate()  # SIGTERM: the worker stops as on Ctrl-C
-        deadline = time.perf_counter() + _WORKER_GRACE
-        for w in workers:
-            w.join(max(0.0, deadline - time.perf_counter()))
-            if w.is_alive():
-                w.kill()
-                w.join()
-
-
-def _worker(tasks: Any, results: Any, out: Path, opts: Any) -> None:
-    """A worker process: run experiments from ``tasks`` until a stop sign or SIGTERM; outcomes
-    go back as data (errors may not pickle)."""
-    import signal
-
-    from .experiments import run_experiment
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the parent, which tells us
-    _terminate_as_interrupt()
-    try:
-        while True:
-            item = tasks.get()
-            if item is None:
-                return
-            i, cfg = item
-            results.put(("started", i))
-            t0 = time.perf_counter()
-            try:
-                outcome: tuple[str, Any] = ("ok", run_experiment(cfg, out, opts))
-            except RunStoppedError as exc:
-                outcome = ("stopped", (str(exc), exc.interrupted, exc.folder))
-            except KinodynError as exc:
-                outcome = ("error", str(exc))
-            except KeyboardInterrupt:  # stopped before the run loop: nothing was written
-                outcome = ("error", f"{cfg.name} interrupted")
-            results.put(("done", i, *outcome, time.perf_counter() - t0))
-            if outcome[0] == "stopped" and outcome[1][1]:  # interrupted: take nothing new
-                return
-    except KeyboardInterrupt:  # SIGTERM while waiting for a task
-        return
-
-
-_TERMINATED = False  # set when SIGTERM arrived: exit 143 instead of 130
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM (``timeout``, CI cancellation, container stops), handled like Ctrl-C."""
-
-
-def _terminate_as_interrupt() -> None:
-    """Make SIGTERM raise :class:`Terminated` in the main thread, so it stops a run as Ctrl-C
-    does: the partial folder is kept and the exit status says so."""
-    import signal
-
-    def handler(signum: int, frame: Any) -> None:
-        global _TERMINATED
-        _TERMINATED = True
-        raise Terminated()
-
-    with contextlib.suppress(ValueError):  # not the main thread: leave the default
-        signal.signal(signal.SIGTERM, handler)
-
-
 def _plot(args: argparse.Namespace) -> int:
     from .experiments import replot
 
@@ -513,15 +387,35 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from .config import find_experiment
-    from .sweep import parse_grid, run_sweep
+    from .sweep import SweepSpec, parse_grid, parse_ranges, run_sweep
 
-    grid = parse_grid(args.grid)
-    path = Path(args.experiment)
-    experiment = path if path.suffix == ".toml" else find_experiment(args.experiment)
-    result = run_sweep(
-        experiment, grid, Path(args.out), jobs=args.jobs, quiet=args.quiet, overrides=args.overrides
+    cli = dict(
+        samples=args.samples,
+        seed=args.seed,
+        goals=args.goals,
+        jobs=args.jobs,
+        backend=args.backend,
+        address=args.address,
     )
+    if args.grid:
+        cli["grid"] = parse_grid(args.grid)
+    if args.ranges:
+        cli["ranges"] = parse_ranges(args.ranges)
+    if args.metrics:
+        cli["metrics"] = tuple(args.metrics)
+    if args.overrides:
+        cli["overrides"] = tuple(args.overrides)
+    if args.file:
+        if args.experiment:
+            raise KinodynError("give an experiment or --file, not both")
+        from .sweep import find_sweep
+
+        spec = SweepSpec.from_file(find_sweep(args.file), **cli)
+    else:
+        if not args.experiment:
+            raise KinodynError("kinodyn sweep: name an experiment, or give --file SWEEP.toml")
+        spec = SweepSpec((args.experiment,), **{k: v for k, v in cli.items() if v is not None})
+    result = run_sweep(spec, Path(args.out), quiet=args.quiet, robot=args.robot)
     print(
         f"sweep: {result['points']} points ({result['ran']} run, {result['skipped']} resumed, "
         f"{result['failed']} failed) -> {result['table']}"

@@ -6,6 +6,7 @@ desired dashed blue, actual solid vermilion; goal switch times are dotted grey l
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -446,3 +447,150 @@ def torque_figure(trace: Trace, effort: np.ndarray | None, path: str | Path) -> 
     _figure_legend(fig, axes, ncol=4, rename={"joint limit": "effort limit"}, fontsize=8)
     fig.suptitle(f"{name}: joint torques", x=0.02, ha="left")
     return _save(fig, path, layout=GRID_LAYOUT)
+
+
+# ---------------------------------------------------------------------- sweeps
+def _numeric(values: list[Any]) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def sweep_figures(
+    rows: list[dict[str, Any]],
+    grid: dict[str, list[Any]],
+    sampled: bool,
+    metrics: list[str],
+    out_dir: str | Path,
+) -> list[Path]:
+    """The figures of a sweep, from its table's rows, per metric: the metric against the one
+    numeric grid parameter (a line per experiment; a band of the samples' 5–95 % when
+    sampled), a heatmap over two grid parameters (the median over samples; failed points
+    marked), and, for random samples, the distributions side by side per group."""
+    out = Path(out_dir)
+    paths: list[Path] = []
+    experiments = list(dict.fromkeys(str(r.get("experiment", "")) for r in rows))
+    numeric_keys = [k for k, v in grid.items() if _numeric(v) and len(v) > 1]
+    for metric in metrics:
+        if len(numeric_keys) == 1:
+            paths.append(_sweep_line(rows, numeric_keys[0], metric, experiments, sampled, out))
+        elif len(numeric_keys) >= 2:
+            for exp in experiments:
+                paths.append(_sweep_heatmap(rows, numeric_keys[:2], metric, exp, out))
+        if sampled or (not numeric_keys and len(experiments) > 1):
+            paths.append(_sweep_distributions(rows, grid, metric, experiments, out))
+    return paths
+
+
+def _values(rows: list[dict[str, Any]], metric: str) -> np.ndarray:
+    return np.array([
+        float(r[metric]) if r.get("state") == "complete" and isinstance(r.get(metric), (int, float))
+        else np.nan for r in rows
+    ])  # fmt: skip
+
+
+def _sweep_line(rows, key, metric, experiments, sampled, out) -> Path:  # type: ignore[no-untyped-def]
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 5))
+    for exp, style in zip(experiments, styles(len(experiments))):
+        mine = [r for r in rows if str(r.get("experiment", "")) == exp]
+        xs = sorted({r[key] for r in mine})
+        med, lo, hi = [], [], []
+        for x in xs:
+            v = _values([r for r in mine if r[key] == x], metric)
+            v = v[np.isfinite(v)]
+            med.append(np.median(v) if len(v) else np.nan)
+            lo.append(np.percentile(v, 5) if len(v) else np.nan)
+            hi.append(np.percentile(v, 95) if len(v) else np.nan)
+        label = exp or metric
+        ax.plot(xs, med, color=style["color"], linestyle=style["linestyle"],
+                marker=style["marker"] or "o", label=label + (" (median)" if sampled else ""))  # fmt: skip
+        if sampled:
+            ax.fill_between(xs, lo, hi, color=style["color"], alpha=0.2, linewidth=0)
+        failed = [
+            x
+            for x in xs
+            if not np.isfinite(_values([r for r in mine if r[key] == x], metric)).any()
+        ]
+        for x in failed:
+            ax.axvline(x, color="#D55E00", linestyle=":", linewidth=1.0)
+    ax.set_xlabel(key)
+    ax.set_ylabel(metric)
+    ax.grid(True, alpha=0.3)
+    title = f"{metric} against {key}"
+    if sampled:
+        title += " (band: 5–95 % of the samples)"
+    ax.set_title(title + "  (dotted: no complete point)", fontsize=10)
+    ax.legend(fontsize=8, frameon=False)
+    safe = re.sub(r"[^A-Za-z0-9_]+", "_", f"{metric}_vs_{key}")
+    return _save(
+        fig, out / f"{safe}.png", layout={"left": 0.12, "right": 0.97, "bottom": 0.12, "top": 0.9}
+    )
+
+
+def _sweep_heatmap(rows, keys, metric, exp, out) -> Path:  # type: ignore[no-untyped-def]
+    plt = _plt()
+    kx, ky = keys
+    mine = [r for r in rows if str(r.get("experiment", "")) == exp]
+    xs = sorted({r[kx] for r in mine})
+    ys = sorted({r[ky] for r in mine})
+    Z = np.full((len(ys), len(xs)), np.nan)
+    for i, y in enumerate(ys):
+        for j, x in enumerate(xs):
+            v = _values([r for r in mine if r[kx] == x and r[ky] == y], metric)
+            v = v[np.isfinite(v)]
+            if len(v):
+                Z[i, j] = np.median(v)
+    fig, ax = plt.subplots(figsize=(8, 6))
+    im = ax.imshow(Z, origin="lower", aspect="auto", cmap="viridis")
+    fig.colorbar(im, ax=ax, label=metric)
+    ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs])
+    ax.set_yticks(range(len(ys)), [f"{y:g}" for y in ys])
+    ax.set_xlabel(kx)
+    ax.set_ylabel(ky)
+    finite = Z[np.isfinite(Z)]
+    mid = float(np.median(finite)) if len(finite) else 0.0
+    for i in range(len(ys)):
+        for j in range(len(xs)):
+            text = "failed" if not np.isfinite(Z[i, j]) else f"{Z[i, j]:.3g}"
+            ax.text(j, i, text, ha="center", va="center", fontsize=8,
+                    color="white" if not np.isfinite(Z[i, j]) or Z[i, j] < mid else "black")  # fmt: skip
+    ax.set_title(
+        f"{exp + ': ' if exp else ''}{metric} (median over samples; 'failed': no complete point)",
+        fontsize=10,
+    )
+    safe = re.sub(r"[^A-Za-z0-9_]+", "_", f"{exp}_{metric}_{kx}_{ky}".strip("_"))
+    return _save(
+        fig,
+        out / f"heatmap_{safe}.png",
+        layout={"left": 0.12, "right": 0.98, "bottom": 0.1, "top": 0.92},
+    )
+
+
+def _sweep_distributions(rows, grid, metric, experiments, out) -> Path:  # type: ignore[no-untyped-def]
+    plt = _plt()
+    keys = (["experiment"] if len(experiments) > 1 else []) + list(grid)
+    groups: dict[str, np.ndarray] = {}
+    for r in rows:
+        label = "\n".join(f"{k.split('.')[-1]}={r.get(k)}" for k in keys) or "all"
+        groups.setdefault(label, np.array([]))
+        groups[label] = np.append(groups[label], _values([r], metric))
+    labels = list(groups)
+    data = [v[np.isfinite(v)] for v in groups.values()]
+    fig, ax = plt.subplots(figsize=(max(6.0, 1.2 * len(labels) + 2), 5))
+    ax.boxplot([d if len(d) else [np.nan] for d in data], whis=(5, 95), showfliers=True)
+    rng = np.random.default_rng(0)
+    for i, d in enumerate(data, 1):
+        ax.plot(
+            i + rng.uniform(-0.15, 0.15, len(d)), d, ".", color="#0072B2", alpha=0.35, markersize=3
+        )
+    ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=8)
+    ax.set_ylabel(metric)
+    counts = ", ".join(f"{len(d)}/{len(groups[k])}" for k, d in zip(labels, data))
+    ax.set_title(
+        f"{metric}: distribution per group (box 25–75 %, whiskers 5–95 %); complete points {counts}",
+        fontsize=9,
+    )
+    ax.grid(True, axis="y", alpha=0.3)
+    safe = re.sub(r"[^A-Za-z0-9_]+", "_", f"distribution_{metric}")
+    return _save(
+        fig, out / f"{safe}.png", layout={"left": 0.1, "right": 0.98, "bottom": 0.18, "top": 0.9}
+    )

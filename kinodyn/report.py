@@ -251,6 +251,11 @@ def render_markdown(r: ReportBuilder, out: Path | None = None) -> str:
     return _md(r, out if out is not None else r.runs / "report.md")
 
 
+def render_html(r: ReportBuilder) -> str:
+    """The blocks as one self-contained HTML page (figures embedded, a table of contents)."""
+    return _html(r)
+
+
 def _inline_md(text: str) -> str:
     import re
 

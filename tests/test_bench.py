@@ -57,3 +57,14 @@ def test_unknown_benchmark_is_a_kinodyn_error():
         KinodynError, match="unknown benchmark 'nothing'; known: model, ik, control"
     ):
         bench.run("nothing")
+
+
+def test_bench_sweep_reports_throughput_and_overhead():
+    out = bench.run("sweep", quick=True)
+    assert out["points"] == 2 and out["plain_runs_s"] > 0
+    r = out["ratios"]
+    # the ratios are the throughputs' own quotients (one timing each, no second clock)
+    assert r["two_workers_vs_one"] == pytest.approx(
+        out["points_per_min_2_workers"] / out["points_per_min_1_worker"], rel=1e-9
+    )
+    assert r["sweep_overhead_per_point"] > -0.5  # a sweep cannot run its points in half the time

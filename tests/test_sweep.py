@@ -75,3 +75,136 @@ def test_the_grid_is_every_combination():
     got = points(grid)
     assert len(got) == 6 and got[0] == {"a.x": 1, "b.y": 0.1} and got[-1] == {"a.x": 2, "b.y": 0.3}
     assert len({tuple(p.values()) for p in got}) == 6
+
+
+# ---------------------------------------------------------------------- random samples, files
+def test_random_samples_are_reproducible_reachable_and_shared_by_every_experiment(tmp_path):
+    """Sample s gets the same goal sequence and ranged values in every experiment and run of
+    the sweep (seeded by (seed, s)); the goals are reachable: IK from the ready pose finds them."""
+    import numpy as np
+
+    from kinodyn import RobotModel
+    from kinodyn.goals import load_goals
+    from kinodyn.ik import IKSolver
+    from kinodyn.sweep import SweepSpec, sweep_points
+
+    spec = SweepSpec(("impedance", "resolved-rate"), samples=3, seed=7, goals=4,
+                     ranges={"plant.joint_damping": (0.05, 0.2)})  # fmt: skip
+    a = sweep_points(spec, tmp_path / "a", None)
+    b = sweep_points(spec, tmp_path / "b", None)
+    assert [p.params for p in a] == [p.params for p in b]  # reproducible
+    assert (
+        len(a) == 6
+        and [p.params["experiment"] for p in a] == ["impedance"] * 3 + ["resolved-rate"] * 3
+    )
+    for s in range(3):  # both experiments see sample s alike
+        imp, rr = a[s], a[3 + s]
+        assert imp.params["plant.joint_damping"] == rr.params["plant.joint_damping"]
+        assert imp.config.goals.file == rr.config.goals.file
+        assert imp.config.plant.joint_damping == imp.params["plant.joint_damping"]
+    samples = {p.params["plant.joint_damping"] for p in a}
+    assert len(samples) == 3 and all(0.05 <= v <= 0.2 for v in samples)
+    robot = RobotModel()
+    solver = IKSolver(robot)
+    for s in range(3):
+        goals = np.array(load_goals(tmp_path / "a" / "goals" / f"sample{s:04d}-position.csv"))
+        assert goals.shape == (4, 3)
+        assert solver.solve_batch(goals, parallel=False).converged.all()
+    other = sweep_points(
+        SweepSpec(("impedance",), samples=3, seed=8, goals=4), tmp_path / "c", None
+    )
+    assert other[0].config.goals.file != a[0].config.goals.file or not np.allclose(
+        load_goals(tmp_path / "c" / "goals" / "sample0000-position.csv"),
+        load_goals(tmp_path / "a" / "goals" / "sample0000-position.csv"),
+    )  # another seed, other goals
+
+
+def test_a_sweep_file_is_the_command_line_and_draws_its_figures(tmp_path, capsys):
+    """A sweep file with a grid and samples gives the same points as the flags; the sweep writes
+    the typed table, a line figure, a distribution and its page."""
+    import numpy as np
+
+    file = tmp_path / "study.toml"
+    file.write_text(
+        'experiment = "impedance"\n'
+        'set = ["trajectory.segment_duration=0.2", "trajectory.hold=0.0"]\n'
+        '[grid]\n"controller.stiffness" = [300.0, 850.0]\n'
+        "[random]\nsamples = 2\nseed = 3\n"
+        '[random.ranges]\n"controller.damping" = [5.0, 15.0]\n'
+    )
+    out = tmp_path / "from-file"
+    assert main(["sweep", "--file", str(file), "--out", str(out), "--quiet"]) == 0
+    flags = ["sweep", "impedance", "--grid", "controller.stiffness=[300.0, 850.0]",
+             "--samples", "2", "--seed", "3", "--range", "controller.damping=[5.0, 15.0]",
+             *SHORT, "--out", str(tmp_path / "from-flags")]  # fmt: skip
+    assert main(flags) == 0
+    capsys.readouterr()
+    a = json.loads((out / "results.json").read_text())["points"]
+    b = json.loads((tmp_path / "from-flags" / "results.json").read_text())["points"]
+    assert [r["point"] for r in a] == [r["point"] for r in b] and len(a) == 4
+    assert [r["ee_error_rms_m"] for r in a] == [r["ee_error_rms_m"] for r in b]
+    cols = np.load(out / "results.npz")
+    assert cols["controller.stiffness"].dtype == np.float64 and cols["state"].dtype.kind == "U"
+    np.testing.assert_array_equal(cols["ee_error_rms_m"], [r["ee_error_rms_m"] for r in a])
+    figures = {p.name for p in (out / "figures").iterdir()}
+    assert figures == {
+        "ee_error_rms_m_vs_controller_stiffness.png",
+        "distribution_ee_error_rms_m.png",
+    }
+    page = (out / "sweep.md").read_text()
+    assert "4 points: 4 complete" in page and "stiffness=300.0" in page
+    assert (out / "sweep.html").stat().st_size > 20_000  # figures embedded
+
+
+def test_two_grid_keys_draw_a_heatmap_and_bad_sweep_files_are_one_line(tmp_path, capsys):
+    out = tmp_path / "two"
+    args = ["sweep", "impedance", "--grid", "controller.stiffness=[300.0, 850.0]",
+            "--grid", "controller.damping=[5.0, 10.0]", "--out", str(out), *SHORT]  # fmt: skip
+    assert main(args) == 0
+    assert [p.name for p in (out / "figures").iterdir()] == [
+        "heatmap_ee_error_rms_m_controller_stiffness_controller_damping.png"
+    ]
+    bad = tmp_path / "bad.toml"
+    for text, message in (
+        ('experiment = "impedance"\nsamples = 3\n', "unknown keys ['samples']"),
+        ('experiment = "impedance"\n[random]\nsample = 3\n', "unknown keys in [random]"),
+        (
+            'experiment = "impedance"\n[random]\nsamples = 2\n[random.ranges]\n"a.b" = [2, 1]\n',
+            "expected [low, high]",
+        ),  # fmt: skip
+        ('experiment = "impedance"\n', "needs something to vary"),
+    ):
+        bad.write_text(text)
+        assert main(["sweep", "--file", str(bad), "--out", str(tmp_path / "x")]) == 2
+        assert message in capsys.readouterr().err
+    assert main(["sweep", "--file", "no-such-study", "--out", str(tmp_path / "x")]) == 2
+    assert "shipped: impedance-stiffness-damping" in capsys.readouterr().err
+
+
+def test_the_shipped_sweeps_load():
+    from kinodyn.sweep import SweepSpec, find_sweep, sweep_names
+
+    names = sweep_names()
+    assert {"impedance-stiffness-damping", "joint-damping", "tracking-monte-carlo"} <= set(names)
+    for name in names:
+        spec = SweepSpec.from_file(find_sweep(name))
+        assert spec.experiments
+    mc = SweepSpec.from_file(find_sweep("tracking-monte-carlo"))
+    assert mc.samples >= 200 and mc.goals > 0 and len(mc.experiments) >= 3
+
+
+# ---------------------------------------------------------------------- the Ray backend
+def test_the_ray_backend_gives_the_local_table(tmp_path, capsys):
+    """A small grid on a local Ray started here with 2 CPUs: the same points and numbers as
+    the local processes, bit for bit."""
+    pytest.importorskip("ray")
+    args = ["sweep", "impedance", "--grid", "controller.stiffness=[300.0, 850.0]",
+            "--grid", "plant.joint_damping=[0.0, 0.1]", *SHORT, "--jobs", "2"]  # fmt: skip
+    assert main([*args, "--out", str(tmp_path / "local")]) == 0
+    assert main([*args, "--out", str(tmp_path / "ray"), "--backend", "ray"]) == 0
+    capsys.readouterr()
+    local = json.loads((tmp_path / "local" / "results.json").read_text())["points"]
+    ray_ = json.loads((tmp_path / "ray" / "results.json").read_text())["points"]
+    assert len(local) == 4 and local == ray_
+    for row in ray_:
+        assert row["state"] == "complete"

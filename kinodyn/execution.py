@@ -1,0 +1,265 @@
+"""Where experiments run: one by one in this process, in local worker processes, or on Ray.
+
+:func:`execute` is the local machinery of ``kinodyn run --jobs N`` and ``kinodyn sweep``:
+spawned workers fed from a queue (each imports the stack once), Ctrl-C and SIGTERM starting
+nothing new and stopping the running experiments with their partial folders kept.
+:func:`execute_ray` runs the same experiments as Ray tasks, on a local Ray started on demand or
+an existing cluster; the numbers are the same (same configs, same seeds).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from .errors import BackendError, KinodynError, RunStoppedError
+
+
+def execute(
+    configs: list[Any], out: Path, opts: Any, jobs: int, quiet: bool
+) -> Iterator[tuple[Any, Any, float]]:
+    """Run the experiments, one by one or in ``jobs`` local processes; yield (config, metrics or
+    the RunStoppedError, seconds) as each finishes. Other errors propagate."""
+    from .experiments import run_experiment
+
+    if jobs <= 1 or len(configs) == 1:
+        for cfg in configs:
+            t0 = time.perf_counter()
+            if not quiet:
+                print(f"running {cfg.name} ...", file=sys.stderr, flush=True)
+            try:
+                outcome: Any = run_experiment(cfg, out, opts)
+            except RunStoppedError as exc:
+                outcome = exc
+            yield cfg, outcome, time.perf_counter() - t0
+        return
+    yield from _execute_parallel(configs, out, opts, jobs, quiet)
+
+
+#: How long [s] the workers get, after Ctrl-C or SIGTERM, to write their partial folders.
+_WORKER_GRACE = 10.0
+
+
+def _execute_parallel(
+    configs: list[Any], out: Path, opts: Any, jobs: int, quiet: bool
+) -> Iterator[tuple[Any, Any, float]]:
+    """:func:`execute` in ``jobs`` spawned worker processes that take experiments from a queue
+    (each worker imports the stack once and runs several experiments).
+
+    On Ctrl-C or SIGTERM no further experiment starts; the running ones are asked to stop
+    (they keep their partial folders, as a serial run does) and are killed if they have not
+    within ``_WORKER_GRACE`` seconds; then the interruption propagates.
+    """
+    import dataclasses
+    import multiprocessing
+    import queue
+
+    quiet_opts = dataclasses.replace(opts, progress=False)  # bars would interleave
+    context = multiprocessing.get_context("spawn")  # no fork after PyBullet and numba loaded
+    tasks: Any = context.Queue()
+    results: Any = context.Queue()
+    for item in enumerate(configs):
+        tasks.put(item)
+    n_workers = min(jobs, len(configs))
+    for _ in range(n_workers):
+        tasks.put(None)  # one stop sign per worker
+    workers = [
+        context.Process(target=_worker, args=(tasks, results, out, quiet_opts), daemon=True)
+        for _ in range(n_workers)
+    ]
+    for w in workers:
+        w.start()
+    done, running = 0, 0
+    try:
+        while done < len(configs):
+            try:
+                msg = results.get(timeout=0.2)
+            except queue.Empty:
+                dead = [w for w in workers if not w.is_alive() and w.exitcode not in (0, None)]
+                if dead:
+                    raise KinodynError(
+                        f"a worker process died (exit code {dead[0].exitcode})"
+                    ) from None
+                continue
+            if msg[0] == "started":
+                running += 1
+                if not quiet:
+                    print(f"running {configs[msg[1]].name} ...", file=sys.stderr, flush=True)
+                continue
+            _, i, kind, payload, seconds = msg
+            done, running = done + 1, running - 1
+            if not quiet:
+                waiting = len(configs) - done - running
+                print(
+                    f"[{done}/{len(configs)} done, {running} running, {waiting} waiting]",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            if kind == "error":
+                raise KinodynError(payload)
+            if kind == "stopped":
+                message, interrupted, folder = payload
+                payload = RunStoppedError(message, interrupted=interrupted, folder=folder)
+            yield configs[i], payload, seconds
+    finally:
+        if done == len(configs):  # all finished: the workers are exiting on their stop signs
+            for w in workers:
+                w.join(5.0)
+        for w in workers:  # interrupted (or an error): stop the others cleanly
+            if w.is_alive():
+                with contextlib.suppress(OSError):
+                    w.terminate()  # SIGTERM: the worker stops as on Ctrl-C
+        deadline = time.perf_counter() + _WORKER_GRACE
+        for w in workers:
+            w.join(max(0.0, deadline - time.perf_counter()))
+            if w.is_alive():
+                w.kill()
+                w.join()
+
+
+def _worker(tasks: Any, results: Any, out: Path, opts: Any) -> None:
+    """A worker process: run experiments from ``tasks`` until a stop sign or SIGTERM; outcomes
+    go back as data (errors may not pickle)."""
+    import signal
+
+    from .experiments import run_experiment
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the parent, which tells us
+    terminate_as_interrupt()
+    try:
+        while True:
+            item = tasks.get()
+            if item is None:
+                return
+            i, cfg = item
+            results.put(("started", i))
+            t0 = time.perf_counter()
+            try:
+                outcome: tuple[str, Any] = ("ok", run_experiment(cfg, out, opts))
+            except RunStoppedError as exc:
+                outcome = ("stopped", (str(exc), exc.interrupted, exc.folder))
+            except KinodynError as exc:
+                outcome = ("error", str(exc))
+            except KeyboardInterrupt:  # stopped before the run loop: nothing was written
+                outcome = ("error", f"{cfg.name} interrupted")
+            results.put(("done", i, *outcome, time.perf_counter() - t0))
+            if outcome[0] == "stopped" and outcome[1][1]:  # interrupted: take nothing new
+                return
+    except KeyboardInterrupt:  # SIGTERM while waiting for a task
+        return
+    finally:  # exiting: a late SIGTERM from the parent has nothing left to stop
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
+_TERMINATED = False  # set when SIGTERM arrived: exit 143 instead of 130
+
+
+def terminated() -> bool:
+    """Whether SIGTERM stopped this process (the command line then exits with 143, not 130)."""
+    return _TERMINATED
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``timeout``, CI cancellation, container stops), handled like Ctrl-C."""
+
+
+def terminate_as_interrupt() -> None:
+    """Make SIGTERM raise :class:`Terminated` in the main thread, so it stops a run as Ctrl-C
+    does: the partial folder is kept and the exit status says so."""
+    import signal
+
+    def handler(signum: int, frame: Any) -> None:
+        global _TERMINATED
+        _TERMINATED = True
+        raise Terminated()
+
+    with contextlib.suppress(ValueError):  # not the main thread: leave the default
+        signal.signal(signal.SIGTERM, handler)
+
+
+def _run_one(cfg: Any, out: str, opts: Any) -> tuple[str, Any, float]:
+    """One experiment as data (errors may not pickle): ("ok", metrics) / ("stopped", (message,
+    interrupted, folder)) / ("error", message), and its seconds."""
+    from .experiments import run_experiment
+
+    t0 = time.perf_counter()
+    try:
+        outcome: tuple[str, Any] = ("ok", run_experiment(cfg, Path(out), opts))
+    except RunStoppedError as exc:
+        outcome = ("stopped", (str(exc), exc.interrupted, exc.folder))
+    except KinodynError as exc:
+        outcome = ("error", str(exc))
+    return (*outcome, time.perf_counter() - t0)
+
+
+def execute_ray(
+    configs: list[Any], out: Path, opts: Any, *, cpus: int = 2, address: str | None = None,
+    quiet: bool = True,
+) -> Iterator[tuple[Any, Any, float]]:  # fmt: skip
+    """:func:`execute` on Ray: one task per experiment (1 CPU each), yielded as they finish.
+
+    Args:
+        cpus: CPUs of the local Ray started here when ``address`` is None.
+        address: an existing cluster (``"ray://host:10001"`` or ``"auto"``); its workers write
+            the run folders under ``out``, which must then be a path every node sees.
+
+    A Ray started here is shut down at the end; on Ctrl-C the pending tasks are cancelled.
+
+    Raises:
+        BackendError: Ray is not installed or does not start.
+    """
+    try:
+        import ray
+    except ImportError:
+        raise BackendError(
+            "the Ray backend needs Ray: pip install 'ray>=2.9' (or pip install -e '.[dev]')"
+        ) from None
+    import dataclasses
+    import os
+
+    started_here = not ray.is_initialized()
+    if started_here:
+        try:
+            kwargs: dict[str, Any] = dict(
+                include_dashboard=False, log_to_driver=not quiet, configure_logging=False
+            )
+            if address is None:
+                kwargs["num_cpus"] = cpus
+                # workers import kinodyn from the same environment and folder as this process
+                kwargs["runtime_env"] = {"env_vars": {"PYTHONPATH": os.pathsep.join(sys.path)}}
+            ray.init(address=address, **kwargs)
+        except Exception as exc:  # Ray raises many kinds; say it in one line
+            raise BackendError(f"Ray did not start: {str(exc)[:200]}") from None
+        import atexit
+        import signal
+
+        # Ray's exit handlers stop its processes, and a SIGTERM can reach this one then: at
+        # exit there is nothing left to interrupt (atexit runs this before Ray's handlers)
+        atexit.register(signal.signal, signal.SIGTERM, signal.SIG_IGN)
+    quiet_opts = dataclasses.replace(opts, progress=False)
+    task = ray.remote(num_cpus=1, max_retries=0)(_run_one)
+    refs = {task.remote(cfg, str(out), quiet_opts): cfg for cfg in configs}
+    pending = list(refs)
+    try:
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            try:
+                kind, payload, seconds = ray.get(ready[0])
+            except Exception as exc:  # the task's process died
+                raise KinodynError(f"a Ray task failed: {str(exc)[:200]}") from None
+            if kind == "error":
+                raise KinodynError(payload)
+            if kind == "stopped":
+                message, interrupted, folder = payload
+                payload = RunStoppedError(message, interrupted=interrupted, folder=folder)
+            yield refs[ready[0]], payload, seconds
+    finally:
+        for ref in pending:
+            with contextlib.suppress(Exception):
+                ray.cancel(ref)
+        if started_here:
+            ray.shutdown()

@@ -10,6 +10,7 @@ examples:
   kinodyn run impedance --set plant.joint_damping=0.0 --out runs/undamped
   kinodyn run all --robot ur5                    the study on a UR5 (runs-ur5/)
   kinodyn run --config my-experiment.toml        your own experiment file
+  kinodyn replay runs/impedance --open           watch a run in 3D in the browser
   kinodyn compare runs runs-plant.engine=mujoco  two sets of runs side by side
   kinodyn bench control                          speed, as ratios to a peer in the same run
 
@@ -86,6 +87,19 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--goals", metavar="FILE", help="goal positions from a CSV or JSON file")
     run.add_argument("--video", action="store_true", help="also write a video of each tracking run")
+    run.add_argument(
+        "--gui",
+        action="store_true",
+        help="watch tracking runs live in PyBullet's window, paced to real time (needs a "
+        "display; xvfb-run gives a virtual one)",
+    )
+    run.add_argument(
+        "--gui-speed",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="with --gui: simulated seconds per real second (default 1; 0.25 slow motion)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument(
         "--jobs",
@@ -97,6 +111,15 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-report", action="store_true", help="with 'all': skip the report")
     plot = sub.add_parser("plot", help="re-make the figures of a run folder")
     plot.add_argument("run_dir")
+    rp = sub.add_parser(
+        "replay",
+        help="make (and open) a run folder's replay.html: the arm moving in 3D in a browser",
+        description="Write RUN_DIR/replay.html (every tracking and ik run has one): the arm, "
+        "the goals, the desired and actual hand paths, play / pause, a time scrubber and the "
+        "speed. It works from file:// with no network.",
+    )
+    rp.add_argument("run_dir")
+    rp.add_argument("--open", action="store_true", help="open it in the default browser")
     rep = sub.add_parser("report", help="rebuild report.md / report.html from stored runs")
     rep.add_argument("runs_dir", nargs="?", default="runs")
     rep.add_argument(
@@ -175,6 +198,7 @@ def _dispatch(args: argparse.Namespace) -> int:
             "list": _list,
             "run": _run,
             "plot": _plot,
+            "replay": _replay,
             "report": _report,
             "compare": _compare,
             "sweep": _sweep,
@@ -311,7 +335,17 @@ def _run(args: argparse.Namespace) -> int:
         from .goals import load_goals
 
         load_goals(Path(args.goals))  # a bad goals file fails before anything runs
-    opts = RunOptions(progress=not args.quiet, video=args.video, goals_file=args.goals)
+    if args.gui and args.jobs > 1:
+        raise ConfigError("--gui shows one window: run with --jobs 1")
+    if not args.gui_speed > 0:
+        raise ConfigError(f"--gui-speed: expected a number > 0, received {args.gui_speed}")
+    opts = RunOptions(
+        progress=not args.quiet,
+        video=args.video,
+        goals_file=args.goals,
+        gui=args.gui,
+        gui_speed=args.gui_speed,
+    )
     from .experiments import check_experiment
     from .rundir import check_output_dir
 
@@ -373,6 +407,19 @@ def _plot(args: argparse.Namespace) -> int:
 
     for path in replot(args.run_dir):
         print(path)
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from .replay import write_replay
+
+    path = write_replay(Path(args.run_dir))
+    print(path)
+    if args.open:
+        import webbrowser
+
+        if not webbrowser.open(path.resolve().as_uri()):
+            print("kinodyn: no browser to open it here; open the file above", file=sys.stderr)
     return 0
 
 

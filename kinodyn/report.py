@@ -261,6 +261,7 @@ def _inline_md(text: str) -> str:
 
     t = html.escape(text)
     t = re.sub(r"\*\*(.+?)\*\*", r"<strong>\1</strong>", t)
+    t = re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", r"<a href='\2'>\1</a>", t)  # [text](link)
     return re.sub(r"`(.+?)`", r"<code>\1</code>", t)
 
 

@@ -122,6 +122,39 @@ def test_video_of_a_short_run(tmp_path):
     assert video.suffix in (".mp4", ".gif") and video.stat().st_size > 1000
 
 
+def test_video_frames_are_streamed_and_carry_the_overlays(tmp_path):
+    """Frames go to the encoder as they are drawn (none are held); each shows the arm in blue
+    apart from the floor, the goals, the paths and the clock."""
+    import numpy as np
+
+    pytest.importorskip("imageio_ffmpeg")
+    from kinodyn import RobotModel
+    from kinodyn.plan import Plan
+    from kinodyn.plants.pybullet import PyBulletPlant
+    from kinodyn.video import VideoRecorder
+
+    robot = RobotModel()
+    goals = robot.position(robot.q_ready) + np.array([[0.1, 0.1, 0.0], [0.0, -0.1, 0.1]])
+    plan = Plan.build(robot, robot.q_ready, np.tile(robot.q_ready, (2, 1)), goals,
+                      space="cartesian", time_step=1e-3, segment_duration=0.2, hold=0.0)  # fmt: skip
+    rec = VideoRecorder(25, 160, 120, 1e-3, plan, title="test")
+    with PyBulletPlant(floor=True) as plant:
+        plant.reset(robot.q_ready)
+        for i in range(len(plan)):
+            rec(i, plant)
+            assert rec.held_frames == 0  # streamed: no frame is held
+            plant.step(robot.gravity(plant.state().q))
+    assert rec.frames == 10
+    path = rec.save(tmp_path / "v")
+    assert path.suffix == ".mp4" and path.stat().st_size > 2000
+    frame = rec.last_frame.astype(int)
+    blue = (frame[..., 2] > frame[..., 0] + 60) & (frame[..., 2] > 120)
+    assert blue.mean() > 0.01  # the arm, in blue
+    green = (frame[..., 1] > 120) & (frame[..., 0] < 80) & (frame[..., 2] < 150)
+    assert green.any()  # a goal marker
+    assert (frame[:18] > 240).all(axis=2).mean() > 0.5  # the caption band with the clock
+
+
 def test_a_users_own_experiment_file(tmp_path, capsys):
     (tmp_path / "mine.csv").write_text("0.5,0.0,0.4\n0.4,0.2,0.5\n")
     cfg = tmp_path / "my-impedance.toml"

@@ -22,11 +22,14 @@ from ..registry import Registry
 
 @dataclass
 class RunOptions:
-    """How to run: progress bar, video, and an optional goals file overriding the config's."""
+    """How to run: progress bar, video, the live window (``gui``, paced at ``gui_speed`` times
+    real time), and an optional goals file overriding the config's."""
 
     progress: bool = True
     video: bool = False
     goals_file: str | None = None
+    gui: bool = False
+    gui_speed: float = 1.0
 
 
 def _nothing(*args: Any) -> None:

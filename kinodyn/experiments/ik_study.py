@@ -58,6 +58,9 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
         write_tables(rows, folder.path)
         folder.write_json("metrics.json", {**metrics, "meta": base_meta(cfg, robot)})
         plot(folder.path)
+        from ..replay import write_replay
+
+        write_replay(folder.path)
         folder.commit()
     return metrics
 

@@ -73,6 +73,11 @@ def check(cfg: ExperimentConfig, opts: RunOptions) -> None:
     """Robot, goals, reachability, memory and the controller's gains against the robot."""
     robot = cfg.build_robot()
     check_plant_applies(cfg, robot)
+    if opts.gui and cfg.plant.engine != "pybullet":
+        raise ConfigError(
+            f"{cfg.name}: the live view is PyBullet's window; use plant.engine = 'pybullet' "
+            "with --gui (or watch any run afterwards: kinodyn replay RUN_DIR)"
+        )
     if (opts.video or cfg.video.enabled) and cfg.plant.engine != "pybullet":
         raise ConfigError(
             f"{cfg.name}: videos are rendered by PyBullet; the MuJoCo plant carries no geometry "
@@ -106,12 +111,22 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
     }
     recorder = None
     video = opts.video or cfg.video.enabled
-    with make_plant(cfg, robot, floor=video) as plant:
+    gui = {"mode": "gui"} if opts.gui else {}
+    with make_plant(cfg, robot, floor=video or opts.gui, **gui) as plant:
+        on_tick: Any = None
         if video:
             from ..video import VideoRecorder
 
             v = cfg.video
-            recorder = VideoRecorder(v.fps, v.width, v.height, cfg.plant.time_step)
+            recorder = VideoRecorder(
+                v.fps, v.width, v.height, cfg.plant.time_step, plan, title=cfg.name
+            )
+            on_tick = recorder
+        if opts.gui:
+            from ..live import LiveView
+
+            view = LiveView(plant, plan, opts.gui_speed)
+            on_tick = view if recorder is None else _both(recorder, view)
         failure: RunInterrupted | None = None
         try:
             trace = run_closed_loop(
@@ -121,7 +136,7 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
                 meta=meta,
                 progress=opts.progress,
                 label=cfg.name,
-                on_tick=recorder,
+                on_tick=on_tick,
             )
         except RunInterrupted as exc:
             trace, failure = exc.trace, exc
@@ -135,14 +150,27 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
             trace.save(folder.path / "trace.npz")
             folder.write_json("metrics.json", metrics)
             plot(folder.path, folder.path / "figures", trace)
+            from ..replay import write_replay
+
+            write_replay(folder.path, trace=trace)
             if recorder is not None and recorder.frames:
                 recorder.save(folder.path / "video")
             folder.commit()
+    if recorder is not None:
+        recorder.discard()  # a video no folder took (the run stopped before the folder)
     if failure is not None:
         raise stopped(cfg.name, failure, len(trace), out)
     if not trace.complete:  # ended on a non-finite torque or state
         raise stopped(cfg.name, trace.meta.get("stop_reason", "incomplete"), len(trace), out)
     return metrics
+
+
+def _both(a: Any, b: Any) -> Any:
+    def tick(i: int, plant: Any) -> None:
+        a(i, plant)
+        b(i, plant)
+
+    return tick
 
 
 def plot(run_dir: Path, figures_dir: Path | None = None, trace: Trace | None = None) -> list[Path]:
@@ -299,6 +327,11 @@ def report(r: Any, runs: list[Any]) -> None:
             r.p(
                 f"**Would the real robot accept it?** {describe(ready).capitalize()} "
                 f"(interface limits: {ready.get('source', '')})."
+            )
+        if (x.folder / "replay.html").is_file():
+            r.p(
+                f"[Watch the run in 3D]({x.name}/replay.html) (`{x.name}/replay.html`: the arm, "
+                "the goals and both hand paths, with play / pause and a time scrubber)."
             )
         for fname, caption in TRACKING_FIGURES:
             r.fig(x.folder / "figures" / fname, f"{x.name}: {caption}")

@@ -15,6 +15,7 @@ nav:
       - Impedance control: experiments/impedance.md
       - Compliance (push): experiments/impedance-push.md
       - Full-pose control: experiments/pose-control.md
+  - Watching runs (replay, live, video): watching.md
   - Engines (PyBullet, MuJoCo): engines.md
   - Parameter sweeps: sweeps.md
   - Your own components: own-components.md

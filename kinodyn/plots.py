@@ -575,7 +575,7 @@ def _sweep_distributions(rows, grid, metric, experiments, out) -> Path:  # type:
         groups[label] = np.append(groups[label], _values([r], metric))
     labels = list(groups)
     data = [v[np.isfinite(v)] for v in groups.values()]
-    fig, ax = plt.subplots(figsize=(max(6.0, 1.2 * len(labels) + 2), 5))
+    fig, ax = plt.subplots(figsize=(max(7.5, 1.2 * len(labels) + 2), 5))
     ax.boxplot([d if len(d) else [np.nan] for d in data], whis=(5, 95), showfliers=True)
     rng = np.random.default_rng(0)
     for i, d in enumerate(data, 1):
@@ -585,12 +585,15 @@ def _sweep_distributions(rows, grid, metric, experiments, out) -> Path:  # type:
     ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=8)
     ax.set_ylabel(metric)
     counts = ", ".join(f"{len(d)}/{len(groups[k])}" for k, d in zip(labels, data))
+    every = np.concatenate([d for d in data if len(d)]) if any(len(d) for d in data) else None
+    if every is not None and every.min() > 0 and every.max() / every.min() > 30:
+        ax.set_yscale("log")  # errors spread over decades
     ax.set_title(
-        f"{metric}: distribution per group (box 25–75 %, whiskers 5–95 %); complete points {counts}",
+        f"{metric} per group\nbox 25–75 %, whiskers 5–95 %, dots: every complete point ({counts})",
         fontsize=9,
     )
     ax.grid(True, axis="y", alpha=0.3)
     safe = re.sub(r"[^A-Za-z0-9_]+", "_", f"distribution_{metric}")
     return _save(
-        fig, out / f"{safe}.png", layout={"left": 0.1, "right": 0.98, "bottom": 0.18, "top": 0.9}
+        fig, out / f"{safe}.png", layout={"left": 0.12, "right": 0.98, "bottom": 0.18, "top": 0.88}
     )

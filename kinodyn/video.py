@@ -7,8 +7,8 @@ the grey floor, with 2-D overlays drawn from the camera's own projection: the go
 installed by the dev extra), streamed, so memory does not grow with the run's length; without
 an encoder, an animated GIF through Pillow from JPEG-compressed frames held in memory.
 
-Rendering uses PyBullet's TinyRenderer on the CPU: ~70 ms a frame at 480 × 360 on this 2-core
-machine, so a 31 s run at 25 fps (775 frames) adds about a minute.
+Rendering uses PyBullet's TinyRenderer on the CPU: ~57 ms a frame at 480 × 360 on this 2-core
+machine, so a 31 s run at 25 fps (775 frames) adds about 45 s (docs/watching.md).
 """
 
 from __future__ import annotations
@@ -161,6 +161,9 @@ class VideoRecorder:
             self._writer.close()
             self._writer = None
             path = stem.with_suffix(".mp4")
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(self._tmp, 0o666 & ~umask)  # type: ignore[arg-type]  # mkstemp made it 0600
             os.replace(self._tmp, path)  # type: ignore[arg-type]
             self._tmp = None
             return path

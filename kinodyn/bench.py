@@ -423,14 +423,15 @@ def bench_sweep(quick: bool = False) -> dict[str, Any]:
     from .sweep import SweepSpec, run_sweep, sweep_points
 
     n = 2 if quick else 8
-    seconds = 0.2 if quick else 2.0
+    seconds = 0.1 if quick else 2.0
     sets = (f"trajectory.segment_duration={seconds}", "trajectory.hold=0.0")
     grid = {"controller.stiffness": [300.0 + 100.0 * i for i in range(n)]}
     opts = RunOptions(progress=False)
     with tempfile.TemporaryDirectory(prefix="kinodyn-bench-sweep-") as tmp:
         root = Path(tmp)
-        warm = load_config(find_experiment("impedance"), [*sets, 'name="warm-up"'])
-        run_experiment(warm, root / "warm", opts)  # imports, kernels, first plant
+        if not quick:  # imports, kernels, first plant out of the timed runs
+            warm = load_config(find_experiment("impedance"), [*sets, 'name="warm-up"'])
+            run_experiment(warm, root / "warm", opts)
         spec = SweepSpec(("impedance",), grid=grid, overrides=sets, jobs=1)
         configs = [p.config for p in sweep_points(spec, root / "names")]
         t0 = time.perf_counter()

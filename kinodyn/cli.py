@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
 import time
 from pathlib import Path
@@ -337,6 +338,12 @@ def _run(args: argparse.Namespace) -> int:
         load_goals(Path(args.goals))  # a bad goals file fails before anything runs
     if args.gui and args.jobs > 1:
         raise ConfigError("--gui shows one window: run with --jobs 1")
+    if args.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+        raise ConfigError(
+            "--gui needs a display and DISPLAY is not set: run on a desktop or under a virtual "
+            "display (xvfb-run kinodyn run ... --gui); kinodyn replay RUN_DIR shows any run "
+            "afterwards in a browser"
+        )
     if not args.gui_speed > 0:
         raise ConfigError(f"--gui-speed: expected a number > 0, received {args.gui_speed}")
     opts = RunOptions(

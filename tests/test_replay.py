@@ -151,7 +151,7 @@ def test_gui_runs_under_a_virtual_display_and_says_so_without_one(tmp_path):
     import sys
 
     xvfb = shutil.which("xvfb-run")
-    short = ["--set", "trajectory.segment_duration=0.1", "--set", "trajectory.hold=0.0"]
+    short = ["--set", "trajectory.segment_duration=0.05", "--set", "trajectory.hold=0.0"]
     cmd = [sys.executable, "-m", "kinodyn.cli", "run", "impedance", "--gui", "--gui-speed", "10",
            "--out", str(tmp_path), "--quiet", *short]  # fmt: skip
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
@@ -165,4 +165,4 @@ def test_gui_runs_under_a_virtual_display_and_says_so_without_one(tmp_path):
     live = subprocess.run([xvfb, "-a", *cmd], env=env, capture_output=True, text=True, timeout=300)
     assert live.returncode == 0, live.stderr[-2000:]
     metrics = json.loads((tmp_path / "impedance" / "metrics.json").read_text())
-    assert metrics["complete"] and metrics["ticks"] == 600
+    assert metrics["complete"] and metrics["ticks"] == 300

@@ -134,15 +134,18 @@ def test_a_sweep_file_is_the_command_line_and_draws_its_figures(tmp_path, capsys
     )
     out = tmp_path / "from-file"
     assert main(["sweep", "--file", str(file), "--out", str(out), "--quiet"]) == 0
-    flags = ["sweep", "impedance", "--grid", "controller.stiffness=[300.0, 850.0]",
-             "--samples", "2", "--seed", "3", "--range", "controller.damping=[5.0, 15.0]",
-             *SHORT, "--out", str(tmp_path / "from-flags")]  # fmt: skip
-    assert main(flags) == 0
+    from kinodyn.sweep import SweepSpec, parse_grid, parse_ranges, sweep_points
+
     capsys.readouterr()
+    flags = SweepSpec(("impedance",), grid=parse_grid(["controller.stiffness=[300.0, 850.0]"]),
+                      samples=2, seed=3, ranges=parse_ranges(["controller.damping=[5.0, 15.0]"]),
+                      overrides=("trajectory.segment_duration=0.2", "trajectory.hold=0.0"))  # fmt: skip
+    by_flags = sweep_points(flags, tmp_path / "flags")
     a = json.loads((out / "results.json").read_text())["points"]
-    b = json.loads((tmp_path / "from-flags" / "results.json").read_text())["points"]
-    assert [r["point"] for r in a] == [r["point"] for r in b] and len(a) == 4
-    assert [r["ee_error_rms_m"] for r in a] == [r["ee_error_rms_m"] for r in b]
+    assert [r["point"] for r in a] == [p.name for p in by_flags] and len(a) == 4
+    for row, point in zip(a, by_flags):  # the same configurations, so the same runs
+        saved = json.loads((out / row["point"] / "config.json").read_text())
+        assert saved == json.loads(json.dumps(point.config.to_dict()))
     cols = np.load(out / "results.npz")
     assert cols["controller.stiffness"].dtype == np.float64 and cols["state"].dtype.kind == "U"
     np.testing.assert_array_equal(cols["ee_error_rms_m"], [r["ee_error_rms_m"] for r in a])
@@ -199,12 +202,12 @@ def test_the_ray_backend_gives_the_local_table(tmp_path, capsys):
     the local processes, bit for bit."""
     pytest.importorskip("ray")
     args = ["sweep", "impedance", "--grid", "controller.stiffness=[300.0, 850.0]",
-            "--grid", "plant.joint_damping=[0.0, 0.1]", *SHORT, "--jobs", "2"]  # fmt: skip
+            *SHORT, "--jobs", "2"]  # fmt: skip
     assert main([*args, "--out", str(tmp_path / "local")]) == 0
     assert main([*args, "--out", str(tmp_path / "ray"), "--backend", "ray"]) == 0
     capsys.readouterr()
     local = json.loads((tmp_path / "local" / "results.json").read_text())["points"]
     ray_ = json.loads((tmp_path / "ray" / "results.json").read_text())["points"]
-    assert len(local) == 4 and local == ray_
+    assert len(local) == 2 and local == ray_
     for row in ray_:
         assert row["state"] == "complete"

@@ -4,6 +4,7 @@ docs_dir: docs
 strict: true
 theme:
   name: readthedocs
+  highlightjs: false  # no CDN script: the pages work offline
 nav:
   - Getting started: index.md
   - The reference study: reference-study.md
@@ -20,6 +21,25 @@ nav:
   - Parameter sweeps: sweeps.md
   - Your own components: own-components.md
   - Library API: api.md
+  - API reference: reference.md
   - Benchmarks: benchmarks.md
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          options:
+            docstring_style: google
+            show_source: false
+            show_root_heading: true
+            heading_level: 3
+            members_order: source
+            filters: ["!^_"]
+markdown_extensions:
+  - pymdownx.arithmatex:
+      generic: true
+extra_javascript:
+  - javascripts/mathjax.js
+  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
 exclude_docs: |
   make_figures.py

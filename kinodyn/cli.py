@@ -87,7 +87,12 @@ def _parser() -> argparse.ArgumentParser:
         help="override a config value, e.g. --set plant.joint_damping=0.2",
     )
     run.add_argument("--goals", metavar="FILE", help="goal positions from a CSV or JSON file")
-    run.add_argument("--video", action="store_true", help="also write a video of each tracking run")
+    run.add_argument(
+        "--video",
+        action="store_true",
+        help="also write video.mp4 of each tracking run (goals, paths, clock; ~57 ms a frame "
+        "here: a 31 s run at 25 fps takes ~45 s more)",
+    )
     run.add_argument(
         "--gui",
         action="store_true",

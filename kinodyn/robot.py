@@ -325,7 +325,7 @@ class RobotModel:
         return self._position_jacobian(q, self.frame_id(frame))
 
     def ee_position_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(p_WE [m], J_WE_W[:3] [m/rad]) of the end-effector frame, shapes (3,) and (3, nq).
+        """(p_WE [m], the first three rows of J_WE_W [m/rad]) of the end-effector frame, shapes (3,) and (3, nq).
 
         The closed loop's per-tick call: ``q`` is trusted (float64, shape (nq,)), not checked.
         """

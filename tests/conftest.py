@@ -37,3 +37,64 @@ def impedance_study(tmp_path_factory):
     out = tmp_path_factory.mktemp("impedance-study")
     assert main(["run", "impedance", "--out", str(out), "--quiet"]) == 0
     return json.loads((out / "impedance" / "metrics.json").read_text()), out / "impedance"
+
+
+# ---------------------------------------------------------------------- a real browser
+def _chromium():
+    import shutil
+
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+@pytest.fixture(scope="session")
+def browser():
+    """Headless Chromium (the distribution's, driven by Playwright) with software WebGL; the
+    tests that need it are skipped, saying why, where there is none."""
+    sync = pytest.importorskip("playwright.sync_api")
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("no Chromium here (apt-get install chromium)")
+    with sync.sync_playwright() as p:
+        b = p.chromium.launch(
+            executable_path=exe,
+            args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox"],
+        )
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="session")
+def artifacts():
+    """Where tests leave pictures for people to look at: $KINODYN_TEST_ARTIFACTS, else
+    test-artifacts/ in the checkout."""
+    import os
+    from pathlib import Path
+
+    root = Path(
+        os.environ.get("KINODYN_TEST_ARTIFACTS") or Path(__file__).parents[1] / "test-artifacts"
+    )
+    root.mkdir(parents=True, exist_ok=True)
+    return root
+
+
+@pytest.fixture(scope="session")
+def not_blank():
+    """``not_blank(png) -> (bool, pixel spread)``: see :func:`screenshot_is_not_blank`."""
+    return screenshot_is_not_blank
+
+
+def screenshot_is_not_blank(png: bytes) -> tuple[bool, float]:
+    """Whether a screenshot shows something: its pixels vary (std over the image) and hold
+    more than a handful of colours."""
+    from io import BytesIO
+
+    from PIL import Image
+
+    img = np.asarray(Image.open(BytesIO(png)).convert("RGB"), dtype=float)
+    spread = float(img.std())
+    colours = len(np.unique(img.reshape(-1, 3)[::7], axis=0))
+    return spread > 10.0 and colours > 50, spread

@@ -171,3 +171,49 @@ def test_documentation_builds_strictly(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "WARNING" not in out.stderr, out.stderr
     assert (tmp_path / "site" / "experiments" / "ik" / "index.html").is_file()
+    site = tmp_path / "site"
+    pose = (site / "experiments" / "pose-control" / "index.html").read_text()
+    assert pose.count('class="arithmatex"') >= 4  # the formulas, typeset by MathJax
+    reference = (site / "reference" / "index.html").read_text()
+    for name in ("kinodyn.robot.RobotModel", "kinodyn.controllers.osc.OperationalSpaceController"):
+        assert f'id="{name}"' in reference  # generated from the docstrings
+    assert "Parameters:" in reference and "Raises:" in reference
+
+
+def test_documentation_pages_in_a_browser(tmp_path, browser, artifacts, not_blank):
+    """Two built pages in headless Chromium, kept as screenshots: not blank, no page errors."""
+    pytest.importorskip("mkdocs")
+    site = tmp_path / "site"
+    out = subprocess.run([sys.executable, "-m", "mkdocs", "build", "-q", "-d", str(site)],
+                         cwd=ROOT, capture_output=True, text=True)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    import functools
+    import http.server
+    import threading
+
+    handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(site))
+    handler.log_message = lambda *a: None  # type: ignore[attr-defined]
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)  # as `mkdocs serve`
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    base = f"http://127.0.0.1:{server.server_address[1]}/"
+    for name, page_path in (("docs-index", "index.html"),
+                            ("docs-pose-control", "experiments/pose-control/index.html"),
+                            ("docs-reference", "reference/index.html")):  # fmt: skip
+        page = browser.new_page(viewport={"width": 1100, "height": 900})
+        errors = []
+        page.on("pageerror", lambda e, errors=errors: errors.append(str(e)))
+        page.route(  # offline, as on a train: only the local server answers
+            "**/*",
+            lambda route: (
+                route.continue_() if route.request.url.startswith(base) else route.abort()
+            ),
+        )
+        page.goto(base + page_path)
+        page.wait_for_timeout(300)
+        png = page.screenshot()
+        (artifacts / f"{name}.png").write_bytes(png)
+        ok, spread = not_blank(png)
+        assert ok, f"{page_path} looks blank (pixel spread {spread:.1f})"
+        assert errors == [], errors
+        page.close()
+    server.shutdown()

@@ -23,27 +23,16 @@ def runs(tmp_path_factory):
     return out
 
 
-def _chromium():
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        path = shutil.which(name)
-        if path:
-            return path
-    return None
-
-
-@pytest.fixture(scope="module")
-def browser():
-    sync = pytest.importorskip("playwright.sync_api")
-    exe = _chromium()
-    if exe is None:
-        pytest.skip("no Chromium here (apt-get install chromium)")
-    with sync.sync_playwright() as p:
-        b = p.chromium.launch(
-            executable_path=exe,
-            args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox"],
-        )
-        yield b
-        b.close()
+def _open_page(browser, url):
+    """A page with its console errors and requests recorded."""
+    page = browser.new_page(viewport={"width": 1000, "height": 800})
+    log = {"errors": [], "requests": []}
+    page.on("console", lambda m: log["errors"].append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: log["errors"].append(str(e)))
+    page.on("request", lambda r: log["requests"].append(r.url))
+    page.goto(url)
+    page.wait_for_timeout(300)
+    return page, log
 
 
 def _open(browser, url):
@@ -76,6 +65,23 @@ def test_every_run_has_a_replay_and_the_report_links_it(runs):
     assert "href='pose-osc/replay.html'" in (runs / "report.html").read_text()
 
 
+def test_the_report_in_a_browser(runs, browser, artifacts, not_blank):
+    """report.html, opened in headless Chromium: not blank, no errors, its table of contents
+    links to anchors that exist; a screenshot is kept as a test artefact."""
+    assert main(["report", str(runs)]) == 0
+    page, log = _open_page(browser, (runs / "report.html").resolve().as_uri())
+    png = page.screenshot(full_page=False)
+    (artifacts / "report.png").write_bytes(png)
+    ok, spread = not_blank(png)
+    assert ok, f"report.html looks blank (pixel spread {spread:.1f})"
+    assert log["errors"] == []
+    hrefs = page.eval_on_selector_all(
+        "nav a[href^='#'], a[href^='#']", "els => els.map(e => e.getAttribute('href'))"
+    )
+    assert hrefs and all(page.query_selector(f"[id='{h[1:]}']") for h in hrefs)
+    page.close()
+
+
 def test_the_replay_command_remakes_it_and_refuses_what_is_not_a_run(runs, tmp_path, capsys):
     target = runs / "pose-osc" / "replay.html"
     target.unlink()
@@ -86,7 +92,7 @@ def test_the_replay_command_remakes_it_and_refuses_what_is_not_a_run(runs, tmp_p
     assert "not a run folder" in capsys.readouterr().err
 
 
-def test_the_page_loads_offline_and_draws_the_arm_where_the_model_puts_it(runs, browser):
+def test_the_page_loads_offline_and_draws_the_arm_where_the_model_puts_it(runs, browser, artifacts):
     from kinodyn import RobotModel
     from kinodyn.trace import load_trace
 
@@ -99,6 +105,7 @@ def test_the_page_loads_offline_and_draws_the_arm_where_the_model_puts_it(runs, 
     trace = load_trace(runs / "pose-osc")
     robot = RobotModel()
     start = _pixels(page)
+    (artifacts / "replay-start.png").write_bytes(page.screenshot())
     n = page.evaluate("replay.frames")
     for frame in (0, n // 2, n - 1):  # the scrubber moves the arm to the trace's configuration
         page.evaluate(f"(() => {{ const s = document.getElementById('scrub'); s.value = '{frame}';"
@@ -110,6 +117,7 @@ def test_the_page_loads_offline_and_draws_the_arm_where_the_model_puts_it(runs, 
         np.testing.assert_allclose(drawn, robot.position(trace.q[tick], "panda_hand"), atol=1e-5)
     page.wait_for_timeout(200)
     end = _pixels(page)
+    (artifacts / "replay-end.png").write_bytes(page.screenshot())
     assert np.abs(end - start).sum(axis=2).astype(bool).mean() > 0.002  # the arm moved on screen
     # the arm is drawn: hiding it changes the pixels around the base of the arm
     page.evaluate(
@@ -152,7 +160,7 @@ def test_gui_runs_under_a_virtual_display_and_says_so_without_one(tmp_path):
 
     xvfb = shutil.which("xvfb-run")
     short = ["--set", "trajectory.segment_duration=0.05", "--set", "trajectory.hold=0.0"]
-    cmd = [sys.executable, "-m", "kinodyn.cli", "run", "impedance", "--gui", "--gui-speed", "10",
+    cmd = [sys.executable, "-m", "kinodyn.cli", "run", "impedance", "--gui", "--gui-speed", "50",
            "--out", str(tmp_path), "--quiet", *short]  # fmt: skip
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
     no_display = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)

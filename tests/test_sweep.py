@@ -201,10 +201,9 @@ def test_the_ray_backend_gives_the_local_table(tmp_path, capsys):
     """A small grid on a local Ray started here with 2 CPUs: the same points and numbers as
     the local processes, bit for bit."""
     pytest.importorskip("ray")
-    args = ["sweep", "impedance", "--grid", "controller.stiffness=[300.0, 850.0]",
-            *SHORT, "--jobs", "2"]  # fmt: skip
-    assert main([*args, "--out", str(tmp_path / "local")]) == 0
-    assert main([*args, "--out", str(tmp_path / "ray"), "--backend", "ray"]) == 0
+    args = ["sweep", "impedance", "--grid", "controller.stiffness=[300.0, 850.0]", *SHORT]
+    assert main([*args, "--out", str(tmp_path / "local")]) == 0  # in this process
+    assert main([*args, "--out", str(tmp_path / "ray"), "--backend", "ray", "--jobs", "2"]) == 0
     capsys.readouterr()
     local = json.loads((tmp_path / "local" / "results.json").read_text())["points"]
     ray_ = json.loads((tmp_path / "ray" / "results.json").read_text())["points"]

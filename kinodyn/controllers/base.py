@@ -77,7 +77,7 @@ class ArmState(NamedTuple):
 
     @property
     def V_WE_W(self) -> np.ndarray:
-        """The hand's spatial velocity [v_WE; w_WE] [m/s; rad/s], world axes, (6,)."""
+        """The hand's spatial velocity (v_WE, w_WE) [m/s and rad/s], world axes, (6,)."""
         return np.concatenate([self.v_WE, self.w_WE])  # type: ignore[list-item]
 
 

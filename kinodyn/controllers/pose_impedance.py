@@ -153,7 +153,7 @@ class PoseImpedanceController:
         return cls(robot, **gains_kwargs(gains))
 
     def pose_error(self, state: ArmState, reference: Reference) -> np.ndarray:
-        """e = [p − p_d; e_o] [m; rad], world axes, (6,)."""
+        """e = (p − p_d, e_o) [m and rad], world axes, (6,)."""
         if reference.R is None:
             raise ConfigError(
                 f"{self.name}: the reference has no orientation R_d; build the plan with "

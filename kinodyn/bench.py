@@ -415,7 +415,8 @@ def _bench_mujoco(
 def bench_sweep(quick: bool = False) -> dict[str, Any]:
     """A small impedance sweep: points per minute with 1 and 2 local workers, and the sweep
     machinery's overhead per point against plain in-process runs of the same configurations
-    (the sweep's table, figures and page included)."""
+    with the same outputs (data only, as sweep points keep by default; the sweep's table,
+    figures and page included in its time)."""
     import tempfile
 
     from .config import find_experiment, load_config
@@ -426,7 +427,7 @@ def bench_sweep(quick: bool = False) -> dict[str, Any]:
     seconds = 0.1 if quick else 2.0
     sets = (f"trajectory.segment_duration={seconds}", "trajectory.hold=0.0")
     grid = {"controller.stiffness": [300.0 + 100.0 * i for i in range(n)]}
-    opts = RunOptions(progress=False)
+    opts = RunOptions(progress=False, figures=False)  # as the sweep's points (data only)
     with tempfile.TemporaryDirectory(prefix="kinodyn-bench-sweep-") as tmp:
         root = Path(tmp)
         if not quick:  # imports, kernels, first plant out of the timed runs
@@ -441,6 +442,9 @@ def bench_sweep(quick: bool = False) -> dict[str, Any]:
         t0 = time.perf_counter()
         run_sweep(spec, root / "sweep1", quiet=True)
         t_one = time.perf_counter() - t0
+        t0 = time.perf_counter()  # the same sweep again: every point resumed, so what is left
+        run_sweep(spec, root / "sweep1", quiet=True)  # is the fixed cost (configs, table, page)
+        t_fixed = time.perf_counter() - t0
         t0 = time.perf_counter()
         run_sweep(dataclasses.replace(spec, jobs=2), root / "sweep2", quiet=True)
         t_two = time.perf_counter() - t0
@@ -448,10 +452,14 @@ def bench_sweep(quick: bool = False) -> dict[str, Any]:
         "points": n,
         "simulated_s_per_point": seconds,
         "plain_runs_s": t_plain,
+        "sweep_fixed_s": t_fixed,
         "points_per_min_1_worker": 60.0 * n / t_one,
         "points_per_min_2_workers": 60.0 * n / t_two,
         "ratios": {
-            "sweep_overhead_per_point": t_one / t_plain - 1.0,
+            # everything the sweep adds, per point, for this small sweep
+            "sweep_overhead_all_in": t_one / t_plain - 1.0,
+            # what it adds per point beyond its fixed cost (which a larger sweep spreads out)
+            "sweep_overhead_per_point": (t_one - t_fixed) / t_plain - 1.0,
             "two_workers_vs_one": t_one / t_two,
         },
     }

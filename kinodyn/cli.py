@@ -135,6 +135,11 @@ def _parser() -> argparse.ArgumentParser:
         metavar="OTHER_RUNS",
         help="add a section comparing with another folder of runs (repeatable)",
     )
+    rep.add_argument(
+        "--embed",
+        action="store_true",
+        help="put the figures inside report.html (one file to send) instead of linking them",
+    )
     sw = sub.add_parser(
         "sweep",
         help="experiments over a grid of values and/or random samples (a run folder per point)",
@@ -170,6 +175,13 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--backend", choices=["local", "ray"], default=None)
     sw.add_argument("--address", default=None, help="an existing Ray cluster ('auto', ray://...)")
     sw.add_argument("--robot", default=None, help="a robot preset name or file")
+    sw.add_argument(
+        "--point-figures",
+        action="store_true",
+        default=None,
+        help="draw every point's figures and replay (a couple of seconds a point); by default "
+        "points keep their data and kinodyn plot/replay draws any of them later",
+    )
     sw.add_argument("--quiet", action="store_true")
     cmp_ = sub.add_parser(
         "compare", help="two folders of runs side by side: every metric and a verdict per run"
@@ -439,7 +451,7 @@ def _report(args: argparse.Namespace) -> int:
     from .report import write_report
 
     others = [(o, f"Compared with {o}") for o in args.compare]
-    md, html = write_report(Path(args.runs_dir), others)
+    md, html = write_report(Path(args.runs_dir), others, embed=args.embed)
     print(md)
     print(html)
     return 0
@@ -455,6 +467,7 @@ def _sweep(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         backend=args.backend,
         address=args.address,
+        point_figures=args.point_figures,
     )
     if args.grid:
         cli["grid"] = parse_grid(args.grid)

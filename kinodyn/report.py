@@ -11,6 +11,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -251,9 +252,10 @@ def render_markdown(r: ReportBuilder, out: Path | None = None) -> str:
     return _md(r, out if out is not None else r.runs / "report.md")
 
 
-def render_html(r: ReportBuilder) -> str:
-    """The blocks as one self-contained HTML page (figures embedded, a table of contents)."""
-    return _html(r)
+def render_html(r: ReportBuilder, *, embed: bool = False) -> str:
+    """The blocks as an HTML page with a table of contents; figures linked from the files next
+    to it (relative to ``r.runs``), or embedded in the page with ``embed``."""
+    return _html(r, embed)
 
 
 def _inline_md(text: str) -> str:
@@ -286,7 +288,7 @@ def _toc(r: ReportBuilder) -> list[tuple[int, str, str]]:
     return out
 
 
-def _html(r: ReportBuilder) -> str:
+def _html(r: ReportBuilder, embed: bool = True) -> str:
     toc = _toc(r)
     ids = iter(toc)
     parts = [
@@ -328,19 +330,29 @@ def _html(r: ReportBuilder) -> str:
             parts.append("</table>")
         elif kind == "fig":
             path, caption = data
-            b64 = base64.b64encode(path.read_bytes()).decode()
-            parts.append(
-                f"<figure><img alt='{html.escape(caption)}' src='data:image/png;base64,{b64}'>"
-                f"<figcaption>{html.escape(caption)}</figcaption></figure>"
-            )
+            alt = html.escape(caption)
+            if embed:
+                b64 = base64.b64encode(path.read_bytes()).decode()
+                img = f"<img alt='{alt}' src='data:image/png;base64,{b64}'>"
+            else:  # a link to the file next to the page, loaded when scrolled to
+                rel = html.escape(Path(os.path.relpath(path, r.runs)).as_posix())
+                img = f"<a href='{rel}'><img alt='{alt}' src='{rel}' loading='lazy'></a>"
+            parts.append(f"<figure>{img}<figcaption>{alt}</figcaption></figure>")
     parts.append("</body></html>")
     return "\n".join(parts)
 
 
 def write_report(
-    runs_dir: str | Path, compare_with: list[tuple[str | Path, str]] | None = None
+    runs_dir: str | Path,
+    compare_with: list[tuple[str | Path, str]] | None = None,
+    *,
+    embed: bool = False,
 ) -> tuple[Path, Path]:
-    """Write ``report.md``, ``report.html`` (figures embedded) and ``report.json`` in ``runs_dir``.
+    """Write ``report.md``, ``report.html`` and ``report.json`` in ``runs_dir``.
+
+    ``report.html`` links its figures from the run folders next to it (a light page that opens
+    at once; keep it with the folders), or, with ``embed``, carries them inside (one file to
+    send, tens of MB for the whole study).
 
     Args:
         runs_dir: the folder of run folders.
@@ -372,6 +384,6 @@ def write_report(
         ) from None
     md, page = runs / "report.md", runs / "report.html"
     md.write_text(_md(r, md))
-    page.write_text(_html(r))
+    page.write_text(_html(r, embed))
     (runs / "report.json").write_text(dumps_json(r.numbers) + "\n")
     return md, page

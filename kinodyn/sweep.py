@@ -148,6 +148,9 @@ class SweepSpec:
         backend: ``"local"`` (processes on this machine) or ``"ray"``.
         jobs: local worker processes, or the CPUs of a Ray started here.
         address: an existing Ray cluster (``"auto"``, ``"ray://host:10001"``); None starts one.
+        point_figures: draw every point's figures and replay page (a couple of seconds each);
+            by default points keep their data only, and ``kinodyn plot DIR/POINT`` or
+            ``kinodyn replay DIR/POINT`` draws any of them later.
     """
 
     experiments: tuple[str, ...]
@@ -161,6 +164,7 @@ class SweepSpec:
     backend: Literal["local", "ray"] = "local"
     jobs: int = 1
     address: str | None = None
+    point_figures: bool = False
 
     def __post_init__(self) -> None:
         if not self.experiments:
@@ -205,7 +209,7 @@ class SweepSpec:
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{path}: not valid TOML: {exc}") from None
         known = {"experiment", "experiments", "grid", "random", "set", "metrics", "backend",
-                 "jobs", "address"}  # fmt: skip
+                 "jobs", "address", "point_figures"}  # fmt: skip
         unknown = sorted(set(data) - known)
         if unknown:
             raise ConfigError(f"{path}: unknown keys {unknown}; valid keys: {sorted(known)}")
@@ -242,6 +246,7 @@ class SweepSpec:
             backend=data.get("backend", "local"),
             jobs=data.get("jobs", 1),
             address=data.get("address"),
+            point_figures=data.get("point_figures", False),
         )
         kwargs.update({k: v for k, v in changes.items() if v is not None})
         return cls(**kwargs)
@@ -404,7 +409,7 @@ def run_sweep(
 
     out = check_output_dir(out)
     pts = sweep_points(spec, out, robot)
-    opts = RunOptions(progress=False)
+    opts = RunOptions(progress=False, figures=spec.point_figures)
     checked: set[str] = set()
     for p in pts:  # every experiment (and its first point's settings) before anything runs
         if p.config.kind not in checked or not spec.samples:

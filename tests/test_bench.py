@@ -67,4 +67,6 @@ def test_bench_sweep_reports_throughput_and_overhead():
     assert r["two_workers_vs_one"] == pytest.approx(
         out["points_per_min_2_workers"] / out["points_per_min_1_worker"], rel=1e-9
     )
-    assert r["sweep_overhead_per_point"] > -0.5  # a sweep cannot run its points in half the time
+    assert r["sweep_overhead_all_in"] > -0.5  # a sweep cannot run its points in half the time
+    assert r["sweep_overhead_all_in"] >= r["sweep_overhead_per_point"]  # minus a fixed cost >= 0
+    assert out["sweep_fixed_s"] > 0

@@ -6,6 +6,7 @@ Each experiment runs once per test session (module fixtures) with its shipped co
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -249,9 +250,13 @@ def test_report_numbers_are_the_runs_metrics(
     assert (
         f"{seed['position_limit_ticks_any']:,} of {seed['ticks']:,} ticks had a joint there" in text
     )
+    html = page.read_text()  # light: the figures linked from the run folders, and there
+    linked = re.findall(r"<img alt='[^']*' src='([^']+)' loading='lazy'>", html)
+    assert len(linked) >= 20 and "data:image" not in html
+    assert all((runs / src).is_file() for src in linked)
+    _, page = write_report(runs, embed=True)  # one file to send: figures inside
     html = page.read_text()
-    assert html.count("data:image/png;base64,") >= 20  # self-contained: figures embedded
-    assert "src='ik/" not in html
+    assert html.count("data:image/png;base64,") >= 20 and "src='ik/" not in html
 
 
 @pytest.mark.parametrize("mode", ["error", "ctrl-c"])

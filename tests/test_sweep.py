@@ -33,6 +33,9 @@ def test_a_grid_sweep_writes_points_a_table_and_resumes(tmp_path, capsys):
     assert main(args) == 0  # resume: nothing to run again
     assert "2 points (0 run, 2 resumed, 0 failed)" in capsys.readouterr().out
     assert main(["report", str(out)]) == 0  # the points are ordinary run folders
+    point = out / rows[0]["point"]  # data only by default; figures drawn on demand
+    assert not (point / "figures").exists() and not (point / "replay.html").exists()
+    assert main(["plot", str(point)]) == 0 and (point / "figures" / "errors.png").is_file()
 
 
 def test_a_failing_point_is_recorded_and_the_others_go_on(tmp_path, capsys, monkeypatch):
@@ -156,7 +159,8 @@ def test_a_sweep_file_is_the_command_line_and_draws_its_figures(tmp_path, capsys
     }
     page = (out / "sweep.md").read_text()
     assert "4 points: 4 complete" in page and "stiffness=300.0" in page
-    assert (out / "sweep.html").stat().st_size > 20_000  # figures embedded
+    page = (out / "sweep.html").read_text()  # the figures linked from figures/
+    assert "src='figures/ee_error_rms_m_vs_controller_stiffness.png'" in page
 
 
 def test_two_grid_keys_draw_a_heatmap_and_bad_sweep_files_are_one_line(tmp_path, capsys):

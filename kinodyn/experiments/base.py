@@ -23,13 +23,17 @@ from ..registry import Registry
 @dataclass
 class RunOptions:
     """How to run: progress bar, video, the live window (``gui``, paced at ``gui_speed`` times
-    real time), and an optional goals file overriding the config's."""
+    real time), an optional goals file overriding the config's, and whether the run folder gets
+    its figures and replay page (``figures``; without them ``kinodyn plot`` / ``kinodyn
+    replay`` draw them later from the stored data — sweeps skip them by default).
+    """
 
     progress: bool = True
     video: bool = False
     goals_file: str | None = None
     gui: bool = False
     gui_speed: float = 1.0
+    figures: bool = True
 
 
 def _nothing(*args: Any) -> None:

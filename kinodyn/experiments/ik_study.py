@@ -57,10 +57,11 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
         folder.write_json("table.json", rows)
         write_tables(rows, folder.path)
         folder.write_json("metrics.json", {**metrics, "meta": base_meta(cfg, robot)})
-        plot(folder.path)
-        from ..replay import write_replay
+        if opts.figures:
+            plot(folder.path)
+            from ..replay import write_replay
 
-        write_replay(folder.path)
+            write_replay(folder.path)
         folder.commit()
     return metrics
 

@@ -149,10 +149,11 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
             folder.write_json("config.json", cfg.to_dict())
             trace.save(folder.path / "trace.npz")
             folder.write_json("metrics.json", metrics)
-            plot(folder.path, folder.path / "figures", trace)
-            from ..replay import write_replay
+            if opts.figures:
+                plot(folder.path, folder.path / "figures", trace)
+                from ..replay import write_replay
 
-            write_replay(folder.path, trace=trace)
+                write_replay(folder.path, trace=trace)
             if recorder is not None and recorder.frames:
                 recorder.save(folder.path / "video")
             folder.commit()

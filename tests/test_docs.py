@@ -160,18 +160,25 @@ def test_cli_examples_run(page, tmp_path, monkeypatch, capsys):
             assert out.returncode == 0, f"{' '.join(cmd)}\n{out.stderr}"
 
 
-def test_documentation_builds_strictly(tmp_path):
+@pytest.fixture(scope="module")
+def built_site(tmp_path_factory):
+    """The documentation built strictly once for this module: (site folder, mkdocs' stderr)."""
     pytest.importorskip("mkdocs")
+    site = tmp_path_factory.mktemp("docs") / "site"
     out = subprocess.run(
-        [sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-d", str(tmp_path / "site")],
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-d", str(site)],
         cwd=ROOT,
         capture_output=True,
         text=True,
     )
     assert out.returncode == 0, out.stderr
-    assert "WARNING" not in out.stderr, out.stderr
-    assert (tmp_path / "site" / "experiments" / "ik" / "index.html").is_file()
-    site = tmp_path / "site"
+    return site, out.stderr
+
+
+def test_documentation_builds_strictly(built_site):
+    site, stderr = built_site
+    assert "WARNING" not in stderr, stderr
+    assert (site / "experiments" / "ik" / "index.html").is_file()
     pose = (site / "experiments" / "pose-control" / "index.html").read_text()
     assert pose.count('class="arithmatex"') >= 4  # the formulas, typeset by MathJax
     reference = (site / "reference" / "index.html").read_text()
@@ -180,13 +187,9 @@ def test_documentation_builds_strictly(tmp_path):
     assert "Parameters:" in reference and "Raises:" in reference
 
 
-def test_documentation_pages_in_a_browser(tmp_path, browser, artifacts, not_blank):
-    """Two built pages in headless Chromium, kept as screenshots: not blank, no page errors."""
-    pytest.importorskip("mkdocs")
-    site = tmp_path / "site"
-    out = subprocess.run([sys.executable, "-m", "mkdocs", "build", "-q", "-d", str(site)],
-                         cwd=ROOT, capture_output=True, text=True)  # fmt: skip
-    assert out.returncode == 0, out.stderr
+def test_documentation_pages_in_a_browser(built_site, browser, artifacts, not_blank):
+    """Three built pages in headless Chromium, kept as screenshots: not blank, no page errors."""
+    site, _ = built_site
     import functools
     import http.server
     import threading

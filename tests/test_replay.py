@@ -151,7 +151,7 @@ def test_playing_advances_time_and_the_ik_page_toggles_goals(runs, browser):
 
 
 # ---------------------------------------------------------------------- the live view
-def test_gui_runs_under_a_virtual_display_and_says_so_without_one(tmp_path):
+def test_gui_runs_under_a_virtual_display_and_says_so_without_one(tmp_path, monkeypatch, capsys):
     """``--gui`` under xvfb: the run completes (paced, with goals and trails drawn); without
     a display it is one line and status 2, before anything runs."""
     import os
@@ -163,9 +163,9 @@ def test_gui_runs_under_a_virtual_display_and_says_so_without_one(tmp_path):
     cmd = [sys.executable, "-m", "kinodyn.cli", "run", "impedance", "--gui", "--gui-speed", "50",
            "--out", str(tmp_path), "--quiet", *short]  # fmt: skip
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
-    no_display = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
-    assert no_display.returncode == 2
-    errors = [line for line in no_display.stderr.splitlines() if line.startswith("kinodyn:")]
+    monkeypatch.delenv("DISPLAY", raising=False)
+    assert main(cmd[3:]) == 2  # no display: one line, before anything loads
+    errors = capsys.readouterr().err.strip().splitlines()
     assert len(errors) == 1 and "needs a display" in errors[0]
     assert not (tmp_path / "impedance").exists()
     if xvfb is None:

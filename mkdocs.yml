@@ -23,6 +23,7 @@ nav:
   - Library API: api.md
   - API reference: reference.md
   - Benchmarks: benchmarks.md
+  - Mutation testing: mutation-testing.md
 plugins:
   - search
   - mkdocstrings:

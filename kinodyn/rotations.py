@@ -78,7 +78,6 @@ def matrix_to_quaternion(R: np.ndarray) -> np.ndarray:
     trace = m00 + m11 + m22
     pivots = np.stack([trace, m00, m11, m22], axis=-1)
     k = np.argmax(pivots, axis=-1)
-    q = np.empty(R.shape[:-2] + (4,))
     # k == 0: w is largest
     s0 = np.sqrt(np.maximum(1.0 + trace, 1e-300)) * 2.0
     c0 = np.stack(

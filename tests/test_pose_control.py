@@ -280,3 +280,56 @@ def test_pose_ik_solves_random_reachable_poses(robot):
         assert rotation_angle(X_got[:3, :3], X[:3, :3]) <= solver.options.epsilon_rotation * 1.0001
     with pytest.raises(InvalidInputError, match="pose_max_iterations"):
         solver.with_options(pose_max_iterations=0)
+
+
+def test_rotation_helpers_at_their_edges():
+    """exp near zero (the series branch) to machine precision; the geodesic's ends and fixed
+    axis; the world-axes orientation error as the log of R R_dᵀ; quaternion norms checked by
+    name; [v]× is the cross product."""
+    from kinodyn.rotations import geodesic, normalize_quaternion, orientation_error_world, skew
+
+    rng = np.random.default_rng(6)
+    for theta in (1e-9, 5e-9, 2e-8, 1e-3):
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        K = skew(theta * u)
+        exact = np.eye(3) + np.sin(theta) * K / theta + (1 - np.cos(theta)) * (K @ K) / theta**2
+        np.testing.assert_allclose(exp_so3(theta * u), exact, atol=1e-15, rtol=0)
+        np.testing.assert_allclose(log_so3(exp_so3(theta * u)), theta * u, atol=1e-15, rtol=1e-9)
+    a, b = rng.normal(size=3), rng.normal(size=3)
+    np.testing.assert_allclose(skew(a) @ b, np.cross(a, b), atol=1e-15)
+    R0, R1 = _random_rotations(rng, 2)
+    path = geodesic(R0, R1, np.linspace(0.0, 1.0, 11))
+    np.testing.assert_allclose(path[0], R0, atol=1e-12)
+    np.testing.assert_allclose(path[-1], R1, atol=1e-12)
+    steps = log_so3(path[1:] @ np.swapaxes(path[:-1], 1, 2))
+    np.testing.assert_allclose(steps, np.tile(steps[0], (10, 1)), atol=1e-12)  # one world axis
+    np.testing.assert_allclose(orientation_error_world(R1, R0), log_so3(R1 @ R0.T), atol=1e-15)
+    np.testing.assert_allclose(
+        orientation_error_world(R1, R0), orientation_error(R1, R0, "log"), atol=1e-12
+    )
+    with pytest.raises(InvalidInputError, match="quaternion: a unit quaternion"):
+        normalize_quaternion(np.array([1.0, 0.0, 0.0, 0.5]))
+    with pytest.raises(InvalidInputError, match="quaternion: expected finite"):
+        normalize_quaternion(np.array([1.0, 0.0, np.nan, 0.0]))
+    with pytest.raises(InvalidInputError, match="goal 3"):
+        normalize_quaternion(np.array([[0.0, 0.0, 0.0, 2.0]]), "goal 3")
+    np.testing.assert_allclose(
+        normalize_quaternion(np.array([0.0, 0.0, 0.0, 1.0005])), [0, 0, 0, 1]
+    )
+
+
+def test_half_turns_and_stacks():
+    """Half turns about each axis (where three of Shepperd's four pivots vanish) and stacks of
+    rotations (where the axes to swap matter) convert exactly."""
+    from kinodyn.rotations import orientation_error_world
+
+    for axis in np.eye(3):
+        R = Rotation.from_rotvec(np.pi * axis).as_matrix()
+        q = matrix_to_quaternion(R)
+        np.testing.assert_allclose(np.abs(q[:3]), axis, atol=1e-12)
+        np.testing.assert_allclose(quaternion_to_matrix(q), R, atol=1e-12)
+    rng = np.random.default_rng(7)
+    R, R_d = _random_rotations(rng, 5), _random_rotations(rng, 5)
+    want = Rotation.from_matrix(R @ np.swapaxes(R_d, 1, 2)).as_rotvec()
+    np.testing.assert_allclose(orientation_error_world(R, R_d), want, atol=1e-9)

@@ -66,3 +66,36 @@ def test_bad_durations_are_rejected(T):
         GoalSequence(np.zeros(3), np.ones((1, 3)), segment_duration=T)
     with pytest.raises(InvalidInputError, match="duration"):
         quintic(0.0, T)
+
+
+def test_segments_name_the_bad_argument():
+    """A user's mistake is reported with the argument's name and unit (what they must fix)."""
+    from kinodyn.errors import InvalidInputError
+
+    for make, name in (
+        (lambda: JointSegment([0.0, 0.1], [0.0, 0.1, 0.2], 1.0), "q_goal"),
+        (lambda: JointSegment([[0.0]], [0.0], 1.0), "q_start"),
+        (lambda: JointSegment([0.0], [1.0], 0.0), "duration"),
+        (lambda: JointSegment([0.0], [1.0], -1.0), "duration"),
+        (lambda: CartesianSegment([0.0, 0.1], [0.0, 0.1, 0.2], 1.0), "p_start"),
+        (lambda: CartesianSegment([0.0, 0.1, 0.2], [0.0, float("nan"), 0.2], 1.0), "p_goal"),
+        (lambda: CartesianSegment([0.0, 0.1, 0.2], [0.0, 0.1, 0.2], 0.0), "duration"),
+        (lambda: GoalSequence([0.0, 0.0], [[1.0, 1.0]], 0.0), "segment_duration"),
+        (lambda: GoalSequence([0.0, 0.0], [[1.0, 1.0]], 1.0, -0.5), "hold"),
+        (lambda: GoalSequence([0.0, 0.0], np.zeros((0, 2)), 1.0), "waypoints"),
+        (lambda: GoalSequence([0.0, 0.0], [[1.0, 1.0, 1.0]], 1.0), "waypoints"),
+    ):
+        with pytest.raises(InvalidInputError, match=rf"^{name}\b"):  # the message starts with it
+            make()
+    for make in (JointSegment, CartesianSegment):  # the unit is in the message; 0.5 s is fine
+        with pytest.raises(InvalidInputError, match=r"expected > 0.0 s, received -1.0 s"):
+            make([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], -1.0)
+        assert make([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.5).duration == 0.5
+    seg = JointSegment([0, 1], [2, 3], 2)  # integers become float arrays of their own
+    assert seg.q_start.dtype == np.float64 and seg.q_goal.tolist() == [2.0, 3.0]
+    cart = CartesianSegment([0, 0, 1], [1, 0, 1], 1)
+    assert all(
+        isinstance(v, np.ndarray) and v.dtype == np.float64 for v in (cart.p_start, cart.p_goal)
+    )
+    seq = GoalSequence([0, 0], [[1, 1]], 1)
+    assert seq.start.dtype == np.float64 and seq.waypoints.dtype == np.float64

@@ -145,13 +145,7 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
     solver.solve(targets[0])
     solver.solve_batch(targets[:8])
     solver.solve_batch(targets[:8], parallel=False)
-    times = np.empty(n)
-    ok = np.empty(n, bool)
-    for i in range(n):
-        t0 = time.perf_counter()
-        r = solver.solve(targets[i])
-        times[i] = time.perf_counter() - t0
-        ok[i] = r.converged and bool(robot.limits.contains(r.q))
+    ok, times = _solve_one_by_one(solver, targets[:n])
     t0 = time.perf_counter()
     batch = solver.solve_batch(targets)
     t_par = time.perf_counter() - t0
@@ -162,13 +156,7 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
     # Full-pose targets (position + orientation) from other random configurations, solved from
     # the ready pose one at a time: success within ε and ε_rotation and inside the limits.
     poses = np.array([robot.pose(q) for q in robot.random_configurations(rng, n)])
-    pose_times = np.empty(n)
-    pose_ok = np.empty(n, bool)
-    for i in range(n):
-        t0 = time.perf_counter()
-        r = solver.solve(poses[i])
-        pose_times[i] = time.perf_counter() - t0
-        pose_ok[i] = r.converged and bool(robot.limits.contains(r.q))
+    pose_ok, pose_times = _solve_one_by_one(solver, poses)
     out: dict[str, Any] = {
         "targets": n,
         "epsilon_m": eps,
@@ -242,6 +230,19 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
         out["ratios"]["pose_mean_time_vs_roboticstoolbox"] = kp["mean_us"] / rtb_pose["mean_us"]
         out["ratios"]["pose_p95_time_vs_roboticstoolbox"] = kp["p95_us"] / rtb_pose["p95_us"]
     return out
+
+
+def _solve_one_by_one(solver: Any, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each target solved alone from the ready pose: (converged inside the limits, seconds)."""
+    limits = solver.robot.limits
+    times = np.empty(len(targets))
+    ok = np.empty(len(targets), bool)
+    for i, target in enumerate(targets):
+        t0 = time.perf_counter()
+        r = solver.solve(target)
+        times[i] = time.perf_counter() - t0
+        ok[i] = r.converged and bool(limits.contains(r.q))
+    return ok, times
 
 
 def _timing_summary(ok: np.ndarray, times: np.ndarray) -> dict[str, float]:

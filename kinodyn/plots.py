@@ -346,6 +346,22 @@ def _min_span(ax: Any, span: float) -> None:
         ax.set_ylim(mid - span / 2, mid + span / 2)
 
 
+def _two_panels(
+    fig: Any, axes: tuple[Any, Any], switch: list[float], title: str, path: Any
+) -> Path:
+    """Finish a figure of two stacked time panels: goal switches dotted, grids, legends beside
+    the axes (they hide no data), the time label, the title, a fixed layout."""
+    for ax in axes:
+        _mark_switches(ax, switch)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    axes[1].set_xlabel("time [s]  (dotted: a new goal's segment starts)")
+    fig.suptitle(title, x=0.02, ha="left")
+    return _save(
+        fig, path, layout={"left": 0.08, "right": 0.84, "bottom": 0.08, "top": 0.92, "hspace": 0.12}
+    )
+
+
 def error_figure(trace: Trace, path: str | Path) -> Path:
     """Tracking errors over time: the hand position error (norm and per axis) [mm] and each
     joint's error against the joint plan [rad], goal switches dotted."""
@@ -367,15 +383,7 @@ def error_figure(trace: Trace, path: str | Path) -> Path:
     plan = "the joint plan" if trace.meta.get("space") == "joint" else "the IK joint plan"
     ax2.set_ylabel(f"joint error vs {plan} [rad]")
     _min_span(ax2, MIN_SPAN["rad"])
-    for ax in (ax1, ax2):
-        _mark_switches(ax, switch)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    ax2.set_xlabel("time [s]  (dotted: a new goal's segment starts)")
-    fig.suptitle(f"{name}: tracking errors", x=0.02, ha="left")
-    return _save(
-        fig, path, layout={"left": 0.08, "right": 0.84, "bottom": 0.08, "top": 0.92, "hspace": 0.12}
-    )
+    return _two_panels(fig, (ax1, ax2), switch, f"{name}: tracking errors", path)
 
 
 def orientation_figure(trace: Trace, path: str | Path) -> Path:
@@ -405,15 +413,7 @@ def orientation_figure(trace: Trace, path: str | Path) -> Path:
         ax2.plot(t, 1e3 * e[:, k], color=style["color"], linewidth=0.9, label=f"e_{axis}")
     ax2.set_ylabel("orientation error [mrad]")
     _min_span(ax2, 1e3 * MIN_SPAN["rad"])
-    for ax in (ax1, ax2):
-        _mark_switches(ax, switch)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    ax2.set_xlabel("time [s]  (dotted: a new goal's segment starts)")
-    fig.suptitle(f"{name}: hand orientation", x=0.02, ha="left")
-    return _save(
-        fig, path, layout={"left": 0.08, "right": 0.84, "bottom": 0.08, "top": 0.92, "hspace": 0.12}
-    )
+    return _two_panels(fig, (ax1, ax2), switch, f"{name}: hand orientation", path)
 
 
 def torque_figure(trace: Trace, effort: np.ndarray | None, path: str | Path) -> Path:

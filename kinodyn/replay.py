@@ -142,12 +142,11 @@ class _Arm:
         ]
 
 
-def _run_meta(run_dir: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+def _run_config(run_dir: Path) -> dict[str, Any]:
     try:
-        config = json.loads((run_dir / "config.json").read_text())
-    except (OSError, ValueError):
+        return dict(json.loads((run_dir / "config.json").read_text()))
+    except (OSError, ValueError, TypeError):
         raise InvalidInputError(f"{run_dir}: not a run folder (no readable config.json)") from None
-    return config, config.get("robot", {})
 
 
 def _robot_of(config: dict[str, Any], meta: dict[str, Any] | None = None) -> Any:
@@ -177,7 +176,7 @@ def write_replay(
     """
     run_dir = Path(run_dir)
     path = Path(path) if path is not None else run_dir / "replay.html"
-    config, _ = _run_meta(run_dir)
+    config = _run_config(run_dir)
     kind = config.get("kind")
     if kind == "ik":
         scene = _ik_scene(run_dir, config)

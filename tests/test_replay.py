@@ -23,26 +23,16 @@ def runs(tmp_path_factory):
     return out
 
 
-def _open_page(browser, url):
-    """A page with its console errors and requests recorded."""
-    page = browser.new_page(viewport={"width": 1000, "height": 800})
+def _open(browser, url, *, replay=True, viewport=(900, 650)):
+    """A page with its console errors and requests recorded; for a replay, once it is ready."""
+    page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
     log = {"errors": [], "requests": []}
     page.on("console", lambda m: log["errors"].append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda e: log["errors"].append(str(e)))
     page.on("request", lambda r: log["requests"].append(r.url))
     page.goto(url)
-    page.wait_for_timeout(300)
-    return page, log
-
-
-def _open(browser, url):
-    page = browser.new_page(viewport={"width": 900, "height": 650})
-    log = {"errors": [], "requests": []}
-    page.on("console", lambda m: log["errors"].append(m.text) if m.type == "error" else None)
-    page.on("pageerror", lambda e: log["errors"].append(str(e)))
-    page.on("request", lambda r: log["requests"].append(r.url))
-    page.goto(url)
-    page.wait_for_function("window.replay && window.replay.ready")
+    if replay:
+        page.wait_for_function("window.replay && window.replay.ready")
     page.wait_for_timeout(300)  # a frame or two rendered
     return page, log
 
@@ -69,7 +59,9 @@ def test_the_report_in_a_browser(runs, browser, artifacts, not_blank):
     """report.html, opened in headless Chromium: not blank, no errors, its table of contents
     links to anchors that exist; a screenshot is kept as a test artefact."""
     assert main(["report", str(runs)]) == 0
-    page, log = _open_page(browser, (runs / "report.html").resolve().as_uri())
+    page, log = _open(
+        browser, (runs / "report.html").resolve().as_uri(), replay=False, viewport=(1000, 800)
+    )
     png = page.screenshot(full_page=False)
     (artifacts / "report.png").write_bytes(png)
     ok, spread = not_blank(png)

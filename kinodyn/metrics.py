@@ -120,7 +120,7 @@ def tracking_metrics(
         if k >= len(ends) or starts_idx[k] >= len(t):
             per_goal.append({"goal": goal.tolist(), "simulated": False, "reached": False})
             continue
-        end = min(ends[k], len(t) - 1)
+        end = ends[k]
         seg = slice(starts_idx[k], end + 1)
         start_p = x_d[starts_idx[k]]
         final = float(np.linalg.norm(x[end] - goal))

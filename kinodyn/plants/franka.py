@@ -19,8 +19,8 @@ Each effect is switchable and documented with its source (``docs/experiments/imp
 - **Encoder noise**: seeded Gaussian noise on the measured q [rad] and q̇ [rad/s].
 - **Torque-rate limit** [N·m/s]: the command reaching the joints changes by at most this rate.
 
-Armature and friction act inside the engine's torque path (engines call
-:meth:`JointModel.joint_torque`); delay, noise and the rate limit act on the signals, in
+Armature and friction act inside the engine's torque path (:mod:`kinodyn.plants.torque`,
+which calls :meth:`JointModel.joint_friction`); delay, noise and the rate limit act on the signals, in
 :class:`FrankaPlant`, which wraps any :class:`~kinodyn.plants.Plant`.
 """
 

@@ -37,6 +37,7 @@ from .._validation import check_array, check_scalar
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
 from ..robot import resolve_urdf
 from .base import PlantProbe, PlantState, StepResult, joint_damping_property
+from .torque import motor_and_joint_torques
 
 
 def mujoco_urdf(urdf: Path, arm_joints: Sequence[str]) -> str:
@@ -203,10 +204,9 @@ class MuJoCoPlant:
         tau_cmd = check_array("tau", tau, (self.nq,))
         model, d = self.model, self.data
         dq = d.qvel[self._dadr].copy() if dq is None else dq
-        tau_motor = np.minimum(np.maximum(tau_cmd, self._neg_limit), self.effort_limit)
-        tau_applied = tau_motor - self._b * dq
-        if self.joints is not None:
-            tau_applied = tau_applied - self.joints.joint_friction(dq)
+        tau_motor, tau_applied = motor_and_joint_torques(
+            tau_cmd, self.effort_limit, self._neg_limit, self._b, dq, self.joints
+        )
         d.qfrc_applied[:] = 0.0
         d.qfrc_applied[self._dadr] = tau_applied
         if self._force is not None:

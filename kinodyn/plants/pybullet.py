@@ -40,6 +40,7 @@ from .._validation import check_array, check_positive_int, check_scalar
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
 from ..robot import find_share_dir, resolve_urdf
 from .base import PlantProbe, PlantState, StepResult, joint_damping_property
+from .torque import armature_engine_torque, motor_and_joint_torques
 
 #: Folder of the URDFs this project owns (floor, goal marker).
 URDF_DIR = Path(__file__).resolve().parent.parent / "data" / "urdf"
@@ -136,12 +137,6 @@ def _massless_links_explicit(text: str) -> str:
         return m.group(1) + _ZERO_INERTIAL + m.group(2) + m.group(3)
 
     return _LINK_BODY.sub(body, text)
-
-
-def _spd_solve(M_upper: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Solve M x = b for a symmetric positive definite M given by its upper triangle."""
-    M = np.triu(M_upper) + np.triu(M_upper, 1).T
-    return np.linalg.solve(M, b)
 
 
 class PyBulletPlant:
@@ -307,7 +302,6 @@ class PyBulletPlant:
             self._rigid.model.gravity.linear[:] = (0.0, 0.0, self.gravity_z)
             self._rigid_data = self._rigid.model.createData()
             self._armature = np.asarray(self.joints.armature, dtype=float)
-            self._diag = np.diag_indices(self.nq)
         self.reset(np.clip(np.zeros(self.nq), lower, np.maximum(lower, upper)))  # inside limits
 
     # ------------------------------------------------------------------ configuration
@@ -393,15 +387,13 @@ class PyBulletPlant:
         return self._step(tau, dq)  # type: ignore[arg-type]
 
     def _step(self, tau_cmd: np.ndarray, dq: np.ndarray) -> StepResult:
-        tau_motor = np.minimum(np.maximum(tau_cmd, self._neg_limit), self.effort_limit)
-        tau_applied = tau_motor - self._b * dq
+        tau_motor, tau_applied = motor_and_joint_torques(
+            tau_cmd, self.effort_limit, self._neg_limit, self._b, dq, self.joints
+        )
         q_before = self._q if self._q is not None else self.state().q
         tau_engine = tau_applied
-        if self.joints is not None:
-            tau_applied = tau_applied - self.joints.joint_friction(dq)
-            tau_engine = tau_applied
-            if self._rigid is not None:
-                tau_engine = self._with_armature(q_before, dq, tau_applied)
+        if self._rigid is not None:
+            tau_engine = self._with_armature(q_before, dq, tau_applied)
         self._set_torques(forces=tau_engine.tolist())
         if self._force is not None:
             p = self._p
@@ -431,9 +423,7 @@ class PyBulletPlant:
             _, force = self._force
             _, J = self._rigid.ee_position_jacobian(q)
             rhs = rhs + J.T @ force
-        M = pin.crba(model, data, q)  # upper triangle filled
-        M[self._diag] += A
-        return tau - A * _spd_solve(M, rhs)
+        return armature_engine_torque(tau, rhs, pin.crba(model, data, q), A)
 
     #: A joint within this distance of a limit [rad or m] counts as at its stop.
     LIMIT_TOLERANCE = 1e-6

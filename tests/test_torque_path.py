@@ -1,0 +1,171 @@
+"""The torque path from command to joints, against independent computations: saturation,
+damping and friction; the armature correction through the equations of motion; the realistic
+plant's delay, rate limit and noise around a recording stand-in engine."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinodyn.errors import InvalidInputError
+from kinodyn.plants.base import PlantProbe, PlantState, StepResult
+from kinodyn.plants.franka import GAZ_2019_FRICTION, FrankaPlant, JointModel, friction_torque
+from kinodyn.plants.torque import armature_engine_torque, motor_and_joint_torques
+
+
+def test_the_command_saturates_then_loses_damping_and_friction():
+    rng = np.random.default_rng(0)
+    limit = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
+    tau = rng.uniform(-150, 150, 7)
+    tau[0], tau[4] = 87.0, -12.0  # exactly at a limit: passes unchanged
+    b, dq = rng.uniform(0, 1, 7), rng.normal(0, 1, 7)
+    motor, applied = motor_and_joint_torques(tau, limit, -limit, b, dq)
+    expected = [min(max(t, -m), m) for t, m in zip(tau, limit, strict=True)]
+    assert motor.tolist() == expected
+    np.testing.assert_allclose(applied, np.array(expected) - b * dq, rtol=0, atol=1e-12)
+    joints = JointModel(friction=GAZ_2019_FRICTION)
+    motor_f, applied_f = motor_and_joint_torques(tau, limit, -limit, b, dq, joints)
+    assert np.array_equal(motor_f, motor)
+    np.testing.assert_allclose(
+        applied_f, applied - friction_torque(dq, **GAZ_2019_FRICTION), rtol=0, atol=1e-12
+    )
+    assert np.array_equal(JointModel().joint_friction(dq), np.zeros(7))
+
+
+def test_the_armature_correction_makes_the_rigid_bodies_accelerate_as_with_armature():
+    """Engine: M q̈ = τ_engine − τ + rhs; wanted: (M + A) q̈ = rhs. Only M's upper triangle is
+    read (the lower one is garbage here, as Pinocchio's crba leaves it)."""
+    rng = np.random.default_rng(1)
+    for n in (2, 7):
+        B = rng.normal(size=(n, n))
+        M = B @ B.T + n * np.eye(n)
+        M_upper = np.triu(M) + np.tril(rng.normal(size=(n, n)), -1)
+        a = rng.uniform(0.05, 0.5, n)
+        tau, rhs = rng.normal(size=n), rng.normal(size=n)
+        tau_engine = armature_engine_torque(tau, rhs, M_upper, a)
+        ddq_engine = np.linalg.solve(M, tau_engine - tau + rhs)
+        np.testing.assert_allclose(ddq_engine, np.linalg.solve(M + np.diag(a), rhs), atol=1e-12)
+        assert np.array_equal(M_upper[np.triu_indices(n)], M[np.triu_indices(n)])  # not modified
+    assert np.array_equal(armature_engine_torque(tau, rhs, M_upper, np.zeros(7)), tau)
+
+
+def test_joint_models_are_checked_against_the_arm():
+    JointModel(armature=(0.1,) * 3, friction={k: v[:3] for k, v in GAZ_2019_FRICTION.items()}).check(3)
+    with pytest.raises(InvalidInputError, match=r"armature: expected >= 0 kg·m², received \[0.1, -0.1\]"):
+        JointModel(armature=(0.1, -0.1)).check(2)
+    with pytest.raises(InvalidInputError, match="armature"):
+        JointModel(armature=(0.1,) * 3).check(2)
+    bad = {k: v[:3] for k, v in GAZ_2019_FRICTION.items()}
+    bad["phi3"] = (0.0, 0.0)
+    with pytest.raises(InvalidInputError, match=r"friction\.phi3"):
+        JointModel(friction=bad).check(3)
+
+
+class _Recorder:
+    """A stand-in engine: records the torques it receives, reports a fixed state."""
+
+    def __init__(self, n=3, dt=1e-3):
+        self.nq, self.time_step, self.received = n, dt, []
+        self.q, self.dq = np.arange(n) * 0.1, np.arange(n) * -0.2
+        self.resets, self.forces, self.closed = [], [], False
+
+    def reset(self, q, dq=None):
+        self.resets.append((np.array(q), dq))
+        return self.state()
+
+    def state(self):
+        return PlantState(0.5, self.q.copy(), self.dq.copy())
+
+    def step(self, tau):
+        self.received.append(np.array(tau))
+        return StepResult(np.array(tau), np.array(tau) * 0.5, np.array(tau) * 0.25, np.ones(self.nq))
+
+    def set_external_force(self, force_W):
+        self.forces.append(force_W)
+
+    def probe(self, q):
+        return PlantProbe(np.zeros(3), np.ones(self.nq), np.eye(self.nq))
+
+    def close(self):
+        self.closed = True
+
+
+def test_the_command_acts_delay_ticks_late_holding_the_first_until_then():
+    for d in (0, 1, 3):
+        inner = _Recorder()
+        plant = FrankaPlant(inner, delay_ticks=d)
+        assert plant.nq == 3 and plant.time_step == 1e-3
+        commands = [np.full(3, float(k + 1)) for k in range(6)]
+        results = [plant.step(c) for c in commands]
+        acting = [c.tolist() for c in inner.received]
+        assert acting == [commands[max(k - d, 0)].tolist() for k in range(6)], d
+        for c, r, a in zip(commands, results, inner.received, strict=True):
+            assert np.array_equal(r.tau_cmd, c)  # the result keeps what was commanded
+            assert np.array_equal(r.tau_motor, a * 0.5) and np.array_equal(r.tau_applied, a * 0.25)
+            assert np.array_equal(r.tau_limit, np.ones(3))
+        plant.reset(np.zeros(3))  # a reset empties the queue
+        plant.step(np.full(3, 9.0))
+        assert inner.received[-1].tolist() == [9.0] * 3
+
+
+def test_the_torque_rate_limit_moves_the_acting_command_by_at_most_rate_times_dt():
+    inner = _Recorder(dt=2e-3)
+    plant = FrankaPlant(inner, delay_ticks=0, max_torque_rate=500.0)  # 1 N·m per 2 ms tick
+    targets = [0.0, 5.0, 5.0, -0.5, -0.5, -0.5, 2.0]
+    for v in targets:
+        plant.step(np.array([v, -v, 0.0]))
+    got = [a[0] for a in inner.received]
+    expected, last = [], None
+    for v in targets:
+        last = v if last is None else last + min(max(v - last, -1.0), 1.0)
+        expected.append(last)
+    np.testing.assert_allclose(got, expected, atol=1e-12)
+    assert [a[1] for a in inner.received] == pytest.approx([-e for e in expected])
+    plant.reset(np.zeros(3))  # after a reset the first command acts unlimited
+    plant.step(np.array([40.0, 0.0, 0.0]))
+    assert inner.received[-1][0] == 40.0
+    free = _Recorder()
+    FrankaPlant(free, delay_ticks=0, max_torque_rate=0.0).step(np.array([50.0, 0, 0]))
+    assert free.received[-1][0] == 50.0
+
+
+def test_noise_is_seeded_gaussian_on_the_measurement_only():
+    inner = _Recorder(n=4)
+    plant = FrankaPlant(inner, delay_ticks=0, noise_q=1e-3, noise_dq=2e-2, seed=7)
+    s = plant.reset(np.ones(4), dq=None)
+    assert np.array_equal(inner.resets[-1][0], np.ones(4))
+    rng = np.random.default_rng(7)
+    np.testing.assert_array_equal(s.q, inner.q + 1e-3 * rng.standard_normal(4))
+    np.testing.assert_array_equal(s.dq, inner.dq + 2e-2 * rng.standard_normal(4))
+    assert s.t == 0.5
+    samples = np.array([plant.state().q - inner.q for _ in range(2000)])
+    assert samples.std() == pytest.approx(1e-3, rel=0.05) and abs(samples.mean()) < 1e-4
+    clean = FrankaPlant(_Recorder(n=4), delay_ticks=0)
+    assert np.array_equal(clean.state().q, inner.q)
+    plant.set_external_force([1.0, 2.0, 3.0])
+    assert inner.forces == [[1.0, 2.0, 3.0]]
+    assert np.array_equal(plant.probe(np.zeros(4)).gravity, np.ones(4))
+    with plant:
+        pass
+    assert inner.closed
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"delay_ticks": -1}, "delay_ticks"),
+        ({"noise_q": -1e-3}, "noise_q"),
+        ({"noise_dq": float("nan")}, "noise_dq"),
+        ({"max_torque_rate": -5.0}, "max_torque_rate"),
+    ],
+)
+def test_bad_realistic_plant_settings_are_named(kwargs, match):
+    with pytest.raises(InvalidInputError, match=match):
+        FrankaPlant(_Recorder(), **kwargs)
+
+
+def test_a_wrongly_shaped_command_is_refused_before_it_reaches_the_engine():
+    inner = _Recorder()
+    with pytest.raises(InvalidInputError, match="tau"):
+        FrankaPlant(inner).step(np.zeros(4))
+    assert inner.received == []

@@ -32,6 +32,32 @@ def _median_us(fn: Callable[[], Any], calls: int, block: int = 100) -> float:
     return float(np.median(times) * 1e6)
 
 
+def _cpu_us(fn: Callable[[], Any], calls: int) -> float:
+    """CPU time of this process per call [µs] (what the machine's other load cannot inflate as
+    much as wall-clock time)."""
+    fn()
+    t0 = time.process_time()
+    for _ in range(calls):
+        fn()
+    return (time.process_time() - t0) / calls * 1e6
+
+
+def _tick_times(run: Callable[..., Any], n_ticks: int) -> tuple[float, float]:
+    """(median wall-clock [µs] of one tick, CPU [µs] per tick) of ``run(on_tick=...)``: the
+    tick is the time between two consecutive ``on_tick`` calls (the call itself, ~0.1 µs,
+    included); the CPU time is the whole run's divided by its ticks."""
+    stamps = np.empty(n_ticks)
+    clock = time.perf_counter
+
+    def on_tick(i: int, _plant: Any) -> None:
+        stamps[i] = clock()
+
+    cpu0 = time.process_time()
+    run(on_tick=on_tick)
+    cpu = (time.process_time() - cpu0) / n_ticks * 1e6
+    return float(np.median(np.diff(stamps)) * 1e6), cpu
+
+
 def table(result: dict[str, Any], prefix: str = "") -> str:
     """A benchmark result as aligned ``name  value`` lines, numbers to 3 significant figures,
     units from the key names (``_us`` µs, ``_s`` s, ``_rate`` fraction, ratios bare)."""
@@ -218,9 +244,13 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
     if rtb is not None and rtb_pose is not None:
         out["peer_roboticstoolbox_ik_LM"] = rtb
         out["peer_roboticstoolbox_ik_LM_pose"] = rtb_pose
+    out["solve_ik"] = _solve_ik_vs_solver(robot, solver, targets[: min(n, 500)])
+    out["batch_scaling"] = _batch_scaling(solver, targets, (10, 100, 1000) if quick else
+                                          (10, 100, 1000, 10_000))  # fmt: skip
     out["ratios"] = {
         "median_time_vs_pybullet": out["kinodyn"]["median_us"] / peers["with_limits"]["median_us"],
         "batch_parallel_vs_serial": t_ser / t_par,
+        "solve_ik_vs_IKSolver_solve": out["solve_ik"]["ratio"],
     }
     if rtb is not None and rtb_pose is not None:
         out["ratios"]["median_time_vs_roboticstoolbox"] = (
@@ -229,6 +259,48 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
         kp = out["kinodyn_pose"]
         out["ratios"]["pose_mean_time_vs_roboticstoolbox"] = kp["mean_us"] / rtb_pose["mean_us"]
         out["ratios"]["pose_p95_time_vs_roboticstoolbox"] = kp["p95_us"] / rtb_pose["p95_us"]
+    return out
+
+
+def _solve_ik_vs_solver(robot: RobotModel, solver: Any, targets: np.ndarray) -> dict[str, float]:
+    """Median per call [µs] of the one-shot ``solve_ik`` and of ``IKSolver.solve`` on the same
+    targets, alternating call by call (so both see the same machine load)."""
+    from .ik import solve_ik
+
+    a, b = np.empty(len(targets)), np.empty(len(targets))
+    solve_ik(robot, targets[0])
+    for i, target in enumerate(targets):
+        t0 = time.perf_counter()
+        solve_ik(robot, target)
+        t1 = time.perf_counter()
+        solver.solve(target)
+        a[i], b[i] = t1 - t0, time.perf_counter() - t1
+    return {
+        "solve_ik_median_us": float(np.median(a) * 1e6),
+        "IKSolver_solve_median_us": float(np.median(b) * 1e6),
+        "ratio": float(np.median(a) / np.median(b)),
+    }
+
+
+def _batch_scaling(solver: Any, targets: np.ndarray, sizes: tuple[int, ...]) -> dict[str, Any]:
+    """Solves per second of ``solve_batch`` with its threads and with one (``parallel=False``)
+    at each size, best of three alternating repeats each; ``threads`` is numba's count."""
+    import numba
+
+    out: dict[str, Any] = {"threads": int(numba.get_num_threads())}
+    for size in sizes:
+        chunk = targets[:size]
+        best = {True: np.inf, False: np.inf}
+        for _ in range(3):
+            for parallel in (False, True):
+                t0 = time.perf_counter()
+                solver.solve_batch(chunk, parallel=parallel)
+                best[parallel] = min(best[parallel], time.perf_counter() - t0)
+        out[size] = {
+            "serial_solves_per_s": size / best[False],
+            "batch_solves_per_s": size / best[True],
+            "batch_vs_serial": best[False] / best[True],
+        }
     return out
 
 
@@ -317,8 +389,12 @@ def bench_control(quick: bool = False) -> dict[str, Any]:
     goals = np.array([[0.45, 0.25, 0.45], [0.55, -0.2, 0.3]])
     q_goals = IKSolver(robot).solve_batch(goals).q
     plant = PyBulletPlant(joint_damping=0.1)
-    out: dict[str, Any] = {"unit": "µs per tick (median)", "simulated_s": seconds}
-    out["bare_pybullet_step"] = _median_us(plant.client.stepSimulation, 5000)
+    out: dict[str, Any] = {
+        "unit": "µs per tick: median of the ticks of three runs; CPU µs per tick of those runs",
+        "simulated_s": seconds,
+    }
+    step = plant.client.stepSimulation
+    bare, bare_cpu = [], []
     for name, ctrl, space in (
         ("joint-space", JointSpaceController(robot), "joint"),
         ("resolved-rate", ResolvedRateController(robot), "cartesian"),
@@ -337,19 +413,31 @@ def bench_control(quick: bool = False) -> dict[str, Any]:
         state = ArmState.measure(robot, 0.0, robot.q_ready, np.zeros(robot.nq))
         ref = plan.at(len(plan) // 2)
         controller_us = _median_us(functools.partial(ctrl.torque, state, ref), 10_000)
-        run_closed_loop(plant, ctrl, plan)  # warm-up
-        runs = []
-        for _ in range(3):  # the median of three whole runs: one run is at the mercy of noise
-            t0 = time.perf_counter()
-            run_closed_loop(plant, ctrl, plan)
-            runs.append((time.perf_counter() - t0) / len(plan) * 1e6)
-        tick_us = float(np.median(runs))
+        run = functools.partial(run_closed_loop, plant, ctrl, plan)
+        run()  # warm-up
+        ticks, cpus, steps, step_cpus = [], [], [], []
+        for _ in range(3):  # each run next to a bare-step measurement: the same machine load
+            steps.append(_median_us(step, 2000))
+            step_cpus.append(_cpu_us(step, 2000))
+            tick, cpu = _tick_times(run, len(plan))
+            ticks.append(tick)
+            cpus.append(cpu)
+        bare += steps
+        bare_cpu += step_cpus
+        tick_us, cpu_us = float(np.median(ticks)), float(np.median(cpus))
         out[name] = {
             "controller_us": controller_us,
             "tick_us": tick_us,
+            "tick_cpu_us": cpu_us,
+            "bare_step_us": float(np.median(steps)),
             "real_time_factor_1kHz": 1e3 / tick_us,
-            "tick_vs_bare_step": tick_us / out["bare_pybullet_step"],
+            # per run against the bare step measured just before it, then the median
+            "tick_vs_bare_step": float(np.median(np.array(ticks) / np.array(steps))),
+            "tick_vs_bare_step_runs": (np.array(ticks) / np.array(steps)).tolist(),
+            "tick_cpu_vs_bare_step_cpu": float(np.median(np.array(cpus) / np.array(step_cpus))),
         }
+    out["bare_pybullet_step"] = float(np.median(bare))
+    out["bare_pybullet_step_cpu"] = float(np.median(bare_cpu))
     plant.close()
     out["mujoco"] = _bench_mujoco(robot, q_goals, goals, seconds)
     if out["mujoco"] is not None:
@@ -400,16 +488,14 @@ def _bench_mujoco(
         plan = Plan.build(robot, robot.q_ready, q_goals, goals, space="cartesian",
                           time_step=1e-3, segment_duration=seconds / 2, hold=0.0)  # fmt: skip
         ctrl = ImpedanceController(robot)
-        run_closed_loop(plant, ctrl, plan)  # warm-up
-        runs = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            run_closed_loop(plant, ctrl, plan)
-            runs.append((time.perf_counter() - t0) / len(plan) * 1e6)
+        run = functools.partial(run_closed_loop, plant, ctrl, plan)
+        run()  # warm-up
+        ticks = [_tick_times(run, len(plan))[0] for _ in range(3)]
     return {
         "bare_mj_step_us": bare,
         "plant_step_us": step_us,
-        "impedance_tick_us": float(np.median(runs)),
+        "impedance_tick_us": float(np.median(ticks)),
+        "impedance_tick_vs_bare_mj_step": float(np.median(ticks)) / bare,
     }
 
 

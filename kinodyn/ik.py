@@ -35,6 +35,9 @@ LAMBDA_RANGE = (1e-8, 1e-4)
 #: minutes of work per unreachable goal; no real problem needs more).
 MAX_ITERATIONS = 100_000
 MAX_RESTARTS = 100_000
+#: Batches smaller than this are solved on one thread: below it, starting and joining the
+#: threads costs more than they save (``kinodyn bench ik``, ``batch_scaling``).
+PARALLEL_MIN_TARGETS = 256
 
 
 @dataclass(frozen=True)
@@ -290,7 +293,8 @@ class IKSolver:
     def solve_batch(
         self, targets: object, q0: object | None = None, *, parallel: bool = True
     ) -> IKBatchResult:
-        """Solve many targets at once, (N, 3) positions or (N, 4, 4) poses, in parallel threads.
+        """Solve many targets at once, (N, 3) positions or (N, 4, 4) poses, in parallel threads
+        (numba's, when ``parallel`` and N >= :data:`PARALLEL_MIN_TARGETS`).
 
         Gives the same answers as :meth:`solve` target by target. ``q0`` is one start (7,) for
         all targets or one per target (N, 7).
@@ -302,7 +306,7 @@ class IKSolver:
         n_t, n = len(p), self.robot.nq
         q_out = np.empty((n_t, n))
         stats = np.empty((n_t, 5))
-        kernel = solve_many_parallel if parallel and n_t > 1 else solve_many
+        kernel = solve_many_parallel if parallel and n_t >= PARALLEL_MIN_TARGETS else solve_many
         kernel(p, R, q0, *self._shared(is_pose), q_out, stats)  # type: ignore[call-arg]
         return IKBatchResult(
             q=q_out,

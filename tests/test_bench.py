@@ -32,6 +32,15 @@ def test_bench_ik_solves_and_compares_with_pybullet():
         ratio = out["ratios"]["pose_mean_time_vs_roboticstoolbox"]
         rtb = out["peer_roboticstoolbox_ik_LM_pose"]
         assert ratio == out["kinodyn_pose"]["mean_us"] / rtb["mean_us"]
+    s = out["solve_ik"]  # the one-shot call against the solver it keeps, call by call
+    assert s["ratio"] == s["solve_ik_median_us"] / s["IKSolver_solve_median_us"]
+    assert out["ratios"]["solve_ik_vs_IKSolver_solve"] == s["ratio"]
+    scaling = out["batch_scaling"]
+    assert scaling["threads"] >= 1 and [k for k in scaling if k != "threads"] == [10, 100, 1000]
+    for row in (scaling[k] for k in (10, 100, 1000)):
+        assert row["batch_vs_serial"] == pytest.approx(
+            row["batch_solves_per_s"] / row["serial_solves_per_s"]
+        )
     # PyBullet's IK with limits rarely meets 1e-5 m (the comparison the page states)
     assert out["peer_pybullet"]["with_limits"]["success_rate"] < out["kinodyn"]["success_rate"]
 
@@ -39,10 +48,12 @@ def test_bench_ik_solves_and_compares_with_pybullet():
 def test_bench_control_times_every_controller():
     out = bench.run("control", quick=True)
     for name in ("joint-space", "resolved-rate", "impedance"):
-        assert out[name]["tick_us"] > out[name]["controller_us"] > 0
-        assert out[name]["tick_vs_bare_step"] > 1.0  # a tick includes a step
-        ratio = out[name]["tick_us"] / out["bare_pybullet_step"]
-        assert out[name]["tick_vs_bare_step"] == pytest.approx(ratio)
+        r = out[name]
+        assert r["tick_us"] > r["controller_us"] > 0
+        assert r["tick_vs_bare_step"] > 1.0 and r["tick_cpu_vs_bare_step_cpu"] > 1.0  # a tick steps
+        # the ratio is the median of three runs' ratios, each against the bare step beside it
+        assert len(r["tick_vs_bare_step_runs"]) == 3
+        assert r["tick_vs_bare_step"] == sorted(r["tick_vs_bare_step_runs"])[1]
     m = out["mujoco"]
     assert m["plant_step_us"] > m["bare_mj_step_us"]
     assert m["impedance_tick_vs_pybullet_tick"] == pytest.approx(

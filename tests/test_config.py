@@ -59,7 +59,7 @@ def test_experiment_names_are_in_run_order():
         ),
         (
             {"kind": "tracking", "controller": {"type": "joint-space", "kp": [-1.0] * 6}},
-            "controller.kp: gains must be >= 0",
+            "controller.kp: expected >= 0 N·m/rad",
         ),
         (
             {"kind": "ik", "controller": {"stiffness": 5.0}},

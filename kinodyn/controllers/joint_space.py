@@ -46,7 +46,15 @@ class JointSpaceGains:
             value = getattr(self, name)
             arr = check_array(name, value, (None,) if np.ndim(value) else ())
             if np.any(arr < 0):
-                raise InvalidInputError(f"{name}: gains must be >= 0, received {arr.tolist()}")
+                raise InvalidInputError(_negative(name, arr))
+
+
+def _negative(name: str, arr: np.ndarray) -> str:
+    return f"{name}: expected >= 0 {_UNITS[name]}, received {arr.tolist()}"
+
+
+#: The units of the joint gains, for messages.
+_UNITS = {"kp": "N·m/rad", "kd": "N·m·s/rad"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,7 +85,7 @@ class JointSpaceController:
             arr = np.full(n, float(arr)) if np.ndim(arr) == 0 else arr
             arr = check_array(name, arr, (n,))
             if np.any(arr < 0):
-                raise InvalidInputError(f"{name}: gains must be >= 0, received {arr.tolist()}")
+                raise InvalidInputError(_negative(name, arr))
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "_data", self.robot.model.createData())
 

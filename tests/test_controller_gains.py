@@ -1,0 +1,124 @@
+"""Every built-in controller's declared gains, checked from the declaration itself: a bad value
+of any gain is refused with a message naming the gain and the unit its docstring states, by the
+gains table (what a config is read into) and by the controller class alike; a good value is what
+the controller then uses."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+
+import numpy as np
+import pytest
+
+from kinodyn.controllers import CONTROLLERS
+from kinodyn.errors import InvalidInputError
+
+BUILTINS = ("joint-space", "resolved-rate", "impedance", "pose-impedance", "osc")
+
+
+def _float_fields(gains):
+    return [f.name for f in dataclasses.fields(gains) if type(f.default) is float]
+
+
+def _doc_unit(gains, name):
+    """The unit in brackets after ``name:`` in the gains docstring, or None."""
+    m = re.search(rf"^\s*{name}: [^\n\[]*\[([^\]]+)\]", gains.__doc__ or "", re.MULTILINE)
+    return m.group(1) if m else None
+
+
+def _controller_class(robot, spec):
+    return type(spec.factory(robot, spec.gains()))
+
+
+CASES = [(c, f) for c in BUILTINS for f in _float_fields(CONTROLLERS.get(c).gains)]
+
+
+@pytest.mark.parametrize(("controller", "field"), CASES)
+@pytest.mark.parametrize("bad", [-1.0, math.nan, math.inf])
+def test_a_bad_gain_is_refused_by_name_and_unit(robot, controller, field, bad):
+    spec = CONTROLLERS.get(controller)
+    unit = _doc_unit(spec.gains, field)
+    with pytest.raises(InvalidInputError) as table_error:
+        spec.gains(**{field: bad})
+    message = str(table_error.value)
+    assert message.startswith(field), message
+    if unit is not None and bad == -1.0:
+        assert unit.replace("^2", "²") in message.replace("^2", "²"), (unit, message)
+    cls = _controller_class(robot, spec)
+    if field in {f.name for f in dataclasses.fields(cls)}:
+        with pytest.raises(InvalidInputError) as class_error:
+            cls(robot, **{field: bad})
+        assert str(class_error.value).startswith(field)
+
+
+@pytest.mark.parametrize(("controller", "field"), CASES)
+def test_a_good_gain_is_the_one_the_controller_uses(robot, controller, field):
+    spec = CONTROLLERS.get(controller)
+    default = getattr(spec.gains(), field)
+    value = 2.5 * default + 0.75  # positive, different from the default
+    ctrl = spec.factory(robot, spec.gains(**{field: value}))
+    used = getattr(ctrl, field, None)
+    if used is None:  # folded into a matrix (pose-impedance, osc): compare with the default's
+        base = spec.factory(robot, spec.gains())
+        changed = [
+            k for k, v in vars(ctrl).items()
+            if isinstance(v, np.ndarray) and not np.array_equal(v, vars(base)[k])
+        ]  # fmt: skip
+        assert changed, f"{controller}.{field} = {value} changed nothing"
+        return
+    used = np.asarray(used, dtype=float)
+    if used.ndim == 2:  # a scalar gain is the diagonal matrix of it
+        np.testing.assert_array_equal(used, value * np.eye(len(used)))
+    elif used.ndim == 1:  # one per joint
+        np.testing.assert_array_equal(used, np.full(robot.nq, value))
+    else:
+        assert float(used) == value
+
+
+@pytest.mark.parametrize("controller", BUILTINS)
+def test_rest_postures_must_fit_the_arm(robot, controller):
+    spec = CONTROLLERS.get(controller)
+    if "rest_posture" not in {f.name for f in dataclasses.fields(spec.gains)}:
+        pytest.skip("no posture")
+    q = tuple(robot.q_ready + 0.1)
+    ctrl = spec.factory(robot, spec.gains(rest_posture=q))
+    np.testing.assert_array_equal(ctrl.rest_posture, q)
+    default = spec.factory(robot, spec.gains())
+    np.testing.assert_array_equal(default.rest_posture, robot.q_ready)
+    with pytest.raises(InvalidInputError, match="rest_posture"):
+        spec.factory(robot, spec.gains(rest_posture=q[:3]))
+
+
+@pytest.mark.parametrize(
+    ("controller", "field", "value", "match"),
+    [
+        ("impedance", "stiffness", (1.0, 2.0), r"stiffness"),
+        ("impedance", "damping", ((1.0, 2.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), "symmetric"),
+        ("pose-impedance", "orientation_error", "euler", r"orientation_error: expected one of "
+         r"\('log', 'quaternion'\), received 'euler'"),
+        ("osc", "task", "wrench", "task"),
+        ("pose-impedance", "rotational_damping", (-1.0, 1.0, 1.0), r"rotational_damping \[N·m·s/rad\]"),
+        ("pose-impedance", "translational_damping", (-1.0, 1.0, 1.0), r"translational_damping \[N·s/m\]"),
+    ],
+)  # fmt: skip
+def test_shaped_and_named_gains_are_checked(controller, field, value, match):
+    with pytest.raises(InvalidInputError, match=match):
+        CONTROLLERS.get(controller).gains(**{field: value})
+
+
+def test_matrix_gains_keep_their_shape(robot):
+    spec = CONTROLLERS.get("impedance")
+    K = ((900.0, 10.0, 0.0), (10.0, 800.0, 0.0), (0.0, 0.0, 700.0))
+    ctrl = spec.factory(robot, spec.gains(stiffness=K, damping=(1.0, 2.0, 3.0)))
+    np.testing.assert_array_equal(ctrl.stiffness, K)
+    np.testing.assert_array_equal(ctrl.damping, np.diag([1.0, 2.0, 3.0]))
+    pose = CONTROLLERS.get("pose-impedance")
+    c = pose.factory(robot, pose.gains(translational_stiffness=(100.0, 200.0, 300.0),
+                                       rotational_stiffness=4.0, damping_ratio=0.5,
+                                       rotational_damping=(1.0, 2.0, 3.0)))  # fmt: skip
+    np.testing.assert_array_equal(np.diag(c.stiffness), [100, 200, 300, 4, 4, 4])
+    np.testing.assert_allclose(np.diag(c.damping)[:3], np.sqrt([100, 200, 300]), rtol=1e-12)
+    np.testing.assert_array_equal(np.diag(c.damping)[3:], [1.0, 2.0, 3.0])
+    assert not np.any(c.damping - np.diag(np.diag(c.damping)))

@@ -140,3 +140,42 @@ def test_default_joint_damping_is_inside_the_discrete_stability_margin(robot, rn
 def test_bad_gains_are_rejected(robot, build, match):
     with pytest.raises(InvalidInputError, match=match):
         build(robot)
+
+
+@pytest.mark.parametrize("coriolis", [True, False])
+@pytest.mark.parametrize("gravity", [True, False])
+def test_coriolis_and_gravity_terms_are_rnea_pieces(robot, rng, coriolis, gravity):
+    """C(q, q̇)q̇ = RNEA(q, q̇, 0) − RNEA(q, 0, 0) and G = RNEA(q, 0, 0), each switchable."""
+    import pinocchio as pin
+
+    from kinodyn.controllers.terms import coriolis_gravity_torque
+
+    data = robot.model.createData()
+    for q in robot.random_configurations(rng, 3):
+        dq = rng.normal(0, 1.5, robot.nq)
+        zero = np.zeros(robot.nq)
+        G = pin.rnea(robot.model, robot.model.createData(), q, zero, zero)
+        C = pin.rnea(robot.model, robot.model.createData(), q, dq, zero) - G
+        want = (C if coriolis else 0.0) + (G if gravity else 0.0) + zero
+        got = coriolis_gravity_torque(robot.model, data, q, dq, coriolis=coriolis, gravity=gravity)
+        np.testing.assert_allclose(got, want, atol=1e-10)
+        assert got.shape == (robot.nq,)
+        again = coriolis_gravity_torque(robot.model, data, q, dq, coriolis=coriolis, gravity=gravity)
+        assert again is not got  # a new array, not the workspace's
+
+
+def test_posture_and_critical_damping_terms(rng):
+    from kinodyn.controllers.terms import critical_damping, posture_torque
+
+    q, dq, rest = rng.normal(size=(3, 7))
+    np.testing.assert_allclose(posture_torque(q, dq, rest, 3.0, 0.5), 3.0 * (rest - q) - 0.5 * dq)
+    B = rng.normal(size=(3, 3))
+    K = B @ B.T
+    D = critical_damping(K, 0.7)
+    # D = 2ζ K^½: D is symmetric and (D / 2ζ)² = K
+    np.testing.assert_allclose(D, D.T, atol=1e-12)
+    np.testing.assert_allclose((D / 1.4) @ (D / 1.4), K, atol=1e-10)
+    np.testing.assert_allclose(critical_damping(np.diag([4.0, 9.0, 0.0]), 1.0),
+                               np.diag([4.0, 6.0, 0.0]), atol=1e-12)  # fmt: skip
+    # a (numerically) slightly negative eigenvalue is clipped, never a NaN
+    assert np.isfinite(critical_damping(np.diag([1.0, -1e-18, 1.0]), 1.0)).all()

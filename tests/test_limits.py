@@ -210,3 +210,93 @@ def test_acceleration_and_jerk_are_reported_but_do_not_decide_a_torque_run():
     r = check_readiness(tr, PANDA_INTERFACE_LIMITS)
     assert r["accepted"] and r["violating_ticks"]["ddq_max"] == 1
     assert r["peak"]["ddq_max"] == pytest.approx(50.0 / 7.5)
+
+
+def _readiness_by_loops(tr, limits):
+    """check_readiness written again tick by tick (its definitions, not its code)."""
+    import math
+
+    n, nq = tr.q.shape
+    dt = float(np.median(np.diff(tr.t)))
+    sig = {"q": tr.q, "dq": tr.dq, "tau": tr.tau_cmd}
+    sig["ddq"] = np.array([[math.nan] * nq] + [(tr.dq[k] - tr.dq[k - 1]) / dt for k in range(1, n)])
+    dd = sig["ddq"]
+    sig["dddq"] = np.array([[math.nan] * nq] + [(dd[k] - dd[k - 1]) / dt for k in range(1, n)])
+    sig["dtau"] = np.array(
+        [[math.nan] * nq] + [(tr.tau_cmd[k] - tr.tau_cmd[k - 1]) / dt for k in range(1, n)]
+    )
+    counts, peaks, first = {}, {}, None
+    for key, name, _unit, _what in __import__("kinodyn.readiness").readiness.CHECKS:
+        b = limits[key]
+        ticks, peak = 0, -math.inf
+        for k in range(n):
+            hit = False
+            for j in range(nq):
+                x = sig[name][k, j]
+                if math.isnan(x):
+                    continue
+                if key == "q_min":
+                    over, excess = x < b[j], b[j] - x
+                elif key == "q_max":
+                    over, excess = x > b[j], x - b[j]
+                else:
+                    over, excess = abs(x) > b[j], abs(x) / b[j]
+                peak = max(peak, excess)
+                if over and not hit:
+                    hit = True
+                    if key in ("q_min", "q_max", "dq_max", "tau_max", "dtau_max") and (
+                        first is None or k < first[1]
+                    ):
+                        first = (key, k, j + 1, float(x), float(b[j]))
+            ticks += hit
+        counts[key], peaks[key] = ticks, (peak if peak > -math.inf else 0.0)
+    return counts, peaks, first
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_readiness_agrees_with_a_tick_by_tick_check(seed):
+    from kinodyn.readiness import describe
+
+    rng = np.random.default_rng(seed)
+    tr = _trace()
+    lim = PANDA_INTERFACE_LIMITS
+    n = len(tr.t)
+    for name, scale in (("q", 0.2), ("dq", 0.5), ("tau_cmd", 1.0)):
+        tr.arrays[name][:] = tr.arrays[name] + rng.normal(0, scale * 1e-3, tr.arrays[name].shape)
+    k1, k2, k3 = rng.choice(np.arange(5, n), 3, replace=False)
+    j1, j2, j3 = rng.integers(0, 7, 3)
+    tr.arrays["q"][k1:, j1] = lim["q_max"][j1] + 0.01  # above the upper limit from k1 on
+    tr.arrays["dq"][k2, j2] = -1.5 * lim["dq_max"][j2]  # a velocity spike (either sign)
+    tr.arrays["tau_cmd"][k3:, j3] = 1.2 * lim["tau_max"][j3]  # a saturating torque step
+    r = check_readiness(tr, lim)
+    counts, peaks, first = _readiness_by_loops(tr, lim)
+    assert r["violating_ticks"] == counts
+    assert r["peak"] == pytest.approx(peaks, rel=1e-12)
+    v = r["first_violation"]
+    assert (v["limit"], v["tick"], v["joint"]) == first[:3]
+    assert v["value"] == first[3] and v["bound"] == first[4]
+    assert v["t"] == tr.t[v["tick"]] and not r["accepted"]
+    assert r["deciding"] == ["q_min", "q_max", "dq_max", "tau_max", "dtau_max"]
+    assert r["source"] == lim.get("source", "")
+    from kinodyn.readiness import CHECKS
+
+    unit = {k: u for k, _, u, _ in CHECKS}[v["limit"]]
+    what = {k: w for k, _, _, w in CHECKS}[v["limit"]]
+    assert v["unit"] == unit and v["what"] == what
+    assert describe(r) == (
+        f"a real arm would stop: {what} of joint {v['joint']} at t = {v['t']:.3f} s "
+        f"({v['value']:.4g} {unit} against {v['bound']:.4g})"
+    )
+    assert describe({"accepted": True}) == "a real arm would accept it"
+
+
+def test_a_run_exactly_at_its_limits_is_accepted():
+    tr = _trace()
+    lim = PANDA_INTERFACE_LIMITS
+    tr.arrays["q"][10] = lim["q_max"]
+    tr.arrays["q"][11] = lim["q_min"]
+    tr.arrays["dq"][:] = lim["dq_max"]  # constant: no acceleration either
+    r = check_readiness(tr, lim)
+    assert r["accepted"] and r["first_violation"] is None
+    assert r["peak"]["q_max"] == 0.0 and r["peak"]["dq_max"] == 1.0
+    assert all(v == 0 for k, v in r["violating_ticks"].items() if k in r["deciding"])

@@ -59,7 +59,7 @@ class IKOptions:
         nullspace_gain: k in the posture term [1/iteration]; 0 switches it off. With k > 0 the
             descent goes on after reaching ε while ‖θ − θ̄‖ still falls by 0.1 % between
             converged iterates: the solution slides along the self-motion toward θ̄.
-        rest_posture: θ̄ [rad], shape (7,); the Panda's ready pose when ``None``.
+        rest_posture: θ̄ [rad], shape (nq,); the robot's ready pose when ``None``.
         restarts: how many seeded random restarts after a stalled attempt at a position
             target (position targets rarely need one).
         pose_restarts: the same for full-pose targets, which need one some 30 % of the time

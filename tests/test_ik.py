@@ -156,3 +156,60 @@ def test_solve_ik_reuses_its_solver_and_answers_as_a_new_one(robot):
     s1 = _cached_solver(robot, IKOptions(nullspace_gain=0.1))
     assert _cached_solver(robot, IKOptions(nullspace_gain=0.1)) is s1  # built once
     assert _cached_solver(robot, IKOptions(nullspace_gain=0.2)) is not s1
+
+
+def _same_result(a, b):
+    assert np.array_equal(a.q, b.q)
+    for name, kind in (("error", float), ("orientation_error", float), ("iterations", int),
+                       ("converged", bool), ("restarts", int)):  # fmt: skip
+        x, y = getattr(a, name), getattr(b, name)
+        assert type(x) is kind and type(y) is kind and x == y, name
+
+
+def test_one_solve_equals_its_row_of_a_batch_on_every_path(robot):
+    """Positions as arrays (the fast path) and as lists, poses, from the ready pose and from a
+    given start: solve(target) is the batch's row, field by field and type by type."""
+    from kinodyn.ik import IKSolver
+
+    rng = np.random.default_rng(11)
+    qs = robot.random_configurations(rng, 6)
+    positions = np.array([robot.position(q) for q in qs])
+    positions[-1] = [0.0, 0.0, 2.0]  # unreachable: not converged, restarts used
+    poses = np.array([robot.pose(q) for q in qs[:3]])
+    solver = IKSolver(robot)
+    q0 = robot.q_ready + 0.05
+    for targets in (positions, poses):
+        for start in (None, q0):
+            batch = solver.solve_batch(targets, start)
+            serial = solver.solve_batch(targets, start, parallel=False)
+            for i, target in enumerate(targets):
+                one = solver.solve(target, start)
+                _same_result(one, batch[i])
+                _same_result(one, serial[i])
+                _same_result(one, solver.solve(target.tolist(), start))
+            assert batch[0].q is not batch.q[0]  # a row is a copy
+    far = solver.solve(positions[-1])
+    assert not far.converged and far.restarts > 0 and far.error > 0.5
+    assert solver.solve(poses[0]).orientation_error <= solver.options.epsilon_rotation
+    assert solver.solve(positions[0]).orientation_error == 0.0
+
+
+def test_solve_ik_answers_as_a_new_solver_whatever_it_keeps(robot):
+    from kinodyn.errors import InvalidInputError
+    from kinodyn.ik import IKOptions, IKSolver, solve_ik
+
+    target = robot.position(robot.q_ready) + [0.05, -0.1, 0.02]
+    option_sets = [{}, {"nullspace_gain": 0.5}, {"seed": 3, "restarts": 4}]
+    option_sets += [{"max_iterations": 5 + k} for k in range(9)]  # more than it keeps per robot
+    for options in option_sets + option_sets[::-1]:
+        fresh = IKSolver(robot, IKOptions(**options)).solve(target)
+        _same_result(solve_ik(robot, target, **options), fresh)
+        _same_result(solve_ik(robot, target.tolist(), robot.q_ready, **options), fresh)
+    rest = robot.q_ready + 0.2  # an array-valued option (unhashable): solved without the cache
+    _same_result(
+        solve_ik(robot, target, rest_posture=rest),
+        IKSolver(robot, IKOptions(rest_posture=rest)).solve(target),
+    )
+    with pytest.raises(InvalidInputError, match=r"unknown IK options \['gain'\]; valid options: "
+                       r"\[.*'nullspace_gain'.*\]"):  # fmt: skip
+        solve_ik(robot, target, gain=1.0)

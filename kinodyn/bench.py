@@ -169,7 +169,9 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
     solver = IKSolver(robot)
     eps = solver.options.epsilon
     solver.solve(targets[0])
-    solver.solve_batch(targets[:8])
+    from .ik import PARALLEL_MIN_TARGETS
+
+    solver.solve_batch(targets[:PARALLEL_MIN_TARGETS])  # both kernels loaded before timing
     solver.solve_batch(targets[:8], parallel=False)
     ok, times = _solve_one_by_one(solver, targets[:n])
     t0 = time.perf_counter()
@@ -287,7 +289,7 @@ def _batch_scaling(solver: Any, targets: np.ndarray, sizes: tuple[int, ...]) -> 
     at each size, best of three alternating repeats each; ``threads`` is numba's count."""
     import numba
 
-    out: dict[str, Any] = {"threads": int(numba.get_num_threads())}
+    out: dict[Any, Any] = {"threads": int(numba.get_num_threads())}
     for size in sizes:
         chunk = targets[:size]
         best = {True: np.inf, False: np.inf}

@@ -160,7 +160,9 @@ def test_coriolis_and_gravity_terms_are_rnea_pieces(robot, rng, coriolis, gravit
         got = coriolis_gravity_torque(robot.model, data, q, dq, coriolis=coriolis, gravity=gravity)
         np.testing.assert_allclose(got, want, atol=1e-10)
         assert got.shape == (robot.nq,)
-        again = coriolis_gravity_torque(robot.model, data, q, dq, coriolis=coriolis, gravity=gravity)
+        again = coriolis_gravity_torque(
+            robot.model, data, q, dq, coriolis=coriolis, gravity=gravity
+        )
         assert again is not got  # a new array, not the workspace's
 
 

@@ -107,7 +107,10 @@ def _reference_metrics(a, meta, rest, effort, lim):
     )
     tol = 1e-6
     at = [
-        [a["q"][i, j] <= lim.lower[j] + tol or a["q"][i, j] >= lim.upper[j] - tol for j in range(nq)]
+        [
+            a["q"][i, j] <= lim.lower[j] + tol or a["q"][i, j] >= lim.upper[j] - tol
+            for j in range(nq)
+        ]
         for i in range(n)
     ]
     ratio = [

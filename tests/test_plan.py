@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from kinodyn.errors import InvalidInputError
-
 from kinodyn.plan import Plan
 
 

@@ -50,8 +50,12 @@ def test_the_armature_correction_makes_the_rigid_bodies_accelerate_as_with_armat
 
 
 def test_joint_models_are_checked_against_the_arm():
-    JointModel(armature=(0.1,) * 3, friction={k: v[:3] for k, v in GAZ_2019_FRICTION.items()}).check(3)
-    with pytest.raises(InvalidInputError, match=r"armature: expected >= 0 kg·m², received \[0.1, -0.1\]"):
+    JointModel(
+        armature=(0.1,) * 3, friction={k: v[:3] for k, v in GAZ_2019_FRICTION.items()}
+    ).check(3)
+    with pytest.raises(
+        InvalidInputError, match=r"armature: expected >= 0 kg·m², received \[0.1, -0.1\]"
+    ):
         JointModel(armature=(0.1, -0.1)).check(2)
     with pytest.raises(InvalidInputError, match="armature"):
         JointModel(armature=(0.1,) * 3).check(2)
@@ -78,7 +82,9 @@ class _Recorder:
 
     def step(self, tau):
         self.received.append(np.array(tau))
-        return StepResult(np.array(tau), np.array(tau) * 0.5, np.array(tau) * 0.25, np.ones(self.nq))
+        return StepResult(
+            np.array(tau), np.array(tau) * 0.5, np.array(tau) * 0.25, np.ones(self.nq)
+        )
 
     def set_external_force(self, force_W):
         self.forces.append(force_W)

@@ -42,15 +42,36 @@ def test_a_bad_gain_is_refused_by_name_and_unit(robot, controller, field, bad):
     unit = _doc_unit(spec.gains, field)
     with pytest.raises(InvalidInputError) as table_error:
         spec.gains(**{field: bad})
-    message = str(table_error.value)
-    assert message.startswith(field), message
-    if unit is not None and bad == -1.0:
-        assert unit.replace("^2", "²") in message.replace("^2", "²"), (unit, message)
+    _names(table_error.value, field, unit if bad == -1.0 else None)
     cls = _controller_class(robot, spec)
     if field in {f.name for f in dataclasses.fields(cls)}:
         with pytest.raises(InvalidInputError) as class_error:
             cls(robot, **{field: bad})
-        assert str(class_error.value).startswith(field)
+        _names(class_error.value, field, unit if bad == -1.0 else None)
+
+
+def _names(error, field, unit):
+    """The message starts with the gain's name and states ``unit`` as a whole word."""
+    message = str(error).replace("^2", "²")
+    assert re.match(rf"{field}\b", message), message
+    if unit is not None:
+        unit = re.escape(unit.replace("^2", "²"))
+        assert re.search(rf"(?<![\w·/]){unit}(?![\w·/])", message), (unit, message)
+
+
+@pytest.mark.parametrize(("controller", "field"), CASES)
+@pytest.mark.parametrize("value", [0.0, 0.5])
+def test_zero_and_small_gains_are_accepted(robot, controller, field, value):
+    """Every float gain is bounded below by 0 inclusive (0 switches a term off)."""
+    spec = CONTROLLERS.get(controller)
+    if field == "damping_ratio" or (controller == "resolved-rate" and field == "damping"):
+        value = max(value, 0.5)  # a ratio / a pseudo-inverse damping of 0 is allowed too,
+    gains = spec.gains(**{field: value})  # but 0.5 is the case that tells < 1 from < 0
+    assert getattr(gains, field) == value
+    spec.factory(robot, gains)
+    cls = _controller_class(robot, spec)
+    if field in {f.name for f in dataclasses.fields(cls)}:
+        cls(robot, **{field: value})
 
 
 @pytest.mark.parametrize(("controller", "field"), CASES)
@@ -87,8 +108,11 @@ def test_rest_postures_must_fit_the_arm(robot, controller):
     np.testing.assert_array_equal(ctrl.rest_posture, q)
     default = spec.factory(robot, spec.gains())
     np.testing.assert_array_equal(default.rest_posture, robot.q_ready)
-    with pytest.raises(InvalidInputError, match="rest_posture"):
+    with pytest.raises(InvalidInputError, match=r"^rest_posture\b"):
         spec.factory(robot, spec.gains(rest_posture=q[:3]))
+    cls = _controller_class(robot, spec)
+    with pytest.raises(InvalidInputError, match=r"^rest_posture\b"):
+        cls(robot, rest_posture=np.zeros(3))
 
 
 @pytest.mark.parametrize(
@@ -122,3 +146,20 @@ def test_matrix_gains_keep_their_shape(robot):
     np.testing.assert_allclose(np.diag(c.damping)[:3], np.sqrt([100, 200, 300]), rtol=1e-12)
     np.testing.assert_array_equal(np.diag(c.damping)[3:], [1.0, 2.0, 3.0])
     assert not np.any(c.damping - np.diag(np.diag(c.damping)))
+
+
+def test_joint_gains_one_per_joint(robot):
+    spec = CONTROLLERS.get("joint-space")
+    kp = tuple(float(k) for k in range(1, robot.nq + 1))
+    ctrl = spec.factory(robot, spec.gains(kp=kp, kd=0.0))
+    np.testing.assert_array_equal(ctrl.kp, kp)
+    np.testing.assert_array_equal(ctrl.kd, np.zeros(robot.nq))
+    direct = _controller_class(robot, spec)(robot, kp=np.array(kp), kd=2.0)
+    np.testing.assert_array_equal(direct.kp, kp)
+    np.testing.assert_array_equal(direct.kd, np.full(robot.nq, 2.0))
+    with pytest.raises(InvalidInputError, match=rf"^kp: expected one gain or {robot.nq} gains"):
+        spec.factory(robot, spec.gains(kp=(1.0, 2.0)))
+    with pytest.raises(InvalidInputError, match=r"^kd\b"):
+        _controller_class(robot, spec)(robot, kd=np.ones(3))
+    with pytest.raises(InvalidInputError, match=r"^kp: expected >= 0 N·m/rad, received \[-1.0"):
+        _controller_class(robot, spec)(robot, kp=-np.ones(robot.nq))

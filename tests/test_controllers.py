@@ -181,3 +181,128 @@ def test_posture_and_critical_damping_terms(rng):
                                np.diag([4.0, 6.0, 0.0]), atol=1e-12)  # fmt: skip
     # a (numerically) slightly negative eigenvalue is clipped, never a NaN
     assert np.isfinite(critical_damping(np.diag([1.0, -1e-18, 1.0]), 1.0)).all()
+
+
+def _pinv(J, lam):
+    """Jᵀ(JJᵀ + λI)⁻¹ by numpy's solve (independent of kinodyn.linalg's kernel)."""
+    return J.T @ np.linalg.solve(J @ J.T + lam * np.eye(len(J)), np.eye(len(J)))
+
+
+@pytest.mark.parametrize("k_n", [0.0, 0.5, 3.0])
+def test_resolved_rate_law_on_random_states(robot, rng, k_n):
+    """τ = D (J†(K (p_d − p) + ṗ_d) + N K_n (θ̄ − θ) − θ̇) + G, N = I − J†J: term by term."""
+    rest = robot.q_ready + 0.3
+    ctrl = ResolvedRateController(robot, p_gain=7.0, d_gain=3.0, damping=1e-3, nullspace_gain=k_n,
+                                  rest_posture=rest)  # fmt: skip
+    for q in robot.random_configurations(rng, 5, margin=0.2):
+        dq = rng.normal(size=7)
+        s = _state(robot, q, dq)
+        p_d, dp_d = s.p_WE + rng.normal(0, 0.02, 3), rng.normal(0, 0.1, 3)
+        J = robot.translational_jacobian(q)
+        Jp = _pinv(J, 1e-3)
+        want = Jp @ (7.0 * (p_d - s.p_WE) + dp_d) + (np.eye(7) - Jp @ J) @ (k_n * (rest - q))
+        ref = _ref(robot, q, p=p_d, dp=dp_d)
+        np.testing.assert_allclose(ctrl.joint_velocity(s, ref), want, atol=1e-9)
+        np.testing.assert_allclose(ctrl.torque(s, ref), 3.0 * (want - dq) + robot.gravity(q),
+                                   atol=1e-8)  # fmt: skip
+
+
+@pytest.mark.parametrize(("k_n", "d_n"), [(0.0, 0.0), (0.0, 1.5), (0.5, 0.0), (4.0, 0.7)])
+def test_impedance_law_with_each_posture_term(robot, rng, k_n, d_n):
+    """τ = Jᵀ F + G + (I − Jᵀ J†ᵀ)(K_n (θ̄ − θ) − D_n θ̇), each posture gain on its own."""
+    rest = robot.q_ready - 0.2
+    ctrl = ImpedanceController(robot, stiffness=600.0, damping=(8.0, 9.0, 10.0),
+                               nullspace_stiffness=k_n, nullspace_damping=d_n,
+                               rest_posture=rest, pinv_damping=1e-3)  # fmt: skip
+    for q in robot.random_configurations(rng, 5, margin=0.2):
+        dq = rng.normal(size=7)
+        s = _state(robot, q, dq)
+        p_d, dp_d = s.p_WE + rng.normal(0, 0.02, 3), rng.normal(0, 0.1, 3)
+        J = robot.translational_jacobian(q)
+        F = 600.0 * (p_d - s.p_WE) + np.diag([8.0, 9.0, 10.0]) @ (dp_d - J @ dq)
+        tau0 = k_n * (rest - q) - d_n * dq
+        want = J.T @ F + robot.gravity(q) + (np.eye(7) - J.T @ _pinv(J, 1e-3).T) @ tau0
+        got = ctrl.torque(s, _ref(robot, q, p=p_d, dp=dp_d))
+        np.testing.assert_allclose(got, want, atol=1e-8)
+
+
+@pytest.mark.parametrize(("task", "k_n", "nan_ff"), [("pose", 0.0, False), ("pose", 0.5, True),
+                                                     ("position", 2.0, False)])  # fmt: skip
+def test_osc_law_on_random_states(robot, rng, task, k_n, nan_ff):
+    """τ = Jᵀ Λ (a − J̇q̇) + (I − Jᵀ J̄ᵀ) M (K_n (θ̄ − θ) − 2ζ√K_n θ̇) + C q̇ + G, with
+    a = p̈_d/ω̇_d + K_p e + K_d ė, K_d = 2ζ√K_p, e_o = log(R_d Rᵀ), J̇q̇ by central differences
+    of J along q̇ and Λ, J̄ from numpy (independent of the controller's Pinocchio calls)."""
+    from scipy.spatial.transform import Rotation
+
+    from kinodyn.controllers import OperationalSpaceController
+
+    zeta, rest = 0.8, robot.q_ready + 0.25
+    ctrl = OperationalSpaceController(robot, position_gain=(100.0, 120.0, 140.0),
+                                      orientation_gain=60.0, damping_ratio=zeta, task=task,
+                                      nullspace_gain=k_n, rest_posture=rest)  # fmt: skip
+    m = 6 if task == "pose" else 3
+    Kp = np.diag([100.0, 120.0, 140.0, 60.0, 60.0, 60.0])[:m, :m]
+    Kd = 2 * zeta * np.sqrt(Kp)
+    for q in robot.random_configurations(rng, 3, margin=0.3):
+        dq = rng.normal(0, 0.5, 7)
+        s = ArmState.measure(robot, 0.0, q, dq)
+        X = robot.pose(q)
+        R_d = Rotation.from_rotvec(rng.normal(0, 0.1, 3)).as_matrix() @ X[:3, :3]
+        p_d = X[:3, 3] + rng.normal(0, 0.01, 3)
+        dp_d, w_d = rng.normal(0, 0.1, 3), rng.normal(0, 0.1, 3)
+        ddp_d = np.full(3, np.nan) if nan_ff else rng.normal(0, 0.5, 3)
+        dw_d = np.full(3, np.nan) if nan_ff else rng.normal(0, 0.5, 3)
+        ref = Reference(q, dq, np.zeros(7), p_d, dp_d, ddp_d, R_d, w_d, dw_d)
+        J6 = robot.jacobian(q)
+        J = J6[:m]
+        h = 1e-6
+        Jdot_dq = ((robot.jacobian(q + h * dq) - robot.jacobian(q - h * dq)) / (2 * h) @ dq)[:m]
+        e = np.concatenate([p_d - X[:3, 3], Rotation.from_matrix(R_d @ X[:3, :3].T).as_rotvec()])
+        de = np.concatenate([dp_d, w_d]) - J6 @ dq
+        ff = np.zeros(6) if nan_ff else np.concatenate([ddp_d, dw_d])
+        a = ff[:m] + Kp @ e[:m] + Kd @ de[:m]
+        M = robot.mass_matrix(q)
+        M_inv = np.linalg.inv(M)
+        Lam = np.linalg.inv(J @ M_inv @ J.T)
+        tau = J.T @ Lam @ (a - Jdot_dq)
+        ddq0 = k_n * (rest - q) - 2 * zeta * np.sqrt(k_n) * dq
+        J_bar = M_inv @ J.T @ Lam
+        tau += (np.eye(7) - J.T @ J_bar.T) @ (M @ ddq0)
+        tau += robot.nonlinear_effects(q, dq)
+        np.testing.assert_allclose(ctrl.torque(s, ref), tau, rtol=1e-6, atol=1e-5)
+
+
+@pytest.mark.parametrize(("coriolis", "gravity"), [(True, False), (False, True), (False, False)])
+def test_pose_impedance_compensation_switches_and_posture_damping(robot, rng, coriolis, gravity):
+    """Each compensation on its own adds exactly its RNEA piece; the posture damping is
+    2ζ√K_n; given damping blocks replace the 2ζ√K rule in their block only."""
+    from kinodyn.controllers import PoseImpedanceController
+
+    kw = {"nullspace_stiffness": 0.0, "damping_ratio": 0.6}
+    bare = PoseImpedanceController(robot, coriolis_compensation=False, gravity_compensation=False,
+                                   **kw)  # fmt: skip
+    ctrl = PoseImpedanceController(robot, coriolis_compensation=coriolis,
+                                   gravity_compensation=gravity, **kw)  # fmt: skip
+    q = robot.random_configurations(rng, 1, margin=0.3)[0]
+    dq = rng.normal(size=7)
+    s = ArmState.measure(robot, 0.0, q, dq)
+    X = robot.pose(q)
+    ref = Reference(q, dq, np.zeros(7), X[:3, 3] + 0.01, np.zeros(3), None, X[:3, :3],
+                    np.zeros(3), None)  # fmt: skip
+    G = robot.gravity(q)
+    extra = (robot.nonlinear_effects(q, dq) - G if coriolis else 0.0) + (G if gravity else 0.0)
+    np.testing.assert_allclose(ctrl.torque(s, ref) - bare.torque(s, ref), extra + 0 * q,
+                               atol=1e-9)  # fmt: skip
+    posture = PoseImpedanceController(robot, nullspace_stiffness=9.0, damping_ratio=0.6,
+                                      translational_damping=(1.0, 2.0, 3.0))  # fmt: skip
+    assert posture.nullspace_damping == pytest.approx(2 * 0.6 * 3.0)
+    np.testing.assert_array_equal(np.diag(posture.damping)[:3], [1.0, 2.0, 3.0])
+    np.testing.assert_allclose(np.diag(posture.damping)[3:], 2 * 0.6 * np.sqrt(10.0), rtol=1e-12)
+    assert not np.any(posture.damping - np.diag(np.diag(posture.damping)))
+    for empty in (None, [], ()):  # "not given", as a config or a caller may spell it
+        c = PoseImpedanceController(robot, translational_damping=empty, rotational_damping=empty)
+        np.testing.assert_allclose(np.diag(c.damping), 2 * np.sqrt([200.0] * 3 + [10.0] * 3))
+    with pytest.raises(InvalidInputError, match="translational_damping"):
+        PoseImpedanceController(robot, translational_damping=(5.0,))  # not 1, 3 or 3 × 3 values
+    with pytest.raises(Exception, match="orientation R_d; build the plan with Plan.build"):
+        ctrl.torque(s, ref._replace(R=None))

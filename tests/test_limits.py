@@ -300,3 +300,30 @@ def test_a_run_exactly_at_its_limits_is_accepted():
     assert r["accepted"] and r["first_violation"] is None
     assert r["peak"]["q_max"] == 0.0 and r["peak"]["dq_max"] == 1.0
     assert all(v == 0 for k, v in r["violating_ticks"].items() if k in r["deciding"])
+
+
+def test_readiness_of_one_and_two_tick_runs_and_ties():
+    import warnings
+
+    from kinodyn.readiness import describe
+
+    lim = {k: v for k, v in PANDA_INTERFACE_LIMITS.items() if k != "source"}
+    one = _trace(n=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no rate exists: no division by an empty median
+        r = check_readiness(one, lim)
+    assert r["accepted"] and r["source"] == ""
+    assert r["peak"]["dtau_max"] == 0.0 and r["peak"]["dddq_max"] == 0.0
+    two = _trace(n=2, dt=2e-3)
+    two.arrays["tau_cmd"][1, 0] = 3.0  # 1500 N·m/s over 2 ms: above 1000 N·m/s
+    r = check_readiness(two, lim)
+    assert r["first_violation"]["limit"] == "dtau_max"
+    assert r["first_violation"]["value"] == pytest.approx(1500.0)
+    tie = _trace()
+    tie.arrays["q"][40, 2] = lim["q_max"][2] + 0.1
+    tie.arrays["tau_cmd"][40:, 5] = 1.5 * lim["tau_max"][5]  # the same tick: the first check wins
+    v = check_readiness(tie, lim)["first_violation"]
+    assert (v["limit"], v["tick"], v["joint"]) == ("q_max", 40, 3)
+    assert describe({"accepted": False}) == (
+        "a real arm would stop: None of joint None at t = nan s (nan None against nan)"
+    )

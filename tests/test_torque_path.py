@@ -175,3 +175,60 @@ def test_a_wrongly_shaped_command_is_refused_before_it_reaches_the_engine():
     with pytest.raises(InvalidInputError, match="tau"):
         FrankaPlant(inner).step(np.zeros(4))
     assert inner.received == []
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"delay_ticks": -1}, r"^delay_ticks\b"),
+        ({"noise_q": -1e-3}, r"^noise_q: expected >= 0(\.0)? rad, "),
+        ({"noise_dq": -1e-3}, r"^noise_dq: expected >= 0(\.0)? rad/s, "),
+        ({"max_torque_rate": -5.0}, r"^max_torque_rate\b"),
+    ],
+)
+def test_realistic_plant_messages_name_the_setting_and_its_unit(kwargs, message):
+    with pytest.raises(InvalidInputError, match=message):
+        FrankaPlant(_Recorder(), **kwargs)
+
+
+def test_realistic_plant_defaults_and_what_it_passes_through():
+    """Defaults: one tick of delay, no noise, no rate limit, seed 0 (two plants alike); the
+    start velocity, probes and camera calls reach the engine unchanged."""
+    inner = _Recorder()
+    plant = FrankaPlant(inner)
+    assert (plant.delay_ticks, plant.noise_q, plant.noise_dq, plant.max_torque_rate, plant.seed) == (
+        1, 0.0, 0.0, 0.0, 0)  # fmt: skip
+    plant.reset(np.ones(3), dq=np.full(3, 0.5))
+    assert np.array_equal(inner.resets[-1][1], np.full(3, 0.5))
+    for k in range(4):  # small steps pass unlimited (no rate limit): 0.5 N·m per tick
+        plant.step(np.full(3, 0.5 * k))
+    assert [a[0] for a in inner.received] == [0.0, 0.0, 0.5, 1.0]  # one tick late
+    calls = []
+    inner.probe = lambda q: calls.append(("probe", np.array(q))) or "probed"
+    inner.camera_image = lambda *a, **kw: calls.append(("camera", a, kw)) or "image"
+    assert plant.probe(np.full(3, 0.2)) == "probed" and np.array_equal(calls[0][1], [0.2] * 3)
+    assert plant.camera_image(320, 240, fov=50) == "image"
+    assert calls[1] == ("camera", (320, 240), {"fov": 50})
+    noisy = [FrankaPlant(_Recorder(), delay_ticks=0, noise_dq=0.1) for _ in range(2)]
+    a, b = (p.state().dq for p in noisy)
+    assert np.array_equal(a, b) and not np.array_equal(a, _Recorder().dq)  # dq noise alone
+    only_q = FrankaPlant(_Recorder(), delay_ticks=0, noise_q=0.1).state()
+    assert np.array_equal(only_q.dq, _Recorder().dq) and not np.array_equal(only_q.q, _Recorder().q)
+
+
+def test_the_rate_limit_applies_below_one_newton_metre_per_second_too():
+    inner = _Recorder()
+    plant = FrankaPlant(inner, delay_ticks=0, max_torque_rate=0.5)  # 0.5 N·m/s: 5e-4 per tick
+    plant.step(np.zeros(3))
+    plant.step(np.ones(3))
+    assert inner.received[-1][0] == pytest.approx(5e-4)
+
+
+def test_joint_models_name_a_negative_armature_and_accept_zero():
+    JointModel(armature=(0.0, 0.1)).check(2)
+    with pytest.raises(InvalidInputError, match=r"^armature\b"):
+        JointModel(armature=(0.1, 0.2, 0.3)).check(2)
+    # integer φ from a TOML still give float torques
+    ints = friction_torque(np.array([1.0, -1.0]), [1, 2], [5, 10], [0, 0])
+    assert ints.dtype == np.float64
+    np.testing.assert_allclose(ints, [1 / (1 + np.exp(-5)) - 0.5, 2 / (1 + np.exp(10)) - 1.0])

@@ -86,7 +86,11 @@ class ImpedanceController:
         set_(self, "damping", check_gain("damping", self.damping, 3, unit="N·s/m"))
         for name, unit in (("nullspace_stiffness", "N·m/rad"), ("nullspace_damping", "N·m·s/rad")):
             set_(self, name, check_scalar(name, getattr(self, name), low=0.0, unit=unit))
-        set_(self, "pinv_damping", check_scalar("pinv_damping", self.pinv_damping, low=0.0))
+        set_(
+            self,
+            "pinv_damping",
+            check_scalar("pinv_damping", self.pinv_damping, low=0.0, unit="m^2"),
+        )
         rest = self.robot.q_ready if self.rest_posture is None else self.rest_posture
         set_(self, "rest_posture", check_array("rest_posture", rest, (self.robot.nq,)))
         set_(self, "_data", self.robot.model.createData())  # its own workspace

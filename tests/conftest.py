@@ -98,3 +98,17 @@ def screenshot_is_not_blank(png: bytes) -> tuple[bool, float]:
     spread = float(img.std())
     colours = len(np.unique(img.reshape(-1, 3)[::7], axis=0))
     return spread > 10.0 and colours > 50, spread
+
+
+@pytest.fixture(autouse=True)
+def _serial_ik_batches_under_mutation(monkeypatch):
+    """Under mutmut (which sets MUTANT_UNDER_TEST), every test runs in a process forked from
+    one that has already started numba's worker threads, which a fork does not carry over: a
+    parallel batch there never returns and mutmut ends it with SIGTERM. The parallel kernel is
+    compiled code that mutmut cannot mutate anyway, so mutation runs solve batches serially."""
+    import os
+
+    if "MUTANT_UNDER_TEST" in os.environ:
+        import kinodyn.ik
+
+        monkeypatch.setattr(kinodyn.ik, "PARALLEL_MIN_TARGETS", 1 << 62)

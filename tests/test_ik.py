@@ -213,3 +213,52 @@ def test_solve_ik_answers_as_a_new_solver_whatever_it_keeps(robot):
     with pytest.raises(InvalidInputError, match=r"unknown IK options \['gain'\]; valid options: "
                        r"\[.*'nullspace_gain'.*\]"):  # fmt: skip
         solve_ik(robot, target, gain=1.0)
+
+
+_M, _R = 100_000, 100_000  # kinodyn.ik.MAX_ITERATIONS, MAX_RESTARTS as documented
+OPTION_BOUNDS = [
+    # option, accepted (edges), refused, message of the first refused
+    ("alpha", [1.0, 1e-9], [0.0, 1.0 + 1e-9, float("nan")], r"^alpha: expected > 0\.0, received 0\.0$"),
+    ("epsilon", [1e-12], [0.0, -1e-5], r"^epsilon: expected > 0\.0 m, received 0\.0 m$"),
+    ("epsilon_rotation", [1e-12], [0.0], r"^epsilon_rotation: expected > 0\.0 rad, received 0\.0 rad$"),
+    ("damping", [1e-8, 1e-4], [0.99e-8, 1.01e-4], r"^damping: expected >= 1e-08 m\^2, received 9\.9e-09 m\^2$"),
+    ("max_iterations", [1, _M], [0, _M + 1], r"^max_iterations: expected an integer >= 1, received 0$"),
+    ("pose_max_iterations", [1, _M], [0, _M + 1], r"^pose_max_iterations: expected an integer >= 1"),
+    ("restarts", [0, _R], [-1, _R + 1], r"^restarts: expected an integer >= 0, received -1$"),
+    ("pose_restarts", [0, _R], [-1, _R + 1], r"^pose_restarts: expected an integer >= 0"),
+    ("nullspace_gain", [0.0, 1.0], [-0.01, 1.01], r"^nullspace_gain: expected >= 0\.0, received -0\.01$"),
+    ("seed", [0, 2**31], [-1], r"^seed: expected an integer >= 0, received -1$"),
+    ("stall_iterations", [1], [0], r"^stall_iterations: expected an integer >= 1, received 0$"),
+    ("stall_ratio", [0.0, 1.0], [-0.1, 1.01], r"^stall_ratio: expected >= 0\.0, received -0\.1$"),
+    ("orientation_weight", [1e-9, 10.0], [0.0], r"^orientation_weight: expected > 0\.0, received 0\.0$"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("name", "good", "bad", "message"), OPTION_BOUNDS)
+def test_every_ik_option_has_its_documented_range(name, good, bad, message):
+    from kinodyn.errors import InvalidInputError
+    from kinodyn.ik import MAX_ITERATIONS, MAX_RESTARTS, IKOptions
+
+    assert (MAX_ITERATIONS, MAX_RESTARTS) == (_M, _R)
+    for value in good:
+        assert getattr(IKOptions(**{name: value}), name) == value
+    with pytest.raises(InvalidInputError, match=message):
+        IKOptions(**{name: bad[0]})
+    for value in bad[1:]:
+        with pytest.raises(InvalidInputError, match=rf"^{name}\b|max_iterations and restarts"):
+            IKOptions(**{name: value})
+
+
+def test_too_many_iterations_or_restarts_are_refused_together():
+    from kinodyn.errors import InvalidInputError
+    from kinodyn.ik import IKOptions
+
+    with pytest.raises(InvalidInputError, match=r"^max_iterations and restarts \(position and "
+                       r"pose\): at most 100000 and 100000, received 100001/20 and 30/300$"):  # fmt: skip
+        IKOptions(max_iterations=100_001)
+    with pytest.raises(InvalidInputError, match=r"received 200/20 and 30/100001$"):
+        IKOptions(pose_restarts=100_001)
+    rest = IKOptions(rest_posture=[0.1] * 7).rest_posture
+    assert isinstance(rest, np.ndarray) and not rest.flags.writeable
+    with pytest.raises(InvalidInputError, match=r"^rest_posture\b"):
+        IKOptions(rest_posture=np.zeros((2, 7)))

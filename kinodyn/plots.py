@@ -40,6 +40,37 @@ def _save(
     return path
 
 
+#: A time series longer than this is drawn through each of ``MAX_POINTS // 2`` buckets' lowest
+#: and highest samples, in time order: at the figures' width (under 1,100 pixels) every pixel
+#: column spans several buckets, so the line covers the same pixels as with every sample, and
+#: drawing costs a fraction (a 31 s run has 31,000 samples per line).
+MAX_POINTS = 4000
+
+
+def thin_for_drawing(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(t, y) to draw for a time series ``y`` (N,) at times ``t`` (N,): unchanged up to
+    :data:`MAX_POINTS` samples; else the first and last samples and, per bucket of consecutive
+    samples, its minimum and maximum (see :data:`MAX_POINTS`)."""
+    n = len(t)
+    if n <= MAX_POINTS:
+        return t, y
+    buckets = MAX_POINTS // 2
+    per = -(-n // buckets)  # samples per bucket (the last bucket padded with its last value)
+    padded = np.concatenate([y, np.full(buckets * per - n, y[-1])])
+    blocks = padded.reshape(buckets, per)
+    base = np.arange(buckets) * per
+    idx = np.concatenate(
+        [[0], base + np.nanargmin(blocks, axis=1), base + np.nanargmax(blocks, axis=1), [n - 1]]
+    ) if np.isfinite(y).all() else np.arange(n)  # fmt: skip
+    idx = np.unique(np.minimum(idx, n - 1))  # sorted: time order
+    return t[idx], y[idx]
+
+
+def _line(ax: Any, t: np.ndarray, y: np.ndarray, *args: Any, **style: Any) -> Any:
+    """``ax.plot`` of a time series, thinned for drawing (:func:`thin_for_drawing`)."""
+    return ax.plot(*thin_for_drawing(t, y), *args, **style)
+
+
 def _mark_switches(ax: Any, switch_times: list[float]) -> None:
     for s in switch_times[1:]:
         ax.axvline(s, color="0.6", linestyle=":", linewidth=0.9)
@@ -114,8 +145,8 @@ def _grid(
         if k >= n:
             ax.axis("off")
             continue
-        ax.plot(t, desired[:, k], **{**DESIRED, "label": desired_label})
-        ax.plot(t, actual[:, k], **ACTUAL)
+        _line(ax, t, desired[:, k], **{**DESIRED, "label": desired_label})
+        _line(ax, t, actual[:, k], **ACTUAL)
         _mark_switches(ax, switch)
         if bounds is not None:
             _mark_limits(ax, float(bounds[0][k]), float(bounds[1][k]))
@@ -371,15 +402,15 @@ def error_figure(trace: Trace, path: str | Path) -> Path:
     t = trace.t
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
     e = 1e3 * (trace.x - trace.x_d)  # (N, 3) [mm]
-    ax1.plot(t, np.linalg.norm(e, axis=1), color="#000000", linewidth=1.4, label="‖p − p_d‖")
+    _line(ax1, t, np.linalg.norm(e, axis=1), color="#000000", linewidth=1.4, label="‖p − p_d‖")
     for k, (axis, style) in enumerate(zip("xyz", styles(3))):
-        ax1.plot(t, e[:, k], label=f"{axis} − {axis}_d", linewidth=0.9, color=style["color"])
+        _line(ax1, t, e[:, k], label=f"{axis} − {axis}_d", linewidth=0.9, color=style["color"])
     ax1.set_ylabel("hand position error [mm]")
     _min_span(ax1, 1e3 * MIN_SPAN["m"])
     ejoint = trace.q - trace.q_d
     for k, style in enumerate(styles(ejoint.shape[1])):
-        ax2.plot(t, ejoint[:, k], label=f"θ{k + 1}", linewidth=0.9, color=style["color"],
-                 linestyle=style["linestyle"])  # fmt: skip
+        _line(ax2, t, ejoint[:, k], label=f"θ{k + 1}", linewidth=0.9, color=style["color"],
+              linestyle=style["linestyle"])  # fmt: skip
     plan = "the joint plan" if trace.meta.get("space") == "joint" else "the IK joint plan"
     ax2.set_ylabel(f"joint error vs {plan} [rad]")
     _min_span(ax2, MIN_SPAN["rad"])
@@ -402,15 +433,15 @@ def orientation_figure(trace: Trace, path: str | Path) -> Path:
     e = log_so3(R @ np.swapaxes(R_d, 1, 2))
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
     for k, (axis, style) in enumerate(zip("xyz", styles(3))):
-        ax1.plot(t, r[:, k], color=style["color"], linewidth=1.2, label=f"r_{axis}")
-        ax1.plot(t, r_d[:, k], color=style["color"], linewidth=1.0, linestyle="--",
-                 label=f"r_{axis}, desired")  # fmt: skip
+        _line(ax1, t, r[:, k], color=style["color"], linewidth=1.2, label=f"r_{axis}")
+        _line(ax1, t, r_d[:, k], color=style["color"], linewidth=1.0, linestyle="--",
+              label=f"r_{axis}, desired")  # fmt: skip
     ax1.set_ylabel("rotation from the start [rad]")
     _min_span(ax1, MIN_SPAN["rad"])
-    ax2.plot(t, 1e3 * np.linalg.norm(e, axis=1), color="#000000", linewidth=1.4,
-             label="‖log(R R_dᵀ)‖")  # fmt: skip
+    _line(ax2, t, 1e3 * np.linalg.norm(e, axis=1), color="#000000", linewidth=1.4,
+          label="‖log(R R_dᵀ)‖")  # fmt: skip
     for k, (axis, style) in enumerate(zip("xyz", styles(3))):
-        ax2.plot(t, 1e3 * e[:, k], color=style["color"], linewidth=0.9, label=f"e_{axis}")
+        _line(ax2, t, 1e3 * e[:, k], color=style["color"], linewidth=0.9, label=f"e_{axis}")
     ax2.set_ylabel("orientation error [mrad]")
     _min_span(ax2, 1e3 * MIN_SPAN["rad"])
     return _two_panels(fig, (ax1, ax2), switch, f"{name}: hand orientation", path)
@@ -429,12 +460,12 @@ def torque_figure(trace: Trace, effort: np.ndarray | None, path: str | Path) -> 
         if k >= n:
             ax.axis("off")
             continue
-        ax.plot(trace.t, trace.tau_cmd[:, k], color="#0072B2", linewidth=0.9, label="commanded")
-        ax.plot(trace.t, trace.tau_applied[:, k], color="#D55E00", linewidth=0.9, linestyle="--",
-                label="applied (after saturation, damping)")  # fmt: skip
+        _line(ax, trace.t, trace.tau_cmd[:, k], color="#0072B2", linewidth=0.9, label="commanded")
+        _line(ax, trace.t, trace.tau_applied[:, k], color="#D55E00", linewidth=0.9,
+              linestyle="--", label="applied (after saturation, damping)")  # fmt: skip
         if "tau_limit" in trace.arrays and np.any(trace.tau_limit[:, k]):
-            ax.plot(
-                trace.t, trace.tau_limit[:, k], color="#009E73", linewidth=0.9, label="joint stop"
+            _line(
+                ax, trace.t, trace.tau_limit[:, k], color="#009E73", linewidth=0.9, label="joint stop"
             )
         if effort is not None:
             _mark_limits(ax, -float(effort[k]), float(effort[k]))

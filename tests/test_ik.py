@@ -262,3 +262,83 @@ def test_too_many_iterations_or_restarts_are_refused_together():
     assert isinstance(rest, np.ndarray) and not rest.flags.writeable
     with pytest.raises(InvalidInputError, match=r"^rest_posture\b"):
         IKOptions(rest_posture=np.zeros((2, 7)))
+
+
+def test_ik_inputs_are_checked_with_messages_that_say_what_was_expected(robot):
+    from kinodyn.errors import InvalidInputError
+    from kinodyn.ik import IKSolver
+
+    solver = IKSolver(robot)
+    with pytest.raises(InvalidInputError, match=r"^target: expected a \(3,\) position or "
+                       r"\(4, 4\) pose \[m\], received shape \(2,\)$"):  # fmt: skip
+        solver.solve([0.1, 0.2])
+    with pytest.raises(InvalidInputError, match=r"^target: expected a \(3,\) position or "
+                       r"\(4, 4\) pose \[m\], received shape \(2, 3\)$"):  # fmt: skip
+        solver.solve(np.zeros((2, 3)))  # a batch given to the single solve
+    with pytest.raises(InvalidInputError, match=r"^target: expected a \(N, 3\) positions or "
+                       r"\(N, 4, 4\) poses \[m\], received shape \(3,\)$"):  # fmt: skip
+        solver.solve_batch([0.1, 0.2, 0.3])
+    with pytest.raises(InvalidInputError, match=r"^target\b"):
+        solver.solve([0.1, np.nan, 0.3])
+    X = robot.pose(robot.q_ready)
+    for bad in (np.diag([1.0, 1.0, -1.0]), 1.01 * np.eye(3)):  # a reflection, a scaling
+        Y = X.copy()
+        Y[:3, :3] = bad
+        with pytest.raises(InvalidInputError, match=r"^target: the rotation block of a pose "
+                           r"must be a rotation$"):  # fmt: skip
+            solver.solve(Y)
+    Y = X.copy()
+    Y[:3, :3] += 1e-8  # within the 1e-6 tolerance: accepted as a rotation
+    r = solver.solve(Y)
+    assert r.converged and r.orientation_error <= solver.options.epsilon_rotation
+    batch = solver.solve_batch(np.stack([X, X]))
+    assert batch.q.shape == (2, robot.nq) and batch.converged.all()
+
+
+def test_starts_are_checked_clipped_into_the_limits_and_one_per_target(robot):
+    from kinodyn.errors import InvalidInputError
+    from kinodyn.ik import IKSolver
+
+    solver = IKSolver(robot)
+    target = robot.position(robot.q_ready) + [0.1, 0.05, -0.05]
+    beyond = robot.limits.upper + 0.5
+    _same_result(solver.solve(target, beyond), solver.solve(target, robot.limits.upper.copy()))
+    below = robot.limits.lower - 0.5
+    _same_result(solver.solve(target, below), solver.solve(target, robot.limits.lower.copy()))
+    targets = np.stack([target, target + [0.0, -0.2, 0.0]])
+    starts = np.stack([robot.q_ready, robot.q_ready + 0.2])
+    batch = solver.solve_batch(targets, starts)
+    for i in range(2):
+        _same_result(batch[i], solver.solve(targets[i], starts[i]))
+    with pytest.raises(InvalidInputError, match=r"^q0\b"):
+        solver.solve(target, np.zeros(3))
+    with pytest.raises(InvalidInputError, match=r"^q0\b"):
+        solver.solve_batch(targets, np.zeros((3, robot.nq)))
+
+
+def test_restarts_follow_the_seed(robot):
+    """An unreachable target uses every restart: the same seed gives the same attempts, another
+    seed other attempts (the same stretched-out minimum here, reached in other iterations)."""
+    from kinodyn.ik import IKOptions, IKSolver
+
+    far = np.array([0.0, 0.0, 2.0])
+    a = IKSolver(robot, IKOptions(restarts=5)).solve(far)
+    b = IKSolver(robot, IKOptions(restarts=5)).solve(far)
+    c = IKSolver(robot, IKOptions(restarts=5, seed=1)).solve(far)
+    _same_result(a, b)
+    assert a.restarts == c.restarts == 5 and a.iterations != c.iterations
+
+
+def test_an_integer_rest_posture_and_another_frame_are_kept(robot):
+    from kinodyn.ik import IKOptions, IKSolver
+
+    target = robot.position(robot.q_ready) + [0.05, 0.05, 0.0]
+    ints = [0, 0, 0, -2, 0, 2, 1]
+    a = IKSolver(robot, IKOptions(rest_posture=ints, nullspace_gain=0.5)).solve(target)
+    b = IKSolver(robot, IKOptions(rest_posture=np.array(ints, float), nullspace_gain=0.5)).solve(
+        target
+    )
+    _same_result(a, b)
+    other = IKSolver(robot, frame="panda_link7")
+    assert other.with_options(nullspace_gain=0.3).frame == "panda_link7"
+    assert other.with_options(nullspace_gain=0.3).options.nullspace_gain == 0.3

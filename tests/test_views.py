@@ -161,3 +161,32 @@ def test_run_all_with_a_set_names_the_experiments_it_does_not_apply_to(tmp_path,
     assert "--set trajectory.hold=0.0 does not apply to ik" in capsys.readouterr().err
     assert main(["run", "impedance", "ik", "--set", "nope.key=1", "--out", str(tmp_path)]) == 2
     assert "none of the experiments reads this key" in capsys.readouterr().err
+
+
+def test_long_series_are_thinned_to_their_bucket_extremes():
+    """A 31,000-sample line (with spikes) is drawn through at most MAX_POINTS + 2 samples in
+    time order, first and last kept, and every bucket of consecutive samples keeps its lowest
+    and highest value — so no spike or extreme disappears from the figure."""
+    from kinodyn.plots import MAX_POINTS, thin_for_drawing
+
+    rng = np.random.default_rng(4)
+    n = 31_001
+    t = np.arange(n) * 1e-3
+    y = np.cumsum(rng.normal(size=n))
+    y[[5, 12_345, 30_999]] += [80.0, -95.0, 70.0]  # one-sample spikes
+    tt, yy = thin_for_drawing(t, y)
+    assert len(tt) <= MAX_POINTS + 2 and np.all(np.diff(tt) > 0)
+    assert (tt[0], tt[-1]) == (t[0], t[-1])
+    assert np.array_equal(yy, y[np.searchsorted(t, tt)])  # samples of the series, not new ones
+    per = -(-n // (MAX_POINTS // 2))
+    for start in range(0, n, per):
+        window = slice(start, start + per)
+        inside = (tt >= t[window][0]) & (tt <= t[window][-1])
+        assert yy[inside].max() == y[window].max() and yy[inside].min() == y[window].min()
+    assert yy.max() == y.max() and yy.min() == y.min()
+    short_t, short_y = t[:MAX_POINTS], y[:MAX_POINTS]
+    same_t, same_y = thin_for_drawing(short_t, short_y)
+    assert same_t is short_t and same_y is short_y  # short series are drawn as they are
+    gappy = y.copy()
+    gappy[100] = np.nan  # a series with gaps is drawn as it is
+    assert len(thin_for_drawing(t, gappy)[0]) == n

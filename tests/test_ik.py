@@ -342,3 +342,29 @@ def test_an_integer_rest_posture_and_another_frame_are_kept(robot):
     other = IKSolver(robot, frame="panda_link7")
     assert other.with_options(nullspace_gain=0.3).frame == "panda_link7"
     assert other.with_options(nullspace_gain=0.3).options.nullspace_gain == 0.3
+
+
+def test_pose_attempts_stop_at_their_own_iteration_limit(robot):
+    from kinodyn.ik import IKOptions, IKSolver
+
+    X = robot.pose(robot.random_configurations(np.random.default_rng(8), 1)[0])
+    short = IKSolver(robot, IKOptions(pose_max_iterations=3, pose_restarts=0, max_iterations=500))
+    r = short.solve(X)
+    assert r.iterations <= 3 and r.restarts == 0
+    batch = short.solve_batch(np.stack([X, X]))
+    assert batch.iterations.dtype == np.int64 and batch.restarts.dtype == np.int64
+    assert batch.converged.dtype == bool and (batch.iterations <= 3).all()
+
+
+def test_solve_ik_starts_where_it_is_told_and_names_a_bad_pose(robot):
+    from kinodyn.errors import InvalidInputError
+    from kinodyn.ik import IKSolver, solve_ik
+
+    target = robot.position(robot.q_ready) + [0.1, -0.1, 0.05]
+    start = robot.q_ready + np.array([0.4, -0.3, 0.3, 0.3, -0.4, 0.3, 0.5])
+    _same_result(solve_ik(robot, target, start), IKSolver(robot).solve(target, start))
+    assert not np.array_equal(solve_ik(robot, target, start).q, solve_ik(robot, target).q)
+    X = robot.pose(robot.q_ready)
+    X[0, 3] = np.nan
+    with pytest.raises(InvalidInputError, match=r"^target\b"):
+        IKSolver(robot).solve(X)

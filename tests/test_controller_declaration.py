@@ -58,8 +58,15 @@ def test_a_declared_class_becomes_a_spec_with_its_first_doc_line():
         def from_gains(cls, robot, gains):
             return cls(robot, _Gains(k=10 * gains.k))
 
-    assert controller_spec("f", WithFactory).build(None).k == 20.0  # defaults when no gains
-    assert controller_spec("f", WithFactory).build(None, _Gains(k=0.5)).k == 5.0
+    robot = object()  # what the spec is given is what the controller gets
+    assert controller_spec("f", WithFactory).build(robot).k == 20.0  # defaults when no gains
+    built = controller_spec("f", WithFactory).build(robot, _Gains(k=0.5))
+    assert built.k == 5.0 and built.robot is robot
+
+    class Cartesian(_Hold):
+        reference = "cartesian"
+
+    assert controller_spec("c", Cartesian).reference == "cartesian"
 
 
 @pytest.mark.parametrize(
@@ -81,6 +88,19 @@ def test_a_declaration_missing_a_part_is_refused_by_name(change, message):
     bad = type("Bad", (_Hold,), dict(change))
     with pytest.raises(ConfigError, match=message):
         controller_spec("bad", bad)
+
+
+def test_a_class_lacking_an_attribute_entirely_is_refused_by_name():
+    @dataclass(frozen=True)
+    class G:
+        k: float = 1.0
+
+    no_reference = type("NoReference", (), {"Gains": G, "torque": lambda self, s, r: 0})
+    with pytest.raises(ConfigError, match=r"'reference' must be 'joint' or 'cartesian'.*None$"):
+        controller_spec("x", no_reference)
+    no_torque = type("NoTorque", (), {"Gains": G, "reference": "joint"})
+    with pytest.raises(ConfigError, match=r"has no torque\(state, reference\) method$"):
+        controller_spec("x", no_torque)
 
 
 def test_a_long_refusal_is_cut_at_300_characters():
@@ -128,6 +148,11 @@ class _Steps:
 
     def torque(self, state, reference):
         return np.full(2, next(self.values))
+
+
+def test_a_measured_state_keeps_its_time(robot):
+    s = ArmState.measure(robot, 1.25, robot.q_ready, np.zeros(robot.nq))
+    assert s.t == 1.25
 
 
 def test_the_torque_rate_limit_moves_by_at_most_rate_times_dt():

@@ -99,3 +99,24 @@ def test_segments_name_the_bad_argument():
     )
     seq = GoalSequence([0, 0], [[1, 1]], 1)
     assert seq.start.dtype == np.float64 and seq.waypoints.dtype == np.float64
+
+
+def test_timing_messages_state_the_unit_and_times_before_a_segment_hold_its_start():
+    from kinodyn.errors import InvalidInputError
+    from kinodyn.trajectory import GoalSequence, quintic
+
+    with pytest.raises(InvalidInputError, match=r"^duration: expected > 0\.0 s, received 0\.0 s$"):
+        quintic(0.5, 0.0)
+    with pytest.raises(InvalidInputError, match=r"^segment_duration: expected > 0\.0 s, "
+                       r"received 0\.0 s$"):  # fmt: skip
+        GoalSequence(np.zeros(2), np.ones((1, 2)), segment_duration=0.0)
+    with pytest.raises(InvalidInputError, match=r"^hold: expected >= 0\.0 s, received -1\.0 s$"):
+        GoalSequence(np.zeros(2), np.ones((1, 2)), segment_duration=1.0, hold=-1.0)
+    with pytest.raises(InvalidInputError, match=r"^start\b"):
+        GoalSequence([0.0, np.nan], np.ones((1, 2)), segment_duration=1.0)
+    s, ds, dds = quintic(np.array([-0.5, -1e-3]), 2.0)  # before the segment: at rest at its start
+    assert np.array_equal(s, [0.0, 0.0]) and not ds.any() and not dds.any()
+    seq = GoalSequence(np.zeros(2), np.array([[1.0, 2.0], [3.0, 1.0]]), segment_duration=1.0)
+    x, dx, ddx = seq.sample(np.array([-0.3, 0.0]))
+    assert np.array_equal(x, np.zeros((2, 2))) and not dx.any() and not ddx.any()
+    assert seq.segment_index(np.array([-0.3, 0.2, 1.0, 7.0])).tolist() == [0, 0, 1, 1]

@@ -306,3 +306,28 @@ def test_pose_impedance_compensation_switches_and_posture_damping(robot, rng, co
         PoseImpedanceController(robot, translational_damping=(5.0,))  # not 1, 3 or 3 × 3 values
     with pytest.raises(Exception, match="orientation R_d; build the plan with Plan.build"):
         ctrl.torque(s, ref._replace(R=None))
+
+
+def test_small_remaining_edges_of_the_controllers(robot, rng):
+    """The orientation error defaults to the rotation vector; OSC takes three orientation gains
+    and says what a pose task lacks; a damping-only posture term below 1 N·m·s/rad acts."""
+    from scipy.spatial.transform import Rotation
+
+    from kinodyn.controllers import OperationalSpaceController
+    from kinodyn.controllers.terms import orientation_error
+    from kinodyn.errors import ConfigError
+
+    R_d = Rotation.from_rotvec([0.1, -0.2, 0.3]).as_matrix()
+    R = Rotation.from_rotvec([0.0, 0.1, 0.0]).as_matrix() @ R_d
+    np.testing.assert_allclose(orientation_error(R, R_d), [0.0, 0.1, 0.0], atol=1e-12)
+    osc = OperationalSpaceController(robot, orientation_gain=(10.0, 20.0, 30.0))
+    np.testing.assert_allclose(np.diag(osc.kp)[3:], [10.0, 20.0, 30.0])
+    s = ArmState.measure(robot, 0.0, robot.q_ready, np.zeros(7))
+    ref = _ref(robot, robot.q_ready)  # no R_d
+    with pytest.raises(ConfigError, match=r"^osc: task 'pose' needs a reference orientation R_d$"):
+        osc.torque(s, ref)
+    q, dq = robot.q_ready, rng.normal(size=7)
+    s = ArmState.measure(robot, 0.0, q, dq)
+    base = ImpedanceController(robot)
+    damped = ImpedanceController(robot, nullspace_damping=0.5)
+    assert np.linalg.norm(damped.torque(s, ref) - base.torque(s, ref)) > 1e-3

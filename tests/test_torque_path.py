@@ -172,7 +172,7 @@ def test_bad_realistic_plant_settings_are_named(kwargs, match):
 
 def test_a_wrongly_shaped_command_is_refused_before_it_reaches_the_engine():
     inner = _Recorder()
-    with pytest.raises(InvalidInputError, match="tau"):
+    with pytest.raises(InvalidInputError, match=r"^tau\b"):
         FrankaPlant(inner).step(np.zeros(4))
     assert inner.received == []
 

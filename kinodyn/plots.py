@@ -465,7 +465,12 @@ def torque_figure(trace: Trace, effort: np.ndarray | None, path: str | Path) -> 
               linestyle="--", label="applied (after saturation, damping)")  # fmt: skip
         if "tau_limit" in trace.arrays and np.any(trace.tau_limit[:, k]):
             _line(
-                ax, trace.t, trace.tau_limit[:, k], color="#009E73", linewidth=0.9, label="joint stop"
+                ax,
+                trace.t,
+                trace.tau_limit[:, k],
+                color="#009E73",
+                linewidth=0.9,
+                label="joint stop",
             )
         if effort is not None:
             _mark_limits(ax, -float(effort[k]), float(effort[k]))

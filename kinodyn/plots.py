@@ -71,6 +71,17 @@ def _line(ax: Any, t: np.ndarray, y: np.ndarray, *args: Any, **style: Any) -> An
     return ax.plot(*thin_for_drawing(t, y), *args, **style)
 
 
+def _time_axes(axes: Any, n: int, cols: int) -> None:
+    """Label the time axis under each column of a grid of ``n`` panels; where the last row has
+    an empty slot, the panel above it carries its column's time axis."""
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    if n % cols:
+        axes[-1][-1].set_xlabel("")
+        axes[-2][-1].set_xlabel("time [s]")
+        axes[-2][-1].tick_params(labelbottom=True)
+
+
 def _mark_switches(ax: Any, switch_times: list[float]) -> None:
     for s in switch_times[1:]:
         ax.axvline(s, color="0.6", linestyle=":", linewidth=0.9)
@@ -152,12 +163,7 @@ def _grid(
             _mark_limits(ax, float(bounds[0][k]), float(bounds[1][k]))
         ax.set_ylabel(f"{labels[k]} [{unit}]")
         ax.grid(True, alpha=0.3)
-    for ax in axes[-1]:
-        ax.set_xlabel("time [s]")
-    if n % cols:
-        axes[-1][-1].set_xlabel("")
-        axes[-2][-1].set_xlabel("time [s]")
-        axes[-2][-1].tick_params(labelbottom=True)
+    _time_axes(axes, n, cols)
     _figure_legend(fig, axes, ncol=3)
     fig.suptitle(title, x=0.02, ha="left")
     return _save(fig, path, layout=GRID_LAYOUT)
@@ -478,8 +484,7 @@ def torque_figure(trace: Trace, effort: np.ndarray | None, path: str | Path) -> 
         _mark_switches(ax, list(trace.meta.get("switch_times", [0.0])))
         ax.set_ylabel(f"τ{k + 1} [N·m]")
         ax.grid(True, alpha=0.3)
-    for ax in axes[-1]:
-        ax.set_xlabel("time [s]")
+    _time_axes(axes, n, cols)
     _figure_legend(fig, axes, ncol=4, rename={"joint limit": "effort limit"}, fontsize=8)
     fig.suptitle(f"{name}: joint torques", x=0.02, ha="left")
     return _save(fig, path, layout=GRID_LAYOUT)

@@ -158,7 +158,7 @@ def bench_model(quick: bool = False) -> dict[str, Any]:
 
 def bench_ik(quick: bool = False) -> dict[str, Any]:
     """IK on random reachable targets: kinodyn single and batch vs PyBullet's IK."""
-    from .ik import IKSolver
+    from .ik import PARALLEL_MIN_TARGETS, IKSolver
     from .plant import PyBulletPlant
 
     n = 300 if quick else 2000
@@ -169,8 +169,6 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
     solver = IKSolver(robot)
     eps = solver.options.epsilon
     solver.solve(targets[0])
-    from .ik import PARALLEL_MIN_TARGETS
-
     solver.solve_batch(targets[:PARALLEL_MIN_TARGETS])  # both kernels loaded before timing
     solver.solve_batch(targets[:8], parallel=False)
     ok, times = _solve_one_by_one(solver, targets[:n])

@@ -144,7 +144,7 @@ class IKResult:
 class IKBatchResult:
     """Outcomes of a batch of solves, as arrays over targets (N = number of targets)."""
 
-    q: np.ndarray  # (N, 7)
+    q: np.ndarray  # (N, nq)
     error: np.ndarray  # (N,)
     orientation_error: np.ndarray  # (N,)
     iterations: np.ndarray  # (N,)
@@ -296,8 +296,8 @@ class IKSolver:
         """Solve many targets at once, (N, 3) positions or (N, 4, 4) poses, in parallel threads
         (numba's, when ``parallel`` and N >= :data:`PARALLEL_MIN_TARGETS`).
 
-        Gives the same answers as :meth:`solve` target by target. ``q0`` is one start (7,) for
-        all targets or one per target (N, 7).
+        Gives the same answers as :meth:`solve` target by target. ``q0`` is one start (nq,) for
+        all targets or one per target (N, nq).
         """
         p, R, is_pose = self._targets(targets, batch=True)
         return self._solve(p, R, self._starts_for(q0, len(p)), is_pose, parallel=parallel)

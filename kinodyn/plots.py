@@ -49,20 +49,17 @@ MAX_POINTS = 4000
 
 def thin_for_drawing(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(t, y) to draw for a time series ``y`` (N,) at times ``t`` (N,): unchanged up to
-    :data:`MAX_POINTS` samples; else the first and last samples and, per bucket of consecutive
-    samples, its minimum and maximum (see :data:`MAX_POINTS`)."""
+    :data:`MAX_POINTS` samples or when it has gaps (NaN); else the first and last samples and,
+    per bucket of consecutive samples, its minimum and maximum (see :data:`MAX_POINTS`)."""
     n = len(t)
-    if n <= MAX_POINTS:
+    if n <= MAX_POINTS or not np.isfinite(y).all():
         return t, y
     buckets = MAX_POINTS // 2
     per = -(-n // buckets)  # samples per bucket (the last bucket padded with its last value)
-    padded = np.concatenate([y, np.full(buckets * per - n, y[-1])])
-    blocks = padded.reshape(buckets, per)
+    blocks = np.concatenate([y, np.full(buckets * per - n, y[-1])]).reshape(buckets, per)
     base = np.arange(buckets) * per
-    idx = np.concatenate(
-        [[0], base + np.nanargmin(blocks, axis=1), base + np.nanargmax(blocks, axis=1), [n - 1]]
-    ) if np.isfinite(y).all() else np.arange(n)  # fmt: skip
-    idx = np.unique(np.minimum(idx, n - 1))  # sorted: time order
+    idx = np.concatenate([[0], base + blocks.argmin(axis=1), base + blocks.argmax(axis=1), [n - 1]])
+    idx = np.unique(np.minimum(idx, n - 1))  # sorted: time order; padding points to the last
     return t[idx], y[idx]
 
 

@@ -64,9 +64,7 @@ def _names(error, field, unit):
 def test_zero_and_small_gains_are_accepted(robot, controller, field, value):
     """Every float gain is bounded below by 0 inclusive (0 switches a term off)."""
     spec = CONTROLLERS.get(controller)
-    if field == "damping_ratio" or (controller == "resolved-rate" and field == "damping"):
-        value = max(value, 0.5)  # a ratio / a pseudo-inverse damping of 0 is allowed too,
-    gains = spec.gains(**{field: value})  # but 0.5 is the case that tells < 1 from < 0
+    gains = spec.gains(**{field: value})  # 0.5 is the case that tells "< 1" from "< 0"
     assert getattr(gains, field) == value
     spec.factory(robot, gains)
     cls = _controller_class(robot, spec)

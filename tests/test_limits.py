@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kinodyn.readiness import check_readiness
+from kinodyn.readiness import CHECKS, check_readiness
 from kinodyn.robots import PANDA_INTERFACE_LIMITS
 from kinodyn.trace import Trace
 
@@ -226,7 +226,7 @@ def _readiness_by_loops(tr, limits):
         [[math.nan] * nq] + [(tr.tau_cmd[k] - tr.tau_cmd[k - 1]) / dt for k in range(1, n)]
     )
     counts, peaks, first = {}, {}, None
-    for key, name, _unit, _what in __import__("kinodyn.readiness").readiness.CHECKS:
+    for key, name, _unit, _what in CHECKS:
         b = limits[key]
         ticks, peak = 0, -math.inf
         for k in range(n):
@@ -278,8 +278,6 @@ def test_readiness_agrees_with_a_tick_by_tick_check(seed):
     assert v["t"] == tr.t[v["tick"]] and not r["accepted"]
     assert r["deciding"] == ["q_min", "q_max", "dq_max", "tau_max", "dtau_max"]
     assert r["source"] == lim.get("source", "")
-    from kinodyn.readiness import CHECKS
-
     unit = {k: u for k, _, u, _ in CHECKS}[v["limit"]]
     what = {k: w for k, _, _, w in CHECKS}[v["limit"]]
     assert v["unit"] == unit and v["what"] == what

@@ -49,12 +49,13 @@ class JointSpaceGains:
                 raise InvalidInputError(_negative(name, arr))
 
 
-def _negative(name: str, arr: np.ndarray) -> str:
-    return f"{name}: expected >= 0 {_UNITS[name]}, received {arr.tolist()}"
-
-
 #: The units of the joint gains, for messages.
 _UNITS = {"kp": "N·m/rad", "kd": "N·m·s/rad"}
+
+
+def _negative(name: str, arr: np.ndarray) -> str:
+    """The message refusing a negative joint gain ``name``."""
+    return f"{name}: expected >= 0 {_UNITS[name]}, received {arr.tolist()}"
 
 
 @dataclass(frozen=True, eq=False)

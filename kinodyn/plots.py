@@ -27,16 +27,69 @@ def _plt() -> Any:
     return plt
 
 
+#: Figures drawn and saved, kept for the next figure of the same kind and grid (see
+#: :func:`_figure`): ``(kind, rows, cols, figsize, sharex) -> [(figure, axes), ...]``.
+_POOL: dict[tuple[Any, ...], list[tuple[Any, Any]]] = {}
+_POOLED: dict[int, tuple[Any, ...]] = {}  # id(figure) -> its pool key, while it is drawn
+
+
+def _figure(
+    kind: str, rows: int, cols: int, figsize: tuple[float, float], sharex: bool = False
+) -> tuple[Any, Any]:
+    """(figure, axes (rows, cols)) for a figure of ``kind``: a cleared one of the same kind and
+    grid when one was saved before, else a new one.
+
+    Most of a figure's cost is matplotlib building its axes and their ticks; a run writes the
+    same eight figures as the run before it, so they are built once per process and only
+    their contents are redrawn (the same pixels as a new figure: tested). A figure of one
+    kind receives the same layout calls every time, so nothing but its contents changes.
+    """
+    key = (kind, rows, cols, figsize, sharex)
+    free = _POOL.get(key)
+    if free:
+        fig, axes = free.pop()
+    else:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=figsize)
+        FigureCanvasAgg(fig)
+        axes = fig.subplots(rows, cols, sharex=sharex, squeeze=False)
+    _POOLED[id(fig)] = key
+    return fig, axes
+
+
+def _clear(fig: Any, axes: Any) -> None:
+    """Remove what a figure was drawn with (lines, shading, texts, legends), keep its axes."""
+    for legend in list(fig.legends):
+        legend.remove()
+    for ax in axes.flat:
+        for artist in [*ax.lines, *ax.collections, *ax.patches, *ax.texts, *ax.images]:
+            artist.remove()
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+        ax.relim()
+        ax.set_autoscale_on(True)
+        ax.set_title("")
+
+
 def _save(
     fig: Any, path: str | Path, dpi: int = 110, layout: dict[str, float] | None = None
 ) -> Path:
     """Lay out (a fixed layout: ``tight_layout`` costs as much as drawing), write ``path``
-    (creating its folder) and release the figure."""
+    (creating its folder) and release the figure (to the pool of :func:`_figure`, cleared)."""
     fig.subplots_adjust(**(layout or {"left": 0.08, "right": 0.97, "bottom": 0.1, "top": 0.9}))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
-    _plt().close(fig)
+    # zlib level 1: a third of the default level's encoding time for ~13 % larger files
+    fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 1})
+    key = _POOLED.pop(id(fig), None)
+    if key is None:
+        _plt().close(fig)
+    else:
+        axes = np.array(fig.axes, dtype=object).reshape(key[1], key[2])
+        _clear(fig, axes)
+        _POOL.setdefault(key, []).append((fig, axes))
     return path
 
 
@@ -80,8 +133,10 @@ def _time_axes(axes: Any, n: int, cols: int) -> None:
 
 
 def _mark_switches(ax: Any, switch_times: list[float]) -> None:
-    for s in switch_times[1:]:
-        ax.axvline(s, color="0.6", linestyle=":", linewidth=0.9)
+    """A dotted grey line across the panel at each goal switch after the first (one artist)."""
+    if len(switch_times) > 1:
+        ax.vlines(switch_times[1:], 0.0, 1.0, transform=ax.get_xaxis_transform(),
+                  colors="0.6", linestyles=":", linewidth=0.9)  # fmt: skip
 
 
 LIMIT = {"color": "0.35", "linestyle": "-.", "linewidth": 1.0, "label": "joint limit"}
@@ -141,12 +196,11 @@ def _grid(
 ) -> Path:
     """One subplot per channel, desired and actual; ``bounds`` (lower, upper per channel) are
     drawn as grey limit lines where they lie near the data, the side beyond them shaded."""
-    plt = _plt()
     n = actual.shape[1]
     cols = 1 if n <= 3 else 2
     rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(
-        rows, cols, figsize=(10 if cols == 2 else 8, 1.9 * rows + 0.8), sharex=True, squeeze=False
+    fig, axes = _figure(
+        f"grid{n}", rows, cols, (10 if cols == 2 else 8, 1.9 * rows + 0.8), sharex=True
     )
     for k in range(rows * cols):
         ax = axes[k // cols][k % cols]
@@ -267,11 +321,11 @@ def hand_path_figure(trace: Trace, path: str | Path) -> Path:
 
     Straight Cartesian segments show as straight lines here; a joint-space plan shows curves.
     """
-    plt = _plt()
     name = trace.meta.get("experiment", "run")
     goals = np.asarray(trace.meta.get("goals", []), dtype=float).reshape(-1, 3)
     numbers = trace.meta.get("goal_numbers", list(range(1, len(goals) + 1)))
-    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
+    fig, grid = _figure("hand_path", 1, 2, (11, 5))
+    axes = grid[0]
     for ax, (i, j), title in zip(axes, ((0, 1), (0, 2)), ("top view", "side view")):
         ax.plot(trace.x_d[:, i], trace.x_d[:, j], **DESIRED)
         ax.plot(trace.x[:, i], trace.x[:, j], **ACTUAL)
@@ -345,8 +399,8 @@ def styles(n: int) -> list[dict[str, Any]]:
 def push_figure(runs: list[dict[str, Any]], path: str | Path) -> Path:
     """Hand deflection along the push direction over time, the predicted deflection of each case
     as a thin line of its colour; the legend sits outside the axes so it hides no data."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(11, 4.8))
+    fig, grid = _figure("push", 1, 1, (11, 4.8))
+    ax = grid[0][0]
     for run, style in zip(runs, styles(len(runs))):
         ax.plot(
             run["t"],
@@ -399,11 +453,11 @@ def _two_panels(
 def error_figure(trace: Trace, path: str | Path) -> Path:
     """Tracking errors over time: the hand position error (norm and per axis) [mm] and each
     joint's error against the joint plan [rad], goal switches dotted."""
-    plt = _plt()
     name = trace.meta.get("experiment", "run")
     switch = list(trace.meta.get("switch_times", [0.0]))
     t = trace.t
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+    fig, grid = _figure("errors", 2, 1, (10, 7), sharex=True)
+    ax1, ax2 = grid[:, 0]
     e = 1e3 * (trace.x - trace.x_d)  # (N, 3) [mm]
     _line(ax1, t, np.linalg.norm(e, axis=1), color="#000000", linewidth=1.4, label="‖p − p_d‖")
     for k, (axis, style) in enumerate(zip("xyz", styles(3))):
@@ -425,7 +479,6 @@ def orientation_figure(trace: Trace, path: str | Path) -> Path:
     orientation), actual solid and desired dashed, and the error angle ‖log(R R_dᵀ)‖ [mrad]."""
     from .rotations import log_so3, quaternion_to_matrix
 
-    plt = _plt()
     name = trace.meta.get("experiment", "run")
     switch = list(trace.meta.get("switch_times", [0.0]))
     t = trace.t
@@ -434,7 +487,8 @@ def orientation_figure(trace: Trace, path: str | Path) -> Path:
     R0_T = R_d[0].T
     r, r_d = log_so3(R @ R0_T), log_so3(R_d @ R0_T)
     e = log_so3(R @ np.swapaxes(R_d, 1, 2))
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+    fig, grid = _figure("orientation", 2, 1, (10, 7), sharex=True)
+    ax1, ax2 = grid[:, 0]
     for k, (axis, style) in enumerate(zip("xyz", styles(3))):
         _line(ax1, t, r[:, k], color=style["color"], linewidth=1.2, label=f"r_{axis}")
         _line(ax1, t, r_d[:, k], color=style["color"], linewidth=1.0, linestyle="--",
@@ -452,12 +506,11 @@ def orientation_figure(trace: Trace, path: str | Path) -> Path:
 
 def torque_figure(trace: Trace, effort: np.ndarray | None, path: str | Path) -> Path:
     """Commanded and applied torque of each joint against its effort limit (shaded beyond)."""
-    plt = _plt()
     name = trace.meta.get("experiment", "run")
     n = trace.tau_cmd.shape[1]
     cols = 1 if n <= 3 else 2
     rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(10, 1.9 * rows + 0.8), sharex=True, squeeze=False)
+    fig, axes = _figure(f"torques{n}", rows, cols, (10, 1.9 * rows + 0.8), sharex=True)
     for k in range(rows * cols):
         ax = axes[k // cols][k % cols]
         if k >= n:

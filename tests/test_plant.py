@@ -108,6 +108,35 @@ def test_camera_image_is_headless_rgb(plant):
     assert img.std() > 5  # the arm is in the picture, not a blank frame
 
 
+def test_pictures_show_the_simulated_pose_and_never_change_the_simulation(robot):
+    """Headless, pictures come from a drawn-only copy of the arm: a run that takes a picture
+    every 10 ticks is bit-identical to one that takes none, and each picture shows the pose
+    the arm has at that tick (as a fresh plant reset to it draws it)."""
+    q0 = np.array(PANDA_READY_Q)
+
+    def swing(take_pictures: bool) -> tuple[np.ndarray, list[np.ndarray]]:
+        with PyBulletPlant(joint_damping=0.1) as p:
+            p.reset(q0)
+            pictures, qs = [], []
+            for i in range(100):  # falls under 20 % of gravity compensation
+                s = p.state()
+                p.step(0.2 * robot.gravity(s.q))
+                qs.append(p.state().q)
+                if take_pictures and i % 10 == 9:
+                    pictures.append((p.state().q, p.camera_image(96, 72)))
+            return np.array(qs), pictures
+
+    plain, _ = swing(False)
+    pictured, pictures = swing(True)
+    assert np.array_equal(plain, pictured)
+    assert np.abs(pictures[-1][0] - q0).max() > 0.05  # the arm moved between pictures
+    with PyBulletPlant() as fresh:
+        for q, image in (pictures[0], pictures[-1]):
+            fresh.reset(q)
+            assert np.array_equal(fresh.camera_image(96, 72), image)
+    assert not np.array_equal(pictures[0][1], pictures[-1][1])
+
+
 def test_bad_plant_input_is_rejected(plant, tmp_path):
     with pytest.raises(InvalidInputError, match="joint_damping"):
         PyBulletPlant(joint_damping=-0.1)

@@ -55,6 +55,43 @@ def test_every_figure_kind_is_drawn_from_a_stored_trace(short_run, tmp_path):
     assert "orientation.png" not in {p.name for p in tracking_figures(old, tmp_path / "old")}
 
 
+def test_figures_drawn_on_reused_figure_objects_match_new_figures_pixel_for_pixel(
+    short_run, tmp_path
+):
+    """The figure pool keeps no trace of the figure drawn before: two runs that differ in
+    what is drawn conditionally (limit lines and shading, joint-stop lines, goal switches,
+    goals, incompleteness) drawn alternately on reused figures give the same PNG pixels as each
+    drawn on new figures."""
+    from PIL import Image
+
+    import kinodyn.plots as plots
+    from kinodyn.trace import load_trace
+
+    a = load_trace(short_run / "impedance")
+    arrays = {k: v.copy() for k, v in a.arrays.items()}
+    arrays["q"] = arrays["q"] + 0.4 * np.sin(np.linspace(0, 9, len(a)))[:, None]
+    arrays["tau_cmd"] = 30.0 * arrays["tau_cmd"]
+    arrays["tau_limit"][len(a) // 2 :, 3] = 5.0
+    meta = {**a.meta, "experiment": "other", "switch_times": [0.0], "goals": a.meta["goals"][:1]}
+    meta["goal_numbers"] = [4]
+    b = type(a)(arrays, {**meta, "complete": False})
+
+    def draw(trace, folder):
+        return {p.name: np.asarray(Image.open(p)) for p in plots.tracking_figures(trace, folder)}
+
+    plots._POOL.clear()
+    fresh_a = draw(a, tmp_path / "fa")
+    plots._POOL.clear()
+    fresh_b = draw(b, tmp_path / "fb")
+    plots._POOL.clear()
+    sequence = [("a", a, fresh_a), ("b", b, fresh_b), ("a2", a, fresh_a), ("b2", b, fresh_b)]
+    for label, trace, fresh in sequence:
+        reused = draw(trace, tmp_path / label)
+        for name, pixels in fresh.items():
+            assert np.array_equal(reused[name], pixels), f"{name} of run {label} differs"
+    assert all(not np.array_equal(fresh_a[n], fresh_b[n]) for n in fresh_a)
+
+
 def test_the_palette_has_a_distinct_style_for_every_case():
     from kinodyn.plots import styles
 

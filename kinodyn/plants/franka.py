@@ -26,6 +26,7 @@ which calls :meth:`JointModel.joint_friction`); delay, noise and the rate limit 
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 from typing import Any
@@ -136,7 +137,15 @@ class FrankaPlant:
         )
 
     def step(self, tau: np.ndarray) -> StepResult:
-        tau = check_array("tau", tau, (self.nq,))
+        if not (
+            type(tau) is np.ndarray
+            and tau.shape == (self.nq,)
+            and tau.dtype == np.float64
+            and math.isfinite(tau.sum())
+        ):  # a float64 array of the right shape is only copied (it waits in the queue)
+            tau = check_array("tau", tau, (self.nq,))
+        else:
+            tau = tau.copy()
         if self.delay_ticks:
             if not self._queue:  # before the first command arrives the joints hold the first
                 self._queue.extend([tau] * self.delay_ticks)

@@ -214,14 +214,14 @@ class PyBulletPlant:
         p = self._p
         p.setGravity(0.0, 0.0, self.gravity_z)
         p.setTimeStep(self.time_step)
-        with tempfile.TemporaryDirectory(prefix="kinodyn-urdf-") as tmp:
-            resolved = _with_absolute_mesh_paths(self.urdf_path, Path(tmp))
-            try:
-                self.body = p.loadURDF(
-                    str(resolved), useFixedBase=True, flags=pybullet.URDF_USE_INERTIA_FROM_FILE
-                )
-            except pybullet.error as exc:
-                raise BackendError(f"PyBullet could not load {self.urdf_path}: {exc}") from exc
+        # Pictures: in a window the physics client shows the arm itself; headless, the arm is
+        # simulated without its visual shapes (loading them is ~0.3 s of every plant, and they
+        # take no part in the dynamics) and pictures come from a second client holding a copy
+        # of the arm that is only drawn (see _scene), made on the first picture.
+        self._gui = mode == "gui"
+        self._floor = floor
+        self._view: tuple[Any, int] | None = None  # (client, body) for pictures
+        self.body = self._load_arm(p, 0 if self._gui else pybullet.URDF_IGNORE_VISUAL_SHAPES)
         self._links: dict[str, int] = {p.getBodyInfo(self.body)[0].decode(): -1}
         joints: dict[str, int] = {}
         movable: list[int] = []
@@ -253,8 +253,10 @@ class PyBulletPlant:
             self.body, self._arm, pybullet.VELOCITY_CONTROL, forces=[0.0] * self.nq
         )
         self._hold_other_joints()
-        if floor:
+        if floor and self._gui:
             p.loadURDF(str(URDF_DIR / "floor.urdf"), useFixedBase=True)
+        if self._gui:
+            self._view = (p, self.body)
         # The hot-loop calls, bound once: BulletClient wraps every attribute access in a new
         # functools.partial (~1 µs each, a tenth of a step).
         cid = p._client
@@ -303,6 +305,21 @@ class PyBulletPlant:
             self._rigid_data = self._rigid.model.createData()
             self._armature = np.asarray(self.joints.armature, dtype=float)
         self.reset(np.clip(np.zeros(self.nq), lower, np.maximum(lower, upper)))  # inside limits
+
+    def _load_arm(self, client: Any, flags: int) -> int:
+        """Load this plant's URDF (with its inertias, fixed base) into ``client``; its body id."""
+        with tempfile.TemporaryDirectory(prefix="kinodyn-urdf-") as tmp:
+            resolved = _with_absolute_mesh_paths(self.urdf_path, Path(tmp))
+            try:
+                return int(
+                    client.loadURDF(
+                        str(resolved),
+                        useFixedBase=True,
+                        flags=pybullet.URDF_USE_INERTIA_FROM_FILE | flags,
+                    )
+                )
+            except pybullet.error as exc:
+                raise BackendError(f"PyBullet could not load {self.urdf_path}: {exc}") from exc
 
     # ------------------------------------------------------------------ configuration
     joint_damping = joint_damping_property()
@@ -545,21 +562,43 @@ class PyBulletPlant:
         )
 
     # ------------------------------------------------------------------ pictures
+    def _scene(self) -> tuple[Any, int]:
+        """(client, body) that pictures are drawn from, the arm posed as the simulated one.
+
+        In a window that is the physics client. Headless it is a second client, made on the
+        first call, with the arm's visual shapes only (no collision shapes, never stepped; the
+        floor if the plant has one): the simulation never sees it, so taking pictures cannot
+        change a run.
+        """
+        self._check_open()
+        if self._view is None:
+            with _quiet_c_output():
+                view = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+            body = self._load_arm(view, pybullet.URDF_IGNORE_COLLISION_SHAPES)
+            if self._floor:
+                view.loadURDF(str(URDF_DIR / "floor.urdf"), useFixedBase=True)
+            self._view = (view, body)
+        view, body = self._view
+        if view is not self._p:
+            for j, s in zip(self._movable, self._p.getJointStates(self.body, self._movable)):
+                view.resetJointState(body, j, s[0], 0.0)
+        return view, body
+
     def set_arm_color(self, rgba: Sequence[float]) -> None:
         """Colour every link of the robot ``rgba`` (0-1 each) in pictures."""
         color = check_array("rgba", rgba, (4,)).tolist()
-        for link in [-1, *range(self._p.getNumJoints(self.body))]:
-            self._p.changeVisualShape(self.body, link, rgbaColor=color)
+        view, body = self._scene()
+        for link in [-1, *range(view.getNumJoints(body))]:
+            view.changeVisualShape(body, link, rgbaColor=color)
 
     def show_marker(self, p_W: object, color: Sequence[float] = (0.9, 0.1, 0.1, 0.8)) -> None:
         """Place the goal marker (``urdf/goal_marker.urdf``, visual only) at ``p_W`` [m]."""
         pos = check_array("p_W", p_W, (3,)).tolist()
+        view, _ = self._scene()
         if self._marker is None:
-            self._marker = self._p.loadURDF(
-                str(URDF_DIR / "goal_marker.urdf"), pos, useFixedBase=True
-            )
-        self._p.resetBasePositionAndOrientation(self._marker, pos, [0, 0, 0, 1])
-        self._p.changeVisualShape(self._marker, -1, rgbaColor=list(color))
+            self._marker = view.loadURDF(str(URDF_DIR / "goal_marker.urdf"), pos, useFixedBase=True)
+        view.resetBasePositionAndOrientation(self._marker, pos, [0, 0, 0, 1])
+        view.changeVisualShape(self._marker, -1, rgbaColor=list(color))
 
     def camera_image(
         self,
@@ -585,7 +624,7 @@ class PyBulletPlant:
             )
         for name, value in (("distance", distance), ("fov", fov)):
             check_scalar(name, value, low=0.0, low_inclusive=False)
-        p = self._p
+        p, _ = self._scene()
         view = p.computeViewMatrixFromYawPitchRoll(list(target), distance, yaw, pitch, 0.0, 2)
         proj = p.computeProjectionMatrixFOV(fov, width / height, 0.05, 10.0)
         _, _, rgba, _, _ = p.getCameraImage(
@@ -602,11 +641,18 @@ class PyBulletPlant:
     # ------------------------------------------------------------------ lifetime
     @property
     def client(self) -> Any:
-        """The underlying ``BulletClient`` (for users who need raw PyBullet)."""
+        """The underlying ``BulletClient`` (for users who need raw PyBullet). Headless
+        (``mode="direct"``) its arm has no visual shapes: pictures come from a separate client
+        (:meth:`camera_image`)."""
         return self._p
 
     def close(self) -> None:
         """Disconnect from the physics server (idempotent)."""
+        view = getattr(self, "_view", None)
+        if view is not None and view[0] is not getattr(self, "_p", None):
+            with contextlib.suppress(Exception):
+                view[0].disconnect()
+        self._view = None
         if getattr(self, "_p", None) is not None:
             with contextlib.suppress(Exception):
                 self._p.disconnect()

@@ -108,6 +108,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument(
+        "--no-figures",
+        action="store_true",
+        help="store data only (config, trace, metrics; the report without figures): "
+        "`kinodyn plot RUN_DIR` and `kinodyn replay RUN_DIR` draw them later",
+    )
+    run.add_argument(
         "--jobs",
         type=_positive_int,
         default=1,
@@ -369,6 +375,7 @@ def _run(args: argparse.Namespace) -> int:
         goals_file=args.goals,
         gui=args.gui,
         gui_speed=args.gui_speed,
+        figures=not args.no_figures,
     )
     from .experiments import check_experiment
     from .rundir import check_output_dir

@@ -122,6 +122,19 @@ def test_video_of_a_short_run(tmp_path):
     assert video.suffix in (".mp4", ".gif") and video.stat().st_size > 1000
 
 
+def test_no_figures_stores_the_data_and_plot_and_replay_draw_them_later(tmp_path):
+    args = ["run", "joint-space", "--no-figures", "--out", str(tmp_path), "--quiet"]
+    args += ["--set", "trajectory.segment_duration=0.2", "--set", "trajectory.hold=0.0"]
+    assert main(args) == 0
+    run = tmp_path / "joint-space"
+    assert {p.name for p in run.iterdir()} == {"config.json", "metrics.json", "trace.npz"}
+    assert main(["report", str(tmp_path)]) == 0
+    report = (tmp_path / "report.md").read_text()
+    assert "joint-space" in report and ".png" not in report
+    assert main(["plot", str(run)]) == 0 and main(["replay", str(run)]) == 0
+    assert (run / "figures" / "joint_positions.png").is_file() and (run / "replay.html").is_file()
+
+
 def test_video_frames_are_streamed_and_carry_the_overlays(tmp_path):
     """Frames go to the encoder as they are drawn (none are held); each shows the arm in blue
     apart from the floor, the goals, the paths and the clock."""

@@ -106,6 +106,9 @@ def _cli_on_a_terminal(*args: str) -> tuple[subprocess.Popen, int]:
         stdout=subprocess.DEVNULL,
         stderr=slave,
         start_new_session=True,
+        # A shell starts a foreground job with Ctrl-C's default action, whatever its own
+        # (a suite started in the background, `cmd &` in a script, inherits SIGINT ignored).
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     os.close(slave)
     return proc, master
@@ -138,7 +141,12 @@ def _finish(proc: subprocess.Popen, fd: int, timeout: float) -> str:
                 seen += os.read(fd, 4096)
             except OSError:
                 break
-    proc.wait(max(0.1, end - time.monotonic()))
+    try:
+        proc.wait(max(0.1, end - time.monotonic()))
+    except subprocess.TimeoutExpired:  # still running: stop it, and show what it said
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        seen += b"\n[killed: still running after the timeout]"
     os.close(fd)
     return seen.decode(errors="replace")
 
@@ -156,8 +164,9 @@ def test_ctrl_c_under_jobs_stops_within_seconds_and_starts_nothing_new(tmp_path)
     time.sleep(3.0)  # both workers are simulating (each run has ~2 min to go)
     t0 = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
-    _finish(proc, fd, timeout=30)
-    assert time.monotonic() - t0 < 15, "Ctrl-C took too long to stop the workers"
+    err = _finish(proc, fd, timeout=30)
+    took = time.monotonic() - t0
+    assert took < 15, f"Ctrl-C took {took:.1f} s to stop the workers; the CLI said: {err[-1500:]}"
     assert proc.returncode == 130
     assert (out / "resolved-rate" / "earlier.txt").read_text() == "an earlier result"
     assert not [p.name for p in out.iterdir() if p.name.startswith(".")]

@@ -7,6 +7,7 @@ desired dashed blue, actual solid vermilion; goal switch times are dotted grey l
 from __future__ import annotations
 
 import re
+import weakref
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +31,9 @@ def _plt() -> Any:
 #: Figures drawn and saved, kept for the next figure of the same kind and grid (see
 #: :func:`_figure`): ``(kind, rows, cols, figsize, sharex) -> [(figure, axes), ...]``.
 _POOL: dict[tuple[Any, ...], list[tuple[Any, Any]]] = {}
-_POOLED: dict[int, tuple[Any, ...]] = {}  # id(figure) -> its pool key, while it is drawn
+#: figure -> (its pool key, its axes) while it is being drawn; weak, so a figure whose drawing
+#: failed is simply collected.
+_POOLED: weakref.WeakKeyDictionary[Any, tuple[tuple[Any, ...], Any]] = weakref.WeakKeyDictionary()
 
 
 def _figure(
@@ -55,7 +58,7 @@ def _figure(
         fig = Figure(figsize=figsize)
         FigureCanvasAgg(fig)
         axes = fig.subplots(rows, cols, sharex=sharex, squeeze=False)
-    _POOLED[id(fig)] = key
+    _POOLED[fig] = (key, axes)
     return fig, axes
 
 
@@ -81,13 +84,13 @@ def _save(
     fig.subplots_adjust(**(layout or {"left": 0.08, "right": 0.97, "bottom": 0.1, "top": 0.9}))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    # zlib level 1: a third of the default level's encoding time for ~13 % larger files
+    # zlib level 1: a third of the default level's encoding time for ~10 % larger files
     fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 1})
-    key = _POOLED.pop(id(fig), None)
-    if key is None:
+    pooled = _POOLED.pop(fig, None)
+    if pooled is None:
         _plt().close(fig)
     else:
-        axes = np.array(fig.axes, dtype=object).reshape(key[1], key[2])
+        key, axes = pooled
         _clear(fig, axes)
         _POOL.setdefault(key, []).append((fig, axes))
     return path

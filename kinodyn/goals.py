@@ -24,7 +24,8 @@ from .rotations import normalize_quaternion, quaternion_to_matrix
 #: Most goals a file may hold (each is an IK solve and a trajectory segment).
 MAX_GOALS = 10_000
 #: Numbers per goal: a position, or a position and an xyzw quaternion.
-GOAL_WIDTHS = (3, 7)
+POSITION_WIDTH, POSE_WIDTH = 3, 7  # numbers per goal row
+GOAL_WIDTHS = (POSITION_WIDTH, POSE_WIDTH)
 _HEADER_CELL = re.compile(r"[A-Za-z_][A-Za-z0-9_ \[\]()./-]*")
 
 
@@ -109,9 +110,15 @@ def load_goals(path: Path) -> list[list[float]]:
         )
     if not np.all(np.isfinite(arr)):
         raise InvalidInputError(f"{path}: every goal coordinate must be finite")
-    if arr.shape[1] == 7:
+    if are_pose_goals(arr):
         arr[:, 3:] = normalize_quaternion(arr[:, 3:], f"{path}: goal orientation")
     return arr.tolist()
+
+
+def are_pose_goals(goals: np.ndarray | list[list[float]]) -> bool:
+    """Whether goal rows (as :func:`load_goals` returns them) are full poses (x, y, z, qx, qy,
+    qz, qw) rather than positions (x, y, z)."""
+    return int(np.asarray(goals).shape[-1]) == POSE_WIDTH
 
 
 def split_goals(goals: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
@@ -120,7 +127,7 @@ def split_goals(goals: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     goals = np.asarray(goals, dtype=np.float64)
     if goals.ndim != 2 or goals.shape[1] not in GOAL_WIDTHS:
         raise InvalidInputError(f"goals: expected (k, 3) or (k, 7) rows, received {goals.shape}")
-    if goals.shape[1] == 3:
+    if not are_pose_goals(goals):
         return goals, None
     q = normalize_quaternion(goals[:, 3:], "goal orientation")
     return np.ascontiguousarray(goals[:, :3]), quaternion_to_matrix(q)

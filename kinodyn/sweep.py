@@ -50,6 +50,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .errors import ConfigError
+from .goals import are_pose_goals
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -332,7 +333,7 @@ def random_goals(robot: Any, rng: np.random.Generator, k: int, pose: bool) -> np
 
 def _write_goals(path: Path, goals: np.ndarray) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    header = "x,y,z" if goals.shape[1] == 3 else "x,y,z,qx,qy,qz,qw"
+    header = "x,y,z,qx,qy,qz,qw" if are_pose_goals(goals) else "x,y,z"
     lines = [header] + [",".join(f"{v:.9g}" for v in row) for row in goals]
     path.write_text("\n".join(lines) + "\n")
     return path
@@ -361,7 +362,7 @@ def sweep_points(spec: SweepSpec, out: Path, robot: str | None = None) -> list[S
     for exp in spec.experiments:
         path = Path(exp) if exp.endswith(".toml") else find_experiment(exp)
         base = load_config(path, list(spec.overrides), robot=robot)
-        pose_goals = spec.goals and goals_of(base).shape[1] == 7
+        pose_goals = spec.goals and are_pose_goals(goals_of(base))
         sample_goals: dict[int, Path] = {}
         for combo, s in itertools.product(combos, samples):
             params: dict[str, Any] = {}

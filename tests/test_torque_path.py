@@ -174,7 +174,23 @@ def test_a_wrongly_shaped_command_is_refused_before_it_reaches_the_engine():
     inner = _Recorder()
     with pytest.raises(InvalidInputError, match=r"^tau\b"):
         FrankaPlant(inner).step(np.zeros(4))
+    with pytest.raises(InvalidInputError, match=r"^tau: every entry must be finite"):
+        FrankaPlant(inner).step(np.array([0.0, np.nan, 0.0]))
     assert inner.received == []
+
+
+def test_a_command_is_taken_as_a_copy_from_a_list_ints_or_a_reused_buffer():
+    inner = _Recorder()
+    plant = FrankaPlant(inner, delay_ticks=1)
+    buffer = np.array([1.0, 2.0, 3.0])
+    plant.step(buffer)  # waits one tick in the queue
+    buffer[:] = -9.0  # a controller reusing its output array must not change what waits
+    plant.step([4, 5, 6])
+    plant.step(np.array([7, 8, 9]))  # integers
+    assert np.array_equal(np.array(inner.received), [[1, 2, 3], [1, 2, 3], [4, 5, 6]])
+    plant.step(np.array([0.5, 0.5, 0.5]))  # the integers arrive, as float64
+    assert [r.dtype for r in inner.received] == [np.float64] * 4
+    assert np.array_equal(inner.received[-1], [7, 8, 9])
 
 
 @pytest.mark.parametrize(

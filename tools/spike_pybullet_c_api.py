@@ -10,9 +10,10 @@ mode, in one process; medians of 7 blocks of 2,000 ticks each, interleaved:
 
     python tools/spike_pybullet_c_api.py
 
-prints the round trip over the bare step on each side. No kinematics and no controller run
-here: what is left of a 1.5x budget after the round trip is what a compiled tick would have for
-them.
+prints the round trip over the bare step on each side, and then what a compiled tick's
+kinematics would cost: kinodyn's compiled FK + Jacobian (``kinematic_chain.fk_jacobian``, the
+IK's kernel) called inside a numba loop, against Pinocchio's ``ee_kinematics`` called from
+Python, on 2,000 random configurations, with their largest difference.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import numba
 import numpy as np
 import pybullet
 
+from kinodyn.kinematic_chain import KinematicChain, fk_jacobian
 from kinodyn.plants.pybullet import _with_absolute_mesh_paths, resolve_urdf
 
 _lib = ctypes.CDLL(pybullet.__file__)
@@ -166,5 +168,44 @@ def main() -> None:
     pybullet.disconnect(cid)
 
 
+@numba.njit
+def _fk_loop(Q, placements, axes, tip, X, J, reps):  # type: ignore[no-untyped-def]
+    acc = 0.0
+    for _ in range(reps):
+        for k in range(Q.shape[0]):
+            fk_jacobian(Q[k], placements, axes, tip, X, J)
+            acc += X[0, 3]
+    return acc
+
+
+def kinematics() -> None:
+    import kinodyn
+
+    robot = kinodyn.RobotModel()
+    chain = KinematicChain.from_model(robot)
+    Q = np.array(robot.random_configurations(np.random.default_rng(0), 2000))
+    X, J = np.empty((4, 4)), np.empty((6, robot.nq))
+    _fk_loop(Q[:2], chain.placements, chain.axes, chain.tip, X, J, 1)  # compile
+    worst = 0.0
+    for q in Q:
+        p, R, Jp = robot.ee_kinematics(q)
+        fk_jacobian(q, chain.placements, chain.axes, chain.tip, X, J)
+        worst = max(worst, *(float(np.abs(a - b).max()) for a, b in
+                             ((X[:3, 3], p), (X[:3, :3], R), (J, Jp))))  # fmt: skip
+    compiled, python = [], []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        _fk_loop(Q, chain.placements, chain.axes, chain.tip, X, J, 5)
+        compiled.append((time.perf_counter() - t0) / (5 * len(Q)) * 1e6)
+        t0 = time.perf_counter()
+        for q in Q:
+            robot.ee_kinematics(q)
+        python.append((time.perf_counter() - t0) / len(Q) * 1e6)
+    print(f"FK + Jacobian: compiled in a numba loop {statistics.median(compiled):.2f} µs, "
+          f"Pinocchio from Python {statistics.median(python):.2f} µs, "
+          f"largest difference {worst:.1e}")  # fmt: skip
+
+
 if __name__ == "__main__":
     main()
+    kinematics()

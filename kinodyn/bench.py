@@ -1,4 +1,4 @@
-"""Benchmarks: ``kinodyn bench model | ik | control``.
+"""Benchmarks: ``kinodyn bench model | ik | control | sweep | outputs``.
 
 Speeds are medians of blocks of calls (µs per call) and are always reported next to a peer
 measured in the same run (PyBullet's own routines), as ratios: shared machines are noisy, and a
@@ -88,7 +88,7 @@ def table(result: dict[str, Any], prefix: str = "") -> str:
 
 
 def run(what: str, quick: bool = False) -> dict[str, Any]:
-    """The benchmark ``what`` (``model``, ``ik``, ``control`` or ``sweep``).
+    """The benchmark ``what`` (``model``, ``ik``, ``control``, ``sweep`` or ``outputs``).
 
     Raises:
         InvalidInputError: an unknown benchmark.
@@ -100,6 +100,7 @@ def run(what: str, quick: bool = False) -> dict[str, Any]:
         "ik": bench_ik,
         "control": bench_control,
         "sweep": bench_sweep,
+        "outputs": bench_outputs,
     }
     if what not in benches:
         raise InvalidInputError(f"unknown benchmark {what!r}; known: {', '.join(benches)}")
@@ -550,3 +551,50 @@ def bench_sweep(quick: bool = False) -> dict[str, Any]:
             "two_workers_vs_one": t_one / t_two,
         },
     }
+
+
+#: The runs :func:`bench_outputs` measures: the reference study's three tracking controllers.
+OUTPUT_RUNS = ("joint-space", "resolved-rate", "impedance")
+
+
+def bench_outputs(quick: bool = False) -> dict[str, Any]:
+    """What a run's outputs cost against the run: for each of :data:`OUTPUT_RUNS`, the CPU time
+    of the run storing its data only (simulation, trace, metrics) and then of drawing its figures
+    and writing its replay page from the stored folder (``kinodyn plot`` and ``kinodyn replay``
+    do the same), in one process after a warm-up run (imports, kernels, first figures).
+
+    ``outputs_share`` is figures and replay over all three; ``kinodyn run all`` also draws the
+    push, ik and pose runs' figures, so its share differs somewhat (docs/benchmarks.md).
+    """
+    import tempfile
+
+    from .config import find_experiment, load_config
+    from .experiments import RunOptions, replot, run_experiment
+    from .replay import write_replay
+
+    sets = ["trajectory.segment_duration=0.2", "trajectory.hold=0.0"] if quick else []
+    data_only = RunOptions(progress=False, figures=False)
+    runs: dict[str, dict[str, float]] = {}
+    with tempfile.TemporaryDirectory(prefix="kinodyn-bench-outputs-") as tmp:
+        root = Path(tmp)
+        short = ["trajectory.segment_duration=0.2", "trajectory.hold=0.0", 'name="warm-up"']
+        warm = load_config(find_experiment(OUTPUT_RUNS[-1]), short)
+        run_experiment(warm, root, RunOptions(progress=False))  # imports, kernels, figures
+        for name in OUTPUT_RUNS:
+            cfg = load_config(find_experiment(name), sets)
+            t0 = time.process_time()
+            run_experiment(cfg, root, data_only)
+            t1 = time.process_time()
+            replot(root / name)
+            t2 = time.process_time()
+            write_replay(root / name)
+            t3 = time.process_time()
+            runs[name] = {
+                "data_run_cpu_s": t1 - t0,
+                "figures_cpu_s": t2 - t1,
+                "replay_cpu_s": t3 - t2,
+                "outputs_share": (t3 - t1) / (t3 - t0),
+            }
+    data = sum(r["data_run_cpu_s"] for r in runs.values())
+    outputs = sum(r["figures_cpu_s"] + r["replay_cpu_s"] for r in runs.values())
+    return {**runs, "outputs_share": outputs / (data + outputs)}

@@ -80,3 +80,16 @@ def test_bench_sweep_reports_throughput_and_overhead():
     )
     assert r["sweep_overhead_all_in"] > -0.5  # a sweep cannot run its points in half the time
     assert r["sweep_overhead_all_in"] >= r["sweep_overhead_per_point"]  # minus a fixed cost >= 0
+
+
+def test_bench_outputs_reports_each_runs_outputs_against_its_data_run():
+    out = bench.run("outputs", quick=True)
+    assert set(out) == {*bench.OUTPUT_RUNS, "outputs_share"}
+    data = outputs = 0.0
+    for name in bench.OUTPUT_RUNS:
+        r = out[name]
+        assert r["data_run_cpu_s"] > 0 and r["figures_cpu_s"] > 0 and r["replay_cpu_s"] > 0
+        spent = r["figures_cpu_s"] + r["replay_cpu_s"]
+        assert r["outputs_share"] == pytest.approx(spent / (spent + r["data_run_cpu_s"]))
+        data, outputs = data + r["data_run_cpu_s"], outputs + spent
+    assert out["outputs_share"] == pytest.approx(outputs / (data + outputs))

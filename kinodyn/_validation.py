@@ -6,6 +6,7 @@ raises :class:`~kinodyn.errors.InvalidInputError` quoting what it received.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -49,6 +50,19 @@ def check_array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.ndar
             f"at index {tuple(bad)}"
         )
     return arr
+
+
+def is_finite_vector(value: Any, n: int) -> bool:
+    """Whether ``value`` is already what :func:`check_array` would make of it for shape
+    ``(n,)``: a float64 ndarray of that shape with finite entries. The per-tick shortcut of the
+    plants (a few µs less than the full check); a ``False`` still goes through the full check,
+    which also accepts what only overflows when summed."""
+    return (
+        type(value) is np.ndarray
+        and value.shape == (n,)
+        and value.dtype == np.float64
+        and math.isfinite(value.sum())
+    )
 
 
 def _flat(arr: np.ndarray, index: list[int]) -> int:

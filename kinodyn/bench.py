@@ -572,13 +572,13 @@ def bench_outputs(quick: bool = False) -> dict[str, Any]:
     from .experiments import RunOptions, replot, run_experiment
     from .replay import write_replay
 
-    sets = ["trajectory.segment_duration=0.2", "trajectory.hold=0.0"] if quick else []
+    short = ["trajectory.segment_duration=0.2", "trajectory.hold=0.0"]
+    sets = short if quick else []
     data_only = RunOptions(progress=False, figures=False)
     runs: dict[str, dict[str, float]] = {}
     with tempfile.TemporaryDirectory(prefix="kinodyn-bench-outputs-") as tmp:
         root = Path(tmp)
-        short = ["trajectory.segment_duration=0.2", "trajectory.hold=0.0", 'name="warm-up"']
-        warm = load_config(find_experiment(OUTPUT_RUNS[-1]), short)
+        warm = load_config(find_experiment(OUTPUT_RUNS[-1]), [*short, 'name="warm-up"'])
         run_experiment(warm, root, RunOptions(progress=False))  # imports, kernels, figures
         for name in OUTPUT_RUNS:
             cfg = load_config(find_experiment(name), sets)

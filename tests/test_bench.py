@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from kinodyn import bench
+from kinodyn.errors import KinodynError
 
 
 def test_bench_model_reports_model_and_peer_figures():
@@ -68,6 +69,19 @@ def test_unknown_benchmark_is_a_kinodyn_error():
         KinodynError, match="unknown benchmark 'nothing'; known: model, ik, control"
     ):
         bench.run("nothing")
+
+
+def test_the_cli_offers_exactly_the_benchmarks_there_are(capsys):
+    """The CLI lists the names itself (importing kinodyn.bench would slow every start): both
+    lists must stay the same."""
+    from kinodyn.cli import main
+
+    with pytest.raises(KinodynError) as known:
+        bench.run("nothing")
+    with pytest.raises(SystemExit):
+        main(["bench", "nothing"])
+    offered = capsys.readouterr().err.split("choose from ")[1].split(")")[0]
+    assert offered.replace("'", "") == str(known.value).split("known: ")[1]
 
 
 def test_bench_sweep_reports_throughput_and_overhead():

@@ -26,14 +26,13 @@ which calls :meth:`JointModel.joint_friction`); delay, noise and the rate limit 
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .._validation import check_array, check_positive_int, check_scalar
+from .._validation import check_array, check_positive_int, check_scalar, is_finite_vector
 from ..errors import InvalidInputError
 from .base import PlantProbe, PlantState, StepResult
 
@@ -137,15 +136,8 @@ class FrankaPlant:
         )
 
     def step(self, tau: np.ndarray) -> StepResult:
-        if not (
-            type(tau) is np.ndarray
-            and tau.shape == (self.nq,)
-            and tau.dtype == np.float64
-            and math.isfinite(tau.sum())
-        ):  # a float64 array of the right shape is only copied (it waits in the queue)
-            tau = check_array("tau", tau, (self.nq,))
-        else:
-            tau = tau.copy()
+        # a copy either way: the command waits in the queue while the caller may reuse its array
+        tau = tau.copy() if is_finite_vector(tau, self.nq) else check_array("tau", tau, (self.nq,))
         if self.delay_ticks:
             if not self._queue:  # before the first command arrives the joints hold the first
                 self._queue.extend([tau] * self.delay_ticks)

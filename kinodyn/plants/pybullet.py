@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import math
 import os
 import re
 import sys
@@ -36,7 +35,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._validation import check_array, check_positive_int, check_scalar
+from .._validation import check_array, check_positive_int, check_scalar, is_finite_vector
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
 from ..robot import find_share_dir, resolve_urdf
 from .base import PlantProbe, PlantState, StepResult, joint_damping_property
@@ -392,12 +391,7 @@ class PyBulletPlant:
             BackendError: the plant is closed.
         """
         self._check_open()
-        if not (
-            type(tau) is np.ndarray
-            and tau.shape == (self.nq,)
-            and tau.dtype == np.float64
-            and math.isfinite(tau.sum())
-        ):
+        if not is_finite_vector(tau, self.nq):
             tau = check_array("tau", tau, (self.nq,))
         if dq is None:
             dq = self._dq if self._dq is not None else self.state().dq

@@ -26,11 +26,17 @@ class KinematicChain:
         placements: X_{parent joint, joint i} at q = 0, shape (n, 4, 4).
         axes: joint axes in their own joint frame (unit), shape (n, 3).
         tip: X_{last joint, tip frame}, shape (4, 4).
+        masses: mass of the body each joint moves (links fixed to it included) [kg], (n,).
+        coms: that body's centre of mass in its joint frame [m], (n, 3).
+        gravity: the model's gravitational acceleration, world axes [m/s²], (3,).
     """
 
     placements: np.ndarray
     axes: np.ndarray
     tip: np.ndarray
+    masses: np.ndarray
+    coms: np.ndarray
+    gravity: np.ndarray
 
     @classmethod
     def from_model(cls, robot: RobotModel, frame: str | None = None) -> KinematicChain:
@@ -40,7 +46,7 @@ class KinematicChain:
             BackendError: a joint is not revolute, or the arm is not a serial chain.
         """
         model = robot.model
-        placements, axes = [], []
+        placements, axes, masses, coms = [], [], [], []
         for i in range(1, model.njoints):
             if model.parents[i] != i - 1:
                 raise BackendError(
@@ -62,6 +68,8 @@ class KinematicChain:
                 )
             placements.append(model.jointPlacements[i].homogeneous)
             axes.append(axis / np.linalg.norm(axis))
+            masses.append(model.inertias[i].mass)
+            coms.append(np.array(model.inertias[i].lever))
         f = model.frames[robot.frame_id(frame)]
         parent = getattr(f, "parentJoint", None)
         if parent is None:  # Pinocchio 2
@@ -72,6 +80,9 @@ class KinematicChain:
             placements=np.ascontiguousarray(placements, dtype=np.float64),
             axes=np.ascontiguousarray(axes, dtype=np.float64),
             tip=np.ascontiguousarray(f.placement.homogeneous, dtype=np.float64),
+            masses=np.ascontiguousarray(masses, dtype=np.float64),
+            coms=np.ascontiguousarray(coms, dtype=np.float64),
+            gravity=np.array(model.gravity.linear, dtype=np.float64),
         )
 
     def pose_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -80,6 +91,65 @@ class KinematicChain:
         J = np.empty((6, len(self.axes)))
         fk_jacobian(np.asarray(q, dtype=np.float64), self.placements, self.axes, self.tip, X, J)
         return X, J
+
+    def gravity_torque(self, q: np.ndarray) -> np.ndarray:
+        """G(q) [N·m], (n,) (unchecked; for tests)."""
+        out = np.empty(len(self.axes))
+        gravity_torque(
+            np.asarray(q, dtype=np.float64),
+            self.placements,
+            self.axes,
+            self.masses,
+            self.coms,
+            self.gravity,
+            out,
+        )
+        return out
+
+
+@nb.njit(cache=True, fastmath=False)
+def _advance(
+    i: int,
+    q_i: float,
+    placements: np.ndarray,
+    axes: np.ndarray,
+    R: np.ndarray,
+    p: np.ndarray,
+    z: np.ndarray,
+    o: np.ndarray,
+    Rn: np.ndarray,
+) -> None:
+    """One joint outward: (R, p), the pose of joint frame i−1 in world, becomes joint i's at
+    q_i; writes joint i's world axis z[i] and origin o[i]. ``Rn`` is scratch (3, 3)."""
+    M = placements[i]
+    # pose of joint frame i at q_i = 0:  (R, p) * M
+    for r in range(3):
+        pr = p[r]
+        for c in range(3):
+            pr += R[r, c] * M[c, 3]
+        o[i, r] = pr
+        for c in range(3):
+            Rn[r, c] = R[r, 0] * M[0, c] + R[r, 1] * M[1, c] + R[r, 2] * M[2, c]
+    # rotate about the joint axis by q_i (Rodrigues), axis fixed in joint frame
+    a0, a1, a2 = axes[i, 0], axes[i, 1], axes[i, 2]
+    s, cth = np.sin(q_i), np.cos(q_i)
+    v = 1.0 - cth
+    Rq00 = cth + a0 * a0 * v
+    Rq01 = a0 * a1 * v - a2 * s
+    Rq02 = a0 * a2 * v + a1 * s
+    Rq10 = a1 * a0 * v + a2 * s
+    Rq11 = cth + a1 * a1 * v
+    Rq12 = a1 * a2 * v - a0 * s
+    Rq20 = a2 * a0 * v - a1 * s
+    Rq21 = a2 * a1 * v + a0 * s
+    Rq22 = cth + a2 * a2 * v
+    for r in range(3):
+        z[i, r] = Rn[r, 0] * a0 + Rn[r, 1] * a1 + Rn[r, 2] * a2
+        x0, x1, x2 = Rn[r, 0], Rn[r, 1], Rn[r, 2]
+        R[r, 0] = x0 * Rq00 + x1 * Rq10 + x2 * Rq20
+        R[r, 1] = x0 * Rq01 + x1 * Rq11 + x2 * Rq21
+        R[r, 2] = x0 * Rq02 + x1 * Rq12 + x2 * Rq22
+        p[r] = o[i, r]
 
 
 @nb.njit(cache=True, fastmath=False)
@@ -99,35 +169,7 @@ def fk_jacobian(
     o = np.empty((n, 3))
     Rn = np.empty((3, 3))
     for i in range(n):
-        M = placements[i]
-        # pose of joint frame i at q_i = 0:  (R, p) * M
-        for r in range(3):
-            pr = p[r]
-            for c in range(3):
-                pr += R[r, c] * M[c, 3]
-            o[i, r] = pr
-            for c in range(3):
-                Rn[r, c] = R[r, 0] * M[0, c] + R[r, 1] * M[1, c] + R[r, 2] * M[2, c]
-        # rotate about the joint axis by q_i (Rodrigues), axis fixed in joint frame
-        a0, a1, a2 = axes[i, 0], axes[i, 1], axes[i, 2]
-        s, cth = np.sin(q[i]), np.cos(q[i])
-        v = 1.0 - cth
-        Rq00 = cth + a0 * a0 * v
-        Rq01 = a0 * a1 * v - a2 * s
-        Rq02 = a0 * a2 * v + a1 * s
-        Rq10 = a1 * a0 * v + a2 * s
-        Rq11 = cth + a1 * a1 * v
-        Rq12 = a1 * a2 * v - a0 * s
-        Rq20 = a2 * a0 * v - a1 * s
-        Rq21 = a2 * a1 * v + a0 * s
-        Rq22 = cth + a2 * a2 * v
-        for r in range(3):
-            z[i, r] = Rn[r, 0] * a0 + Rn[r, 1] * a1 + Rn[r, 2] * a2
-            x0, x1, x2 = Rn[r, 0], Rn[r, 1], Rn[r, 2]
-            R[r, 0] = x0 * Rq00 + x1 * Rq10 + x2 * Rq20
-            R[r, 1] = x0 * Rq01 + x1 * Rq11 + x2 * Rq21
-            R[r, 2] = x0 * Rq02 + x1 * Rq12 + x2 * Rq22
-            p[r] = o[i, r]
+        _advance(i, q[i], placements, axes, R, p, z, o, Rn)
     for r in range(3):
         pr = p[r]
         for c in range(3):
@@ -149,3 +191,48 @@ def fk_jacobian(
         J_out[3, i] = z[i, 0]
         J_out[4, i] = z[i, 1]
         J_out[5, i] = z[i, 2]
+
+
+@nb.njit(cache=True, fastmath=False)
+def gravity_torque(
+    q: np.ndarray,
+    placements: np.ndarray,
+    axes: np.ndarray,
+    masses: np.ndarray,
+    coms: np.ndarray,
+    g_W: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Write G(q) [N·m], (n,): the joint torques that hold the chain still against gravity.
+
+    G_i = z_iᵀ ((Σ_{j≥i} m_j p_Wc_j − o_i Σ_{j≥i} m_j) × (−g_W)), with z_i, o_i joint i's axis
+    and origin and p_Wc_j body j's centre of mass, all in world axes; the same quantity as
+    Pinocchio's RNEA(q, 0, 0) (``tests/test_kinematic_chain.py`` compares them).
+    """
+    n = q.shape[0]
+    R = np.eye(3)
+    p = np.zeros(3)
+    z = np.empty((n, 3))
+    o = np.empty((n, 3))
+    mc = np.empty((n, 3))  # m_j p_Wc_j
+    Rn = np.empty((3, 3))
+    for i in range(n):
+        _advance(i, q[i], placements, axes, R, p, z, o, Rn)
+        for r in range(3):
+            c_r = p[r] + R[r, 0] * coms[i, 0] + R[r, 1] * coms[i, 1] + R[r, 2] * coms[i, 2]
+            mc[i, r] = masses[i] * c_r
+    s0 = s1 = s2 = 0.0
+    m = 0.0
+    for i in range(n - 1, -1, -1):
+        s0 += mc[i, 0]
+        s1 += mc[i, 1]
+        s2 += mc[i, 2]
+        m += masses[i]
+        d0 = s0 - m * o[i, 0]
+        d1 = s1 - m * o[i, 1]
+        d2 = s2 - m * o[i, 2]
+        # (d × (−g)) · z
+        f0 = -(d1 * g_W[2] - d2 * g_W[1])
+        f1 = -(d2 * g_W[0] - d0 * g_W[2])
+        f2 = -(d0 * g_W[1] - d1 * g_W[0])
+        out[i] = f0 * z[i, 0] + f1 * z[i, 1] + f2 * z[i, 2]

@@ -22,7 +22,7 @@ def damped_pinv(J: np.ndarray, damping: float) -> np.ndarray:
     """
     J = np.ascontiguousarray(J, dtype=np.float64)
     out = np.empty((J.shape[1], J.shape[0]))
-    _damped_pinv(J, float(damping), out)
+    damped_pinv_into(J, float(damping), out)
     return out
 
 
@@ -64,7 +64,7 @@ def cholesky_solve(A: np.ndarray, b: np.ndarray, m: int, out: np.ndarray) -> Non
 
 
 @nb.njit(cache=True)
-def _damped_pinv(J: np.ndarray, lam: float, out: np.ndarray) -> None:
+def damped_pinv_into(J: np.ndarray, lam: float, out: np.ndarray) -> None:
     """out = Jᵀ(JJᵀ + λI)⁻¹ for J of shape (m <= 6, n): one Cholesky solve per column of Jᵀ."""
     m, n = J.shape
     A = np.empty((m, m))

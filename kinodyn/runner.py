@@ -45,6 +45,7 @@ def run_closed_loop(
     progress: bool = False,
     label: str = "run",
     on_tick: Callable[[int, Plant], None] | None = None,
+    compiled: bool = False,
 ) -> Trace:
     """Run ``controller`` on ``plant`` along ``plan`` and record every tick.
 
@@ -57,6 +58,9 @@ def run_closed_loop(
         meta: metadata stored with the trace.
         progress: show a progress bar (only on a terminal).
         on_tick: called after each step with (tick index, plant), e.g. to grab video frames.
+        compiled: run the whole loop compiled (:mod:`kinodyn.compiled_loop`): several times
+            faster, numbers equal to the Python loop's to rounding (not bit for bit). For the
+            built-in controllers on a PyBullet plant, without ``on_tick`` or external force.
 
     Returns:
         The trace; ``trace.meta["complete"]`` is False if the state became non-finite.
@@ -64,6 +68,8 @@ def run_closed_loop(
     Raises:
         RunInterrupted: an exception or KeyboardInterrupt stopped the run; ``.trace`` holds
             the ticks completed.
+        SimulationError: ``compiled`` was asked for a run it cannot take (the message says
+            why).
     """
     robot = controller.robot
     n_ticks = len(plan)
@@ -71,6 +77,14 @@ def run_closed_loop(
         raise SimulationError(
             f"plan grid {plan.t[1] - plan.t[0]} s differs from the plant time step {plant.time_step} s"
         )
+    if compiled:
+        from .compiled_loop import why_not_compiled
+
+        why = why_not_compiled(plant, controller)
+        if why is None and (on_tick is not None or external_force is not None):
+            why = "the run calls Python every tick (on_tick or an external force)"
+        if why is not None:
+            raise SimulationError(f"{label}: the compiled loop cannot take this run: {why}")
     trace = Trace.allocate(n_ticks, robot.nq, meta)
     a = trace.arrays
     a["t"][:] = plan.t
@@ -88,6 +102,8 @@ def run_closed_loop(
     lim = a["tau_limit"]
     done, reason = 0, ""
     bar = Progress(label, n_ticks, enabled=progress)
+    if compiled:
+        return _run_compiled(plant, controller, plan, trace, R_arr, state, bar)
     try:
         with bar:
             for i in range(n_ticks):
@@ -121,6 +137,48 @@ def run_closed_loop(
     finally:
         plant.set_external_force(None)
     a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
+    if reason:
+        trace = trace.truncated(done)
+    trace.meta.update(complete=not reason, stop_reason=reason, ticks=done)
+    return trace
+
+
+def _run_compiled(
+    plant: Any,
+    controller: Controller,
+    plan: Plan,
+    trace: Trace,
+    R_arr: np.ndarray,
+    state: Any,
+    bar: Progress,
+) -> Trace:
+    """:func:`run_closed_loop`'s compiled path (checked applicable by the caller)."""
+    from .compiled_loop import CHUNK_TICKS, CompiledRun
+
+    a, n_ticks = trace.arrays, len(plan)
+    run = CompiledRun(plant, controller, plan, a, R_arr, state.q, state.dq)
+    done, reason, failure = 0, "", None
+    try:
+        with bar:
+            while done < n_ticks:
+                done, bad = run.run(done, min(done + CHUNK_TICKS, n_ticks))
+                bar.update(done)
+                if bad:
+                    reason = f"non-finite torque or state at t = {plan.t[done]:.3f} s"
+                    break
+    except (Exception, KeyboardInterrupt) as exc:
+        failure = exc
+    _, lim = plant.advanced_by(
+        a["q"][:done], a["dq"][:done], a["tau_cmd"][:done], a["tau_motor"][:done],
+        a["tau_applied"][:done],
+    )  # fmt: skip
+    a["tau_limit"][:done] = lim
+    a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
+    if failure is not None:
+        partial = trace.truncated(done)
+        stop_reason = f"{type(failure).__name__}: {failure}"
+        partial.meta.update(complete=False, stop_reason=stop_reason, ticks=done)
+        raise RunInterrupted(partial, failure) from failure
     if reason:
         trace = trace.truncated(done)
     trace.meta.update(complete=not reason, stop_reason=reason, ticks=done)

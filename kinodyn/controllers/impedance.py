@@ -11,9 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+import numba as nb
 import numpy as np
 
 from .._validation import check_array, check_gain, check_scalar
+from ..linalg import damped_pinv_into
 from ..robot import RobotModel
 from .base import ArmState, Reference, gains_kwargs
 from .terms import gravity_torque, posture_torque, projected_posture_torque
@@ -105,6 +107,23 @@ class ImpedanceController:
             reference.dp - state.v_WE
         )
 
+    def compiled(self) -> tuple[Any, np.ndarray]:
+        """(:func:`compiled_torque`, its gains vector) for :mod:`kinodyn.compiled_loop`."""
+        gains = np.concatenate(
+            [
+                self.stiffness.ravel(),
+                self.damping.ravel(),
+                [
+                    float(self.gravity_compensation),
+                    self.nullspace_stiffness,
+                    self.nullspace_damping,
+                    self.pinv_damping,
+                ],
+                self.rest_posture,  # type: ignore[list-item]
+            ]
+        )
+        return compiled_torque, gains
+
     def torque(self, state: ArmState, reference: Reference) -> np.ndarray:
         J = state.J_WE
         tau = J.T @ self.force(state, reference)
@@ -120,3 +139,37 @@ class ImpedanceController:
             )
             tau = tau + projected_posture_torque(J, tau0, self.pinv_damping)
         return tau
+
+
+@nb.njit(cache=True, fastmath=False)
+def compiled_torque(  # type: ignore[no-untyped-def]
+    gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau
+):
+    """:meth:`ImpedanceController.torque` for the compiled loop (a
+    :data:`~kinodyn.compiled_loop.Kernel`); ``gains`` as :meth:`ImpedanceController.compiled`
+    packs them: P (9), D (9), gravity flag, K_n, D_n, λ, θ̄ (n)."""
+    n = q.shape[0]
+    F = np.empty(3)
+    for r in range(3):
+        f = 0.0
+        for c in range(3):
+            f += gains[3 * r + c] * (p_d[i, c] - p[c])
+            f += gains[9 + 3 * r + c] * (dp_d[i, c] - v[c])
+        F[r] = f
+    gravity, kn, dn, lam = gains[18], gains[19], gains[20], gains[21]
+    for k in range(n):
+        t = J[0, k] * F[0] + J[1, k] * F[1] + J[2, k] * F[2]
+        tau[k] = t + G[k] if gravity != 0.0 else t
+    if kn > 0.0 or dn > 0.0:
+        J3 = np.ascontiguousarray(J[:3])
+        J_pinv = np.empty((n, 3))
+        damped_pinv_into(J3, lam, J_pinv)
+        tau0 = np.empty(n)
+        for k in range(n):
+            tau0[k] = kn * (gains[22 + k] - q[k]) - dn * dq[k]
+        y = np.zeros(3)  # J^{T#} τ₀ = J†ᵀ τ₀
+        for r in range(3):
+            for k in range(n):
+                y[r] += J_pinv[k, r] * tau0[k]
+        for k in range(n):
+            tau[k] += tau0[k] - (J[0, k] * y[0] + J[1, k] * y[1] + J[2, k] * y[2])

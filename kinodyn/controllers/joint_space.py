@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any, ClassVar
 
+import numba as nb
 import numpy as np
 import pinocchio as pin
 
@@ -102,6 +103,13 @@ class JointSpaceController:
                 )
         return cls(robot, **asdict(gains))
 
+    def compiled(self) -> tuple[Any, np.ndarray] | None:
+        """(:func:`compiled_torque`, its gains vector) for :mod:`kinodyn.compiled_loop`;
+        ``None`` with the inverse-dynamics feedforward (it has no compiled mirror)."""
+        if self.feedforward:
+            return None
+        return compiled_torque, np.concatenate([self.kp, self.kd])
+
     def torque(self, state: ArmState, reference: Reference) -> np.ndarray:
         m, d = self.robot.model, self._data  # type: ignore[attr-defined]
         if self.feedforward:
@@ -109,3 +117,14 @@ class JointSpaceController:
         else:
             ff = gravity_torque(m, d, state.q)
         return self.kp * (reference.q - state.q) + self.kd * (reference.dq - state.dq) + ff
+
+
+@nb.njit(cache=True, fastmath=False)
+def compiled_torque(  # type: ignore[no-untyped-def]
+    gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau
+):
+    """:meth:`JointSpaceController.torque` without feedforward, for the compiled loop (a
+    :data:`~kinodyn.compiled_loop.Kernel`); ``gains`` are K_p (n) then K_d (n)."""
+    n = q.shape[0]
+    for k in range(n):
+        tau[k] = gains[k] * (q_d[i, k] - q[k]) + gains[n + k] * (dq_d[i, k] - dq[k]) + G[k]

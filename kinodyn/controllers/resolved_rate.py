@@ -11,12 +11,13 @@ compensation is on by default.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
+import numba as nb
 import numpy as np
 
 from .._validation import check_array, check_scalar
-from ..linalg import damped_pinv, nullspace_projector
+from ..linalg import damped_pinv, damped_pinv_into, nullspace_projector
 from ..robot import RobotModel
 from .base import ArmState, Reference, gains_kwargs
 from .terms import gravity_torque
@@ -92,6 +93,12 @@ class ResolvedRateController:
     def from_gains(cls, robot: RobotModel, gains: ResolvedRateGains) -> ResolvedRateController:
         return cls(robot, **gains_kwargs(gains))
 
+    def compiled(self) -> tuple[Any, np.ndarray]:
+        """(:func:`compiled_torque`, its gains vector) for :mod:`kinodyn.compiled_loop`."""
+        head = [self.p_gain, self.d_gain, self.damping, float(self.gravity_compensation)]
+        gains = np.concatenate([head, [self.nullspace_gain], self.rest_posture])  # type: ignore[list-item]
+        return compiled_torque, gains
+
     def joint_velocity(self, state: ArmState, reference: Reference) -> np.ndarray:
         """θ̇_des [rad/s], (n,)."""
         J = state.J_WE
@@ -108,3 +115,36 @@ class ResolvedRateController:
         if self.gravity_compensation:
             tau = tau + gravity_torque(self.robot.model, self._data, state.q)  # type: ignore[attr-defined]
         return tau
+
+
+@nb.njit(cache=True, fastmath=False)
+def compiled_torque(  # type: ignore[no-untyped-def]
+    gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau
+):
+    """:meth:`ResolvedRateController.torque` for the compiled loop (a
+    :data:`~kinodyn.compiled_loop.Kernel`); ``gains`` as :meth:`ResolvedRateController.compiled`
+    packs them: P, D, λ, gravity flag, k, θ̄ (n)."""
+    n = q.shape[0]
+    P, D, lam, gravity, k_ns = gains[0], gains[1], gains[2], gains[3], gains[4]
+    J3 = np.ascontiguousarray(J[:3])
+    J_pinv = np.empty((n, 3))
+    damped_pinv_into(J3, lam, J_pinv)
+    e = np.empty(3)
+    for r in range(3):
+        e[r] = P * (p_d[i, r] - p[r]) + dp_d[i, r]
+    dq_des = np.empty(n)
+    for k in range(n):
+        dq_des[k] = J_pinv[k, 0] * e[0] + J_pinv[k, 1] * e[1] + J_pinv[k, 2] * e[2]
+    if k_ns > 0.0:
+        u = np.empty(n)  # k (θ̄ − θ)
+        for k in range(n):
+            u[k] = k_ns * (gains[5 + k] - q[k])
+        Ju = np.zeros(3)
+        for r in range(3):
+            for k in range(n):
+                Ju[r] += J3[r, k] * u[k]
+        for k in range(n):  # (I − J†J) u
+            dq_des[k] += u[k] - (J_pinv[k, 0] * Ju[0] + J_pinv[k, 1] * Ju[1] + J_pinv[k, 2] * Ju[2])
+    for k in range(n):
+        t = D * (dq_des[k] - dq[k])
+        tau[k] = t + G[k] if gravity != 0.0 else t

@@ -439,14 +439,17 @@ class PyBulletPlant:
     #: A joint within this distance of a limit [rad or m] counts as at its stop.
     LIMIT_TOLERANCE = 1e-6
 
-    def _limit_torque(
-        self, q: np.ndarray, dq: np.ndarray, after: PlantState, tau_applied: np.ndarray
-    ) -> np.ndarray:
-        """τ_limit [N·m] of the step from (q, dq) to ``after`` (see the module docstring)."""
+    def _limit_thresholds(self) -> None:
         if self._lo_tol is None:  # the thresholds, once
             lower, upper = self.position_limits
             self._lo_tol = np.where(self._limited, lower + self.LIMIT_TOLERANCE, -np.inf)
             self._hi_tol = np.where(self._limited, upper - self.LIMIT_TOLERANCE, np.inf)
+
+    def _limit_torque(
+        self, q: np.ndarray, dq: np.ndarray, after: PlantState, tau_applied: np.ndarray
+    ) -> np.ndarray:
+        """τ_limit [N·m] of the step from (q, dq) to ``after`` (see the module docstring)."""
+        self._limit_thresholds()
         lo, hi = self._lo_tol, self._hi_tol
         at_after = (after.q <= lo) | (after.q >= hi)
         was_at = self._was_at
@@ -456,7 +459,18 @@ class PyBulletPlant:
         at = at_after if was_at is None else at_after | was_at
         if not at.any():
             return np.zeros(self.nq)
-        ddq = (after.dq - dq) / self.time_step
+        return self._stop_torque(q, dq, after.dq, tau_applied, at)
+
+    def _stop_torque(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        dq_after: np.ndarray,
+        tau_applied: np.ndarray,
+        at: np.ndarray,
+    ) -> np.ndarray:
+        """ID(q, q̇, (q̇_after − q̇)/dt) − τ_applied − Jᵀ f_ext on the joints ``at`` a stop."""
+        ddq = (dq_after - dq) / self.time_step
         zero = [0.0] * len(self._movable)
         full_dq, full_ddq = list(zero), list(zero)
         for k, i in enumerate(self._arm_in_movable):
@@ -472,6 +486,81 @@ class PyBulletPlant:
             )
             residual = residual - np.array(lin)[:, self._arm_in_movable].T @ force
         return np.where(at, residual, 0.0)
+
+    # ------------------------------------------------------------------ compiled loops
+    def compiled_engine(self) -> Any:
+        """Engine access for :mod:`kinodyn.compiled_loop` (a
+        :class:`~kinodyn.plants.bullet_api.EngineAccess`), or why there is none (a string).
+
+        A loop that uses it steps this plant's engine directly and must then call
+        :meth:`advanced_by`.
+        """
+        if self._p is None:
+            return "the plant is closed"
+        if self.joints is not None:
+            return "the plant's joint model (armature, friction) is computed in Python"
+        if self._force is not None:
+            return "an external force is applied (the compiled loop applies none)"
+        from .bullet_api import EngineAccess, client_handle
+
+        access = client_handle(self._p._client, self.body)
+        if isinstance(access, str):
+            return access
+        api, handle = access
+        dofs = tuple(int(self._p.getJointInfo(self.body, j)[4]) for j in self._arm)
+        return EngineAccess(
+            api,
+            handle,
+            self.body,
+            tuple(self._arm),
+            dofs,
+            self.effort_limit.copy(),
+            self._b.copy(),
+            self.time_step,
+        )
+
+    def advanced_by(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        tau_cmd: np.ndarray,
+        tau_motor: np.ndarray,
+        tau_applied: np.ndarray,
+    ) -> tuple[PlantState, np.ndarray]:
+        """Account for the steps a compiled loop took on this plant's engine, from the states
+        (q, q̇) it stepped from [rad, rad/s] and the torques it applied [N·m], each (steps, nq):
+        time moves on, cached reads are dropped, the last torques are kept in ``last_tau_*``.
+
+        Returns the state the engine is now in and τ_limit [N·m] of each step, (steps, nq), as
+        :meth:`step` would have measured it (see the module docstring)."""
+        self._check_open()
+        steps = len(q)
+        for _ in range(steps):  # as the Python loop adds it, tick by tick
+            self._t += self.time_step
+        self._fresh, self._q, self._dq = None, None, None
+        state = self.state()
+        tau_limit = np.zeros((steps, self.nq))
+        if steps == 0:
+            return state, tau_limit
+        self.last_tau_cmd = tau_cmd[-1].copy()
+        self.last_tau_motor = tau_motor[-1].copy()
+        self.last_tau_applied = tau_applied[-1].copy()
+        q_after = np.vstack([q[1:], state.q[None]])
+        dq_after = np.vstack([dq[1:], state.dq[None]])
+        self._limit_thresholds()
+        lo, hi = self._lo_tol, self._hi_tol
+        at_after: np.ndarray = (q_after <= lo) | (q_after >= hi)  # (steps, nq)
+        any_after = at_after.any(axis=1)
+        any_before = np.concatenate(
+            [[self._was_at is not None and self._was_at.any()], any_after[:-1]]
+        )
+        for k in np.flatnonzero(any_after | any_before):
+            was_at = self._was_at if k == 0 else at_after[k - 1]
+            at = at_after[k] if was_at is None else at_after[k] | was_at
+            if at.any():
+                tau_limit[k] = self._stop_torque(q[k], dq[k], dq_after[k], tau_applied[k], at)
+        self._was_at = at_after[-1]
+        return state, tau_limit
 
     def set_external_force(self, force_W: object | None, frame: str | None = None) -> None:
         """Push the origin of ``frame`` (the end-effector frame when ``None``) with ``force_W``

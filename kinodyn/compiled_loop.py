@@ -1,0 +1,208 @@
+"""The closed loop compiled end to end: a built-in controller on a PyBullet plant without Python
+between ticks.
+
+:func:`kinodyn.runner.run_closed_loop` with ``compiled=True`` hands the whole run to one
+numba-compiled loop that, every tick, computes the hand's kinematics and G(q) with the arm's
+compiled chain (:mod:`kinodyn.kinematic_chain`, read from the Pinocchio model), calls the
+controller's compiled mirror of ``torque(state, reference)``, saturates and damps the command
+as the plant does (:mod:`kinodyn.plants.torque`) and steps PyBullet through its C API
+(:mod:`kinodyn.plants.bullet_api`): the same plant, client and physics as the Python loop.
+
+What it gives up, and why it is opt-in: its numbers agree with the Python loop's (Pinocchio's
+kinematics and gravity, numpy's products) to rounding, ~1e-13 over a run, not bit for bit. Runs
+with it are deterministic run to run.
+
+It applies when the controller has a compiled mirror (``controller.compiled()`` returns one),
+the plant offers engine access (``plant.compiled_engine()``), and the run has no per-tick
+Python hook (``on_tick``) or external force; :func:`why_not_compiled` says what is missing.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import Any
+
+import numba as nb
+import numpy as np
+
+from .kinematic_chain import KinematicChain, fk_jacobian, gravity_torque
+
+#: Ticks per call into the compiled loop: progress and Ctrl-C are seen between calls.
+CHUNK_TICKS = 500
+
+#: ``kernel(gains, i, q, dq, p_WE, R_WE, v_WE, w_WE, J_WE_W, G, q_d, dq_d, ddq_d, p_d, dp_d,
+#: R_d, w_d, tau_out)``: a controller's compiled mirror of ``torque``. It reads row ``i`` of the
+#: plan arrays (R_d, w_d are empty on plans without orientation) and writes τ [N·m] to
+#: ``tau_out`` (n,); ``gains`` is the float64 vector its controller packs.
+Kernel = Callable[..., None]
+
+
+def why_not_compiled(plant: Any, controller: Any) -> str | None:
+    """Why the compiled loop cannot run ``controller`` on ``plant`` (``None``: it can)."""
+    compiled = getattr(controller, "compiled", None)
+    mirror = compiled() if callable(compiled) else None
+    if mirror is None:
+        return f"{type(controller).__name__} with these settings has no compiled torque"
+    access = getattr(plant, "compiled_engine", None)
+    engine = access() if callable(access) else f"{type(plant).__name__} offers no engine access"
+    if isinstance(engine, str):
+        return engine
+    try:
+        KinematicChain.from_model(controller.robot)
+    except Exception as exc:  # not a serial revolute chain
+        return f"the arm has no compiled chain: {exc}"
+    return None
+
+
+@functools.lru_cache(maxsize=4)
+def _loop_for(api: Any) -> Callable[..., tuple[int, int]]:
+    """The compiled loop, built around one set of C functions (numba freezes their addresses,
+    so it is compiled once per process, never cached on disk)."""
+    submit, control_init, set_torque = api.submit, api.control_init, api.set_torque
+    step_init, state_init, joint_state = api.step_init, api.state_init, api.joint_state
+    torque_mode = 1  # CONTROL_MODE_TORQUE
+
+    @nb.njit(fastmath=False)
+    def loop(  # type: ignore[no-untyped-def]
+        h, body, joints, dofs, sensor,
+        kernel, gains,
+        q, dq,
+        placements, axes, tip, masses, coms, g_W,
+        effort, b,
+        q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d,
+        out_q, out_dq, out_x, out_dx, out_R, out_w, out_cmd, out_mot, out_app,
+        start, stop,
+    ):  # fmt: skip
+        n = q.shape[0]
+        X = np.empty((4, 4))
+        J = np.empty((6, n))
+        G = np.empty(n)
+        tau = np.empty(n)
+        p = np.empty(3)
+        R = np.empty((3, 3))
+        v = np.empty(3)
+        w = np.empty(3)
+        for i in range(start, stop):
+            fk_jacobian(q, placements, axes, tip, X, J)
+            for r in range(3):
+                p[r] = X[r, 3]
+                for c in range(3):
+                    R[r, c] = X[r, c]
+                vr = 0.0
+                wr = 0.0
+                for k in range(n):
+                    vr += J[r, k] * dq[k]
+                    wr += J[3 + r, k] * dq[k]
+                v[r] = vr
+                w[r] = wr
+            out_q[i] = q
+            out_dq[i] = dq
+            out_x[i] = p
+            out_dx[i] = v
+            out_R[i] = R
+            out_w[i] = w
+            gravity_torque(q, placements, axes, masses, coms, g_W, G)
+            kernel(gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau)
+            total = 0.0
+            for k in range(n):
+                total += tau[k]
+            if not np.isfinite(total):  # NaN in the state shows up here too
+                return i, 1
+            cmd = control_init(h, body, torque_mode)
+            for k in range(n):
+                motor = min(max(tau[k], -effort[k]), effort[k])
+                applied = motor - b[k] * dq[k]
+                out_cmd[i, k] = tau[k]
+                out_mot[i, k] = motor
+                out_app[i, k] = applied
+                set_torque(cmd, dofs[k], applied)
+            submit(h, cmd)
+            submit(h, step_init(h))
+            status = submit(h, state_init(h, body))
+            for k in range(n):
+                joint_state(h, status, joints[k], sensor.ctypes.data)
+                q[k] = sensor[0]
+                dq[k] = sensor[1]
+        return stop, 0
+
+    return loop  # type: ignore[no-any-return]
+
+
+class CompiledRun:
+    """One run of the compiled loop: its inputs bound once, stepped chunk by chunk.
+
+    Args:
+        plant: a plant whose ``compiled_engine()`` gives engine access.
+        controller: a controller whose ``compiled()`` gives (kernel, gains).
+        plan: the references.
+        arrays: the trace's arrays to fill (``q``, ``dq``, ``x``, ``dx``, ``w``, ``tau_*``).
+        R_out: (n_ticks, 3, 3) for the hand's orientation.
+        q0, dq0: the state at tick 0 [rad, rad/s].
+    """
+
+    def __init__(
+        self,
+        plant: Any,
+        controller: Any,
+        plan: Any,
+        arrays: dict[str, np.ndarray],
+        R_out: np.ndarray,
+        q0: np.ndarray,
+        dq0: np.ndarray,
+    ) -> None:
+        engine = plant.compiled_engine()
+        if isinstance(engine, str):
+            raise ValueError(engine)
+        kernel, gains = controller.compiled()
+        chain = KinematicChain.from_model(controller.robot)
+        self._loop = _loop_for(engine.api)
+        self._q, self._dq = np.array(q0, dtype=float), np.array(dq0, dtype=float)
+        empty_R, empty_w = np.empty((0, 3, 3)), np.empty((0, 3))
+        a = arrays
+        self._args = (
+            engine.handle,
+            engine.body,
+            np.ascontiguousarray(engine.joints, dtype=np.int32),
+            np.ascontiguousarray(engine.dofs, dtype=np.int32),
+            np.zeros(16),  # struct b3JointSensorState (9 doubles), with room
+            kernel,
+            np.ascontiguousarray(gains, dtype=np.float64),
+            self._q,
+            self._dq,
+            chain.placements,
+            chain.axes,
+            chain.tip,
+            chain.masses,
+            chain.coms,
+            chain.gravity,
+            np.ascontiguousarray(engine.effort_limit, dtype=np.float64),
+            np.ascontiguousarray(engine.joint_damping, dtype=np.float64),
+            plan.q,
+            plan.dq,
+            plan.ddq,
+            plan.p,
+            plan.dp,
+            empty_R if plan.R is None else plan.R,
+            empty_w if plan.w is None else plan.w,
+            a["q"],
+            a["dq"],
+            a["x"],
+            a["dx"],
+            R_out,
+            a["w"],
+            a["tau_cmd"],
+            a["tau_motor"],
+            a["tau_applied"],
+        )
+
+    def run(self, start: int, stop: int) -> tuple[int, bool]:
+        """Ticks ``start`` to ``stop`` (exclusive); (ticks done in all, whether the torque or
+        state became non-finite at the last one)."""
+        done, status = self._loop(*self._args, start, stop)
+        return int(done), bool(status)
+
+    @property
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q, q̇) after the last step [rad, rad/s] (copies)."""
+        return self._q.copy(), self._dq.copy()

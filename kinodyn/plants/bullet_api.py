@@ -1,0 +1,139 @@
+"""PyBullet's C API, for loops compiled with numba that drive a PyBullet plant without Python.
+
+pybullet's extension module exports the Bullet client C API (``b3SubmitClientCommandAndWaitStatus``,
+``b3JointControlSetDesiredForceTorque``, ``b3GetJointState``, ...). A compiled loop that calls it
+talks to the *same* physics client as the Python calls of :class:`~kinodyn.plants.PyBulletPlant`:
+the module keeps each client's C handle in a table that only its internal function
+``getPhysicsClient(id)`` reads. That function is not exported, so :func:`client_handle` finds it
+in the extension's ELF symbol table and checks what it returns against the Python API before
+anything uses it. A build without that symbol (stripped, another platform) gets ``None`` and a
+reason: callers then keep the Python path.
+
+Everything here is unchecked raw access; :mod:`kinodyn.compiled_loop` is its one user.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import mmap
+import struct
+import sys
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .pybullet import pybullet
+
+_P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+
+#: pybullet's control modes (``CONTROL_MODE_TORQUE`` of the C API).
+TORQUE_MODE = 1
+#: doubles in ``struct b3JointSensorState`` (q, q̇, 6 reaction wrench values, motor torque).
+JOINT_SENSOR_DOUBLES = 9
+
+
+class Api:
+    """The C functions a compiled tick calls, typed for ctypes (and so for numba)."""
+
+    def __init__(self, lib: ctypes.CDLL) -> None:
+        def c(name: str, restype: Any, *argtypes: Any) -> Any:
+            fn = getattr(lib, name)
+            fn.restype, fn.argtypes = restype, list(argtypes)
+            return fn
+
+        self.submit = c("b3SubmitClientCommandAndWaitStatus", _P, _P, _P)
+        self.control_init = c("b3JointControlCommandInit2", _P, _P, _I, _I)
+        self.set_torque = c("b3JointControlSetDesiredForceTorque", _I, _P, _I, _D)
+        self.step_init = c("b3InitStepSimulationCommand", _P, _P)
+        self.state_init = c("b3RequestActualStateCommandInit", _P, _P, _I)
+        self.joint_state = c("b3GetJointState", _I, _P, _P, _I, _P)
+        self.num_joints = c("b3GetNumJoints", _I, _P, _I)
+
+
+class EngineAccess(NamedTuple):
+    """What a compiled loop needs to step a PyBullet plant (``PyBulletPlant.compiled_engine``).
+
+    Attributes:
+        api: the typed C functions.
+        handle: the plant's client, as a C pointer value.
+        body: the arm's body id.
+        joints: PyBullet joint indices of the arm joints, base to tip, (nq,).
+        dofs: their degree-of-freedom indices (``getJointInfo``'s u index), (nq,).
+        effort_limit: τ_max [N·m], (nq,): the motors saturate there.
+        joint_damping: b [N·m·s/rad], (nq,): τ_applied = τ_motor − b·q̇.
+        time_step: [s].
+    """
+
+    api: Api
+    handle: int
+    body: int
+    joints: tuple[int, ...]
+    dofs: tuple[int, ...]
+    effort_limit: np.ndarray
+    joint_damping: np.ndarray
+    time_step: float
+
+
+def _elf_symbols(path: str, names: tuple[str, ...]) -> dict[str, int]:
+    """The values (addresses relative to the load base) of ``names`` in an ELF64 little-endian
+    file's ``.symtab``; names not found are absent."""
+    with open(path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as data:
+        if data[:4] != b"\x7fELF" or data[4] != 2 or data[5] != 1:
+            return {}
+        (shoff,) = struct.unpack_from("<Q", data, 0x28)
+        shentsize, shnum = struct.unpack_from("<HH", data, 0x3A)
+        sections = [
+            struct.unpack_from("<IIQQQQIIQQ", data, shoff + i * shentsize) for i in range(shnum)
+        ]
+        wanted = {n.encode() for n in names}
+        found: dict[str, int] = {}
+        for sec in sections:
+            if sec[1] != 2:  # SHT_SYMTAB
+                continue
+            strings = sections[sec[6]][4]  # the linked string table's file offset
+            offset, size, entsize = sec[4], sec[5], sec[9]
+            for k in range(size // entsize):
+                name, _, _, _, value, _ = struct.unpack_from("<IBBHQQ", data, offset + k * entsize)
+                start = strings + name
+                end = data.find(b"\0", start)
+                if data[start:end] in wanted:
+                    found[data[start:end].decode()] = value
+        return found
+
+
+@functools.lru_cache(maxsize=1)
+def _bridge() -> tuple[Api, Any] | str:
+    """(the typed API, pybullet's ``getPhysicsClient``) or why there are none."""
+    if not sys.platform.startswith("linux"):
+        return f"the compiled loop reads pybullet's ELF symbols; {sys.platform} is not Linux"
+    path = pybullet.__file__
+    try:
+        lib = ctypes.CDLL(path)
+        symbols = _elf_symbols(path, ("b3ConnectPhysicsDirect", "getPhysicsClient"))
+    except (OSError, ValueError, struct.error) as exc:
+        return f"could not read {path}: {exc}"
+    if len(symbols) < 2:
+        return f"{path} has no symbol table entry for pybullet's getPhysicsClient (stripped build)"
+    exported = ctypes.cast(lib.b3ConnectPhysicsDirect, ctypes.c_void_p).value
+    if exported is None:
+        return "pybullet exports no b3ConnectPhysicsDirect"
+    base = exported - symbols["b3ConnectPhysicsDirect"]
+    get = ctypes.CFUNCTYPE(ctypes.c_void_p, ctypes.c_int)(base + symbols["getPhysicsClient"])
+    return Api(lib), get
+
+
+def client_handle(client_id: int, body: int) -> tuple[Api, int] | str:
+    """(the API, the C handle of pybullet client ``client_id``), checked: the handle must see
+    ``body`` with as many joints as the Python API does. Else the reason, as a string."""
+    bridge = _bridge()
+    if isinstance(bridge, str):
+        return bridge
+    api, get = bridge
+    handle = get(int(client_id))
+    if not handle:
+        return f"pybullet has no client {client_id}"
+    expected = pybullet.getNumJoints(body, physicsClientId=client_id)
+    if api.num_joints(handle, body) != expected:
+        return "pybullet's getPhysicsClient returned a handle that does not see the plant's arm"
+    return api, int(handle)

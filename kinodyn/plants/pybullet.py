@@ -550,10 +550,9 @@ class PyBulletPlant:
         self._limit_thresholds()
         lo, hi = self._lo_tol, self._hi_tol
         at_after: np.ndarray = (q_after <= lo) | (q_after >= hi)  # (steps, nq)
-        any_after = at_after.any(axis=1)
-        any_before = np.concatenate(
-            [[self._was_at is not None and self._was_at.any()], any_after[:-1]]
-        )
+        any_after = np.asarray(at_after.any(axis=1))
+        first = self._was_at is not None and bool(self._was_at.any())
+        any_before = np.concatenate([[first], any_after[:-1]])
         for k in np.flatnonzero(any_after | any_before):
             was_at = self._was_at if k == 0 else at_after[k - 1]
             at = at_after[k] if was_at is None else at_after[k] | was_at

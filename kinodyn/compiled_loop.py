@@ -19,14 +19,31 @@ Python hook (``on_tick``) or external force; :func:`why_not_compiled` says what 
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 from typing import Any
 
 import numba as nb
 import numpy as np
 
+from .controllers.impedance import compiled_torque as impedance_torque
+from .controllers.joint_space import compiled_torque as joint_space_torque
+from .controllers.resolved_rate import compiled_torque as resolved_rate_torque
 from .kinematic_chain import KinematicChain, fk_jacobian, gravity_torque
+from .plants.bullet_api import (
+    CONTROL_INIT,
+    JOINT_STATE,
+    SET_TORQUE,
+    STATE_INIT,
+    STEP_INIT,
+    SUBMIT,
+    TORQUE_MODE,
+    call_i_pid,
+    call_i_ppip,
+    call_p_p,
+    call_p_pi,
+    call_p_pii,
+    call_p_pp,
+)
 
 #: Ticks per call into the compiled loop: progress and Ctrl-C are seen between calls.
 CHUNK_TICKS = 500
@@ -42,7 +59,7 @@ def why_not_compiled(plant: Any, controller: Any) -> str | None:
     """Why the compiled loop cannot run ``controller`` on ``plant`` (``None``: it can)."""
     compiled = getattr(controller, "compiled", None)
     mirror = compiled() if callable(compiled) else None
-    if mirror is None:
+    if mirror is None or mirror[0] not in _kernels():
         return f"{type(controller).__name__} with these settings has no compiled torque"
     access = getattr(plant, "compiled_engine", None)
     engine = access() if callable(access) else f"{type(plant).__name__} offers no engine access"
@@ -55,78 +72,98 @@ def why_not_compiled(plant: Any, controller: Any) -> str | None:
     return None
 
 
-@functools.lru_cache(maxsize=4)
-def _loop_for(api: Any) -> Callable[..., tuple[int, int]]:
-    """The compiled loop, built around one set of C functions (numba freezes their addresses,
-    so it is compiled once per process, never cached on disk)."""
-    submit, control_init, set_torque = api.submit, api.control_init, api.set_torque
-    step_init, state_init, joint_state = api.step_init, api.state_init, api.joint_state
-    torque_mode = 1  # CONTROL_MODE_TORQUE
+def _kernels() -> tuple[Kernel, ...]:
+    """The compiled mirrors the loop dispatches to, by index (see :func:`_torque`)."""
+    from .controllers import impedance, joint_space, resolved_rate
 
-    @nb.njit(fastmath=False)
-    def loop(  # type: ignore[no-untyped-def]
-        h, body, joints, dofs, sensor,
-        kernel, gains,
-        q, dq,
-        placements, axes, tip, masses, coms, g_W,
-        effort, b,
-        q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d,
-        out_q, out_dq, out_x, out_dx, out_R, out_w, out_cmd, out_mot, out_app,
-        start, stop,
-    ):  # fmt: skip
-        n = q.shape[0]
-        X = np.empty((4, 4))
-        J = np.empty((6, n))
-        G = np.empty(n)
-        tau = np.empty(n)
-        p = np.empty(3)
-        R = np.empty((3, 3))
-        v = np.empty(3)
-        w = np.empty(3)
-        for i in range(start, stop):
-            fk_jacobian(q, placements, axes, tip, X, J)
-            for r in range(3):
-                p[r] = X[r, 3]
-                for c in range(3):
-                    R[r, c] = X[r, c]
-                vr = 0.0
-                wr = 0.0
-                for k in range(n):
-                    vr += J[r, k] * dq[k]
-                    wr += J[3 + r, k] * dq[k]
-                v[r] = vr
-                w[r] = wr
-            out_q[i] = q
-            out_dq[i] = dq
-            out_x[i] = p
-            out_dx[i] = v
-            out_R[i] = R
-            out_w[i] = w
-            gravity_torque(q, placements, axes, masses, coms, g_W, G)
-            kernel(gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau)
-            total = 0.0
-            for k in range(n):
-                total += tau[k]
-            if not np.isfinite(total):  # NaN in the state shows up here too
-                return i, 1
-            cmd = control_init(h, body, torque_mode)
-            for k in range(n):
-                motor = min(max(tau[k], -effort[k]), effort[k])
-                applied = motor - b[k] * dq[k]
-                out_cmd[i, k] = tau[k]
-                out_mot[i, k] = motor
-                out_app[i, k] = applied
-                set_torque(cmd, dofs[k], applied)
-            submit(h, cmd)
-            submit(h, step_init(h))
-            status = submit(h, state_init(h, body))
-            for k in range(n):
-                joint_state(h, status, joints[k], sensor.ctypes.data)
-                q[k] = sensor[0]
-                dq[k] = sensor[1]
-        return stop, 0
+    return (joint_space.compiled_torque, resolved_rate.compiled_torque, impedance.compiled_torque)
 
-    return loop  # type: ignore[no-any-return]
+
+@nb.njit(cache=True, fastmath=False)
+def _torque(  # type: ignore[no-untyped-def]
+    kind, gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau
+):
+    """Dispatch to the compiled mirror number ``kind`` of :func:`_kernels` (a static table, so
+    that the loop compiles once and is cached on disk)."""
+    if kind == 0:
+        joint_space_torque(
+            gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau
+        )
+    elif kind == 1:
+        resolved_rate_torque(
+            gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau
+        )
+    else:
+        impedance_torque(
+            gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau
+        )
+
+
+@nb.njit(cache=True, fastmath=False)
+def _loop(  # type: ignore[no-untyped-def]
+    fns, h, body, joints, dofs, sensor,
+    kind, gains,
+    q, dq,
+    placements, axes, tip, masses, coms, g_W,
+    effort, b,
+    q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d,
+    out_q, out_dq, out_x, out_dx, out_R, out_w, out_cmd, out_mot, out_app,
+    start, stop,
+):  # fmt: skip
+    """Ticks ``start`` to ``stop`` of a run (see the module docstring); returns (ticks done,
+    1 if the torque or state became non-finite at the last one else 0)."""
+    n = q.shape[0]
+    X = np.empty((4, 4))
+    J = np.empty((6, n))
+    G = np.empty(n)
+    tau = np.empty(n)
+    p = np.empty(3)
+    R = np.empty((3, 3))
+    v = np.empty(3)
+    w = np.empty(3)
+    out = sensor.ctypes.data
+    for i in range(start, stop):
+        fk_jacobian(q, placements, axes, tip, X, J)
+        for r in range(3):
+            p[r] = X[r, 3]
+            for c in range(3):
+                R[r, c] = X[r, c]
+            vr = 0.0
+            wr = 0.0
+            for k in range(n):
+                vr += J[r, k] * dq[k]
+                wr += J[3 + r, k] * dq[k]
+            v[r] = vr
+            w[r] = wr
+        out_q[i] = q
+        out_dq[i] = dq
+        out_x[i] = p
+        out_dx[i] = v
+        out_R[i] = R
+        out_w[i] = w
+        gravity_torque(q, placements, axes, masses, coms, g_W, G)
+        _torque(kind, gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau)
+        total = 0.0
+        for k in range(n):
+            total += tau[k]
+        if not np.isfinite(total):  # NaN in the state shows up here too
+            return i, 1
+        cmd = call_p_pii(fns[CONTROL_INIT], h, body, TORQUE_MODE)
+        for k in range(n):
+            motor = min(max(tau[k], -effort[k]), effort[k])
+            applied = motor - b[k] * dq[k]
+            out_cmd[i, k] = tau[k]
+            out_mot[i, k] = motor
+            out_app[i, k] = applied
+            call_i_pid(fns[SET_TORQUE], cmd, dofs[k], applied)
+        call_p_pp(fns[SUBMIT], h, cmd)
+        call_p_pp(fns[SUBMIT], h, call_p_p(fns[STEP_INIT], h))
+        status = call_p_pp(fns[SUBMIT], h, call_p_pi(fns[STATE_INIT], h, body))
+        for k in range(n):
+            call_i_ppip(fns[JOINT_STATE], h, status, joints[k], out)
+            q[k] = sensor[0]
+            dq[k] = sensor[1]
+    return stop, 0
 
 
 class CompiledRun:
@@ -156,17 +193,17 @@ class CompiledRun:
             raise ValueError(engine)
         kernel, gains = controller.compiled()
         chain = KinematicChain.from_model(controller.robot)
-        self._loop = _loop_for(engine.api)
         self._q, self._dq = np.array(q0, dtype=float), np.array(dq0, dtype=float)
         empty_R, empty_w = np.empty((0, 3, 3)), np.empty((0, 3))
         a = arrays
         self._args = (
+            engine.api.addresses,
             engine.handle,
             engine.body,
             np.ascontiguousarray(engine.joints, dtype=np.int32),
             np.ascontiguousarray(engine.dofs, dtype=np.int32),
             np.zeros(16),  # struct b3JointSensorState (9 doubles), with room
-            kernel,
+            _kernels().index(kernel),
             np.ascontiguousarray(gains, dtype=np.float64),
             self._q,
             self._dq,
@@ -178,13 +215,18 @@ class CompiledRun:
             chain.gravity,
             np.ascontiguousarray(engine.effort_limit, dtype=np.float64),
             np.ascontiguousarray(engine.joint_damping, dtype=np.float64),
-            plan.q,
-            plan.dq,
-            plan.ddq,
-            plan.p,
-            plan.dp,
-            empty_R if plan.R is None else plan.R,
-            empty_w if plan.w is None else plan.w,
+            *(
+                np.ascontiguousarray(x, dtype=np.float64)
+                for x in (
+                    plan.q,
+                    plan.dq,
+                    plan.ddq,
+                    plan.p,
+                    plan.dp,
+                    empty_R if plan.R is None else plan.R,
+                    empty_w if plan.w is None else plan.w,
+                )
+            ),
             a["q"],
             a["dq"],
             a["x"],
@@ -199,7 +241,7 @@ class CompiledRun:
     def run(self, start: int, stop: int) -> tuple[int, bool]:
         """Ticks ``start`` to ``stop`` (exclusive); (ticks done in all, whether the torque or
         state became non-finite at the last one)."""
-        done, status = self._loop(*self._args, start, stop)
+        done, status = _loop(*self._args, start, stop)
         return int(done), bool(status)
 
     @property

@@ -114,6 +114,13 @@ def _parser() -> argparse.ArgumentParser:
         "`kinodyn plot RUN_DIR` and `kinodyn replay RUN_DIR` draw them later",
     )
     run.add_argument(
+        "--compiled",
+        action="store_true",
+        help="run closed loops compiled where they can (built-in controllers on PyBullet, "
+        "no video or live view): several times faster, equal to the default loop to "
+        "rounding rather than bit for bit",
+    )
+    run.add_argument(
         "--jobs",
         type=_positive_int,
         default=1,
@@ -347,6 +354,16 @@ def _run(args: argparse.Namespace) -> int:
                 file=sys.stderr,
                 flush=True,
             )
+        if args.compiled:
+            from .compiled_loop import loop_cached
+
+            if not loop_cached():
+                print(
+                    "note: compiling the closed loop (first use after an install: ~6 s of CPU, "
+                    "cached for the next runs) ...",
+                    file=sys.stderr,
+                    flush=True,
+                )
     seen: dict[str, str] = {}
     for cfg in configs:
         if cfg.name in seen:
@@ -376,6 +393,7 @@ def _run(args: argparse.Namespace) -> int:
         gui=args.gui,
         gui_speed=args.gui_speed,
         figures=not args.no_figures,
+        compiled=args.compiled,
     )
     from .experiments import check_experiment
     from .rundir import check_output_dir

@@ -166,6 +166,14 @@ def _loop(  # type: ignore[no-untyped-def]
     return stop, 0
 
 
+def loop_cached() -> bool:
+    """Whether numba's on-disk cache holds the compiled loop (else its first run compiles it,
+    ~6 s of CPU)."""
+    from .compile_cache import is_cached
+
+    return is_cached(__file__, "_loop")
+
+
 class CompiledRun:
     """One run of the compiled loop: its inputs bound once, stepped chunk by chunk.
 

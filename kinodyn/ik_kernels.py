@@ -263,11 +263,6 @@ def solve_many_parallel(P, R, Q0, starts, lo, hi, rest, prm, placements, axes, t
 def kernels_cached() -> bool:
     """Whether numba's on-disk cache holds this module's compiled kernels (else the first solve
     compiles them, ~20 s of CPU)."""
-    from pathlib import Path
+    from .compile_cache import is_cached
 
-    here = Path(__file__).resolve()
-    folders = [here.parent / "__pycache__"]
-    cache_dir = getattr(nb.config, "CACHE_DIR", "")  # NUMBA_CACHE_DIR, if set
-    if cache_dir:
-        folders.append(Path(cache_dir))
-    return any(any(f.rglob(f"{here.stem}.solve_one-*.nbi")) for f in folders if f.is_dir())
+    return is_cached(__file__, "solve_one")

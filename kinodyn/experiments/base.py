@@ -25,7 +25,10 @@ class RunOptions:
     """How to run: progress bar, video, the live window (``gui``, paced at ``gui_speed`` times
     real time), an optional goals file overriding the config's, and whether the run folder gets
     its figures and replay page (``figures``; without them ``kinodyn plot`` / ``kinodyn
-    replay`` draw them later from the stored data — sweeps skip them by default).
+    replay`` draw them later from the stored data — sweeps skip them by default), and whether
+    closed loops run compiled where they can (``compiled``, :mod:`kinodyn.compiled_loop`:
+    several times faster, equal to the Python loop to rounding; a run it cannot take keeps the
+    Python loop and its trace's metadata says why).
     """
 
     progress: bool = True
@@ -34,6 +37,7 @@ class RunOptions:
     gui: bool = False
     gui_speed: float = 1.0
     figures: bool = True
+    compiled: bool = False
 
 
 def _nothing(*args: Any) -> None:

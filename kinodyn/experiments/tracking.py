@@ -127,6 +127,16 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
 
             view = LiveView(plant, plan, opts.gui_speed)
             on_tick = view if recorder is None else _both(recorder, view)
+        compiled = False
+        if opts.compiled:
+            from ..compiled_loop import why_not_compiled
+
+            why = why_not_compiled(plant, controller)
+            if why is None and on_tick is not None:
+                why = "a video or the live view needs Python every tick"
+            compiled = why is None
+            meta["loop_note"] = "" if compiled else f"the Python loop: {why}"
+        meta["loop"] = "compiled" if compiled else "python"
         failure: RunInterrupted | None = None
         try:
             trace = run_closed_loop(
@@ -137,6 +147,7 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
                 progress=opts.progress,
                 label=cfg.name,
                 on_tick=on_tick,
+                compiled=compiled,
             )
         except RunInterrupted as exc:
             trace, failure = exc.trace, exc

@@ -1,0 +1,167 @@
+"""The compiled closed loop: its controller mirrors equal torque(), its runs equal the Python
+loop's to rounding, its joint-stop torques are the plant's, and it refuses what it cannot run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinodyn.compiled_loop import why_not_compiled
+from kinodyn.controllers import (
+    ImpedanceController,
+    JointSpaceController,
+    OperationalSpaceController,
+    ResolvedRateController,
+)
+from kinodyn.controllers.base import ArmState, Reference, TorqueRateLimited
+from kinodyn.errors import SimulationError
+from kinodyn.plan import Plan
+from kinodyn.runner import run_closed_loop
+
+MIRRORED = [
+    lambda r: JointSpaceController(r, kp=np.linspace(50, 120, r.nq), kd=np.linspace(2, 9, r.nq)),
+    lambda r: ResolvedRateController(r),
+    lambda r: ResolvedRateController(r, p_gain=12.0, gravity_compensation=False, damping=0.02),
+    lambda r: ResolvedRateController(r, nullspace_gain=3.0, rest_posture=r.q_ready + 0.2),
+    lambda r: ImpedanceController(r),
+    lambda r: ImpedanceController(
+        r,
+        stiffness=[[800, 50, 0], [50, 600, 20], [0, 20, 900]],
+        damping=[5.0, 7.0, 9.0],
+        gravity_compensation=False,
+    ),
+    lambda r: ImpedanceController(
+        r, nullspace_stiffness=4.0, nullspace_damping=0.5, pinv_damping=0.01
+    ),
+    lambda r: ImpedanceController(r, nullspace_damping=1.0),
+]
+
+
+@pytest.mark.parametrize("make", MIRRORED)
+def test_each_compiled_mirror_gives_the_controllers_torque(robot, rng, make):
+    """Fed the same state (Pinocchio's kinematics and G), the mirror equals torque()."""
+    ctrl = make(robot)
+    kernel, gains = ctrl.compiled()
+    lo, hi = robot.limits.lower, robot.limits.upper
+    for _ in range(20):
+        q = rng.uniform(lo, hi)
+        dq = rng.normal(0, 0.5, robot.nq)
+        s = ArmState.measure(robot, 0.0, q, dq)
+        ref_q, ref_dq = rng.uniform(lo, hi), rng.normal(0, 0.5, robot.nq)
+        ref_p, ref_dp = s.p_WE + rng.normal(0, 0.05, 3), rng.normal(0, 0.2, 3)
+        ref = Reference(ref_q, ref_dq, np.zeros(robot.nq), ref_p, ref_dp)
+        expected = ctrl.torque(s, ref)
+        tau = np.empty(robot.nq)
+        rows = [x[None] for x in (ref_q, ref_dq, np.zeros(robot.nq), ref_p, ref_dp)]
+        kernel(
+            gains, 0, q, dq, s.p_WE, s.R_WE, s.v_WE, s.w_WE, np.ascontiguousarray(s.J_WE_W),
+            robot.gravity(q), *rows, np.empty((0, 3, 3)), np.empty((0, 3)), tau,
+        )  # fmt: skip
+        np.testing.assert_allclose(tau, expected, rtol=1e-12, atol=1e-10)
+
+
+def _plan(robot, space, offsets, duration=0.4):
+    q_goals = np.array([robot.q_ready + d for d in offsets])
+    p_goals = np.array([robot.position(q) for q in q_goals])
+    return Plan.build(robot, robot.q_ready, q_goals, p_goals, space=space, time_step=1e-3,
+                      segment_duration=duration, hold=0.1)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda r: JointSpaceController(r, kp=100.0, kd=10.0),
+        lambda r: ResolvedRateController(r, nullspace_gain=2.0),
+        lambda r: ImpedanceController(r, nullspace_stiffness=2.0, nullspace_damping=0.5),
+    ],
+)
+def test_a_compiled_run_equals_the_python_run_to_rounding(robot, plant, make):
+    """Rounding-level differences (1e-15) stay small over the run; they grow for a few ticks
+    (to ~1e-7 rad/s here) when the fingers, held at their stops, switch contact a tick apart."""
+    ctrl = make(robot)
+    plan = _plan(robot, ctrl.reference, [0.15 * np.ones(robot.nq), -0.1 * np.ones(robot.nq)])
+    python = run_closed_loop(plant, ctrl, plan)
+    end_python = plant.state()
+    compiled = run_closed_loop(plant, ctrl, plan, compiled=True)
+    end_compiled = plant.state()
+    again = run_closed_loop(plant, ctrl, plan, compiled=True)
+    assert compiled.complete and len(compiled) == len(plan) == len(python)
+    for name in ("q", "x", "quat"):
+        np.testing.assert_allclose(compiled.arrays[name], python.arrays[name], atol=1e-9)
+    for name in ("dq", "dx", "w"):
+        np.testing.assert_allclose(compiled.arrays[name], python.arrays[name], atol=1e-5)
+    for name in ("tau_cmd", "tau_motor", "tau_applied"):
+        np.testing.assert_allclose(compiled.arrays[name], python.arrays[name], atol=1e-4)
+    assert np.abs(python.dq).max() > 0.1  # it moved
+    for name in compiled.arrays:  # deterministic, run to run
+        np.testing.assert_array_equal(compiled.arrays[name], again.arrays[name])
+    # the plant knows where the compiled loop left it, and when
+    assert end_compiled.t == end_python.t
+    np.testing.assert_allclose(end_compiled.q, end_python.q, atol=1e-9)
+    np.testing.assert_array_equal(plant.last_tau_cmd, again.tau_cmd[-1])
+
+
+def test_joint_stop_torques_of_a_compiled_run_are_the_plants(robot, plant):
+    """A run that drives joints into their stops: τ_limit is measured as step() measures it."""
+    ctrl = JointSpaceController(robot, kp=100.0, kd=10.0)
+    offset = np.zeros(robot.nq)
+    offset[3] = robot.limits.upper[3] - robot.q_ready[3] + 0.2  # 0.2 rad past joint 4's stop
+    plan = _plan(robot, "joint", [offset], duration=0.3)
+    python = run_closed_loop(plant, ctrl, plan)
+    compiled = run_closed_loop(plant, ctrl, plan, compiled=True)
+    at_stop = np.abs(python.tau_limit).max(axis=1) > 0
+    assert at_stop.sum() > 50  # the case is what it claims
+    np.testing.assert_array_equal(np.abs(compiled.tau_limit).max(axis=1) > 0, at_stop)
+    np.testing.assert_allclose(compiled.tau_limit, python.tau_limit, atol=1e-4)
+
+
+def test_a_non_finite_reference_stops_both_loops_at_the_same_tick(robot, plant):
+    ctrl = ImpedanceController(robot)
+    plan = _plan(robot, "cartesian", [0.1 * np.ones(robot.nq)], duration=0.3)
+    plan.p[123] = np.nan
+    a = run_closed_loop(plant, ctrl, plan)
+    b = run_closed_loop(plant, ctrl, plan, compiled=True)
+    assert not a.complete and not b.complete and len(a) == len(b) == 123
+    assert a.meta["stop_reason"] == b.meta["stop_reason"] and "0.123 s" in b.meta["stop_reason"]
+
+
+def test_runs_the_compiled_loop_cannot_take_are_refused_with_the_reason(robot, plant):
+    from kinodyn.plants.franka import FrankaPlant
+
+    plan = _plan(robot, "cartesian", [0.1 * np.ones(robot.nq)], duration=0.1)
+    assert why_not_compiled(plant, ImpedanceController(robot)) is None
+    ff = JointSpaceController(robot, feedforward=True)
+    assert "JointSpaceController" in why_not_compiled(plant, ff)
+    assert "OperationalSpaceController" in why_not_compiled(
+        plant, OperationalSpaceController(robot)
+    )
+    limited = TorqueRateLimited(ImpedanceController(robot), 1000.0, 1e-3)
+    assert "TorqueRateLimited" in why_not_compiled(plant, limited)
+    franka = FrankaPlant(plant)  # wraps the plant (delay, noise); closing it is the plant's job
+    assert "engine access" in why_not_compiled(franka, ImpedanceController(robot))
+    with pytest.raises(SimulationError, match="Python every tick"):
+        run_closed_loop(
+            plant, ImpedanceController(robot), plan, compiled=True, on_tick=lambda i, p: None
+        )
+    with pytest.raises(SimulationError, match="has no compiled torque"):
+        run_closed_loop(plant, ff, plan, compiled=True)
+
+
+def test_the_cli_runs_compiled_and_says_which_loop_ran(tmp_path):
+    import json
+
+    from kinodyn.cli import main
+    from kinodyn.trace import load_trace
+
+    short = ["--set", "trajectory.segment_duration=0.3", "--set", "trajectory.hold=0.0"]
+    for name, flags in (("fast", ["--compiled"]), ("slow", [])):
+        args = ["run", "impedance", "--no-figures", "--out", str(tmp_path / name), "--quiet"]
+        assert main(args + short + flags) == 0
+    fast, slow = (load_trace(tmp_path / n / "impedance") for n in ("fast", "slow"))
+    assert fast.meta["loop"] == "compiled" and slow.meta["loop"] == "python"
+    np.testing.assert_allclose(fast.x, slow.x, atol=1e-9)
+    m_fast, m_slow = (
+        json.loads((tmp_path / n / "impedance" / "metrics.json").read_text())
+        for n in ("fast", "slow")
+    )
+    assert m_fast["ee_error_rms_m"] == pytest.approx(m_slow["ee_error_rms_m"], rel=1e-9)

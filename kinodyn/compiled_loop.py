@@ -249,7 +249,7 @@ class CompiledRun:
     def run(self, start: int, stop: int) -> tuple[int, bool]:
         """Ticks ``start`` to ``stop`` (exclusive); (ticks done in all, whether the torque or
         state became non-finite at the last one)."""
-        done, status = _loop(*self._args, start, stop)
+        done, status = _loop(*self._args, start, stop)  # type: ignore[call-arg]
         return int(done), bool(status)
 
     @property

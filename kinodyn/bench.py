@@ -58,6 +58,33 @@ def _tick_times(run: Callable[..., Any], n_ticks: int) -> tuple[float, float]:
     return float(np.median(np.diff(stamps)) * 1e6), cpu
 
 
+def _compiled_tick_times(
+    plant: Any, controller: Any, plan: Any, block: int = 100
+) -> tuple[float, float]:
+    """(median over blocks of ``block`` ticks of the mean wall-clock time per tick [µs], CPU
+    [µs] per tick of the whole run) of one compiled run (as :func:`_median_us` times a bare
+    step), the plant reset to the plan's start."""
+    from .compiled_loop import CompiledRun
+    from .trace import Trace
+
+    n = len(plan)
+    trace = Trace.allocate(n, plant.nq)
+    state = plant.reset(plan.q[0])
+    run = CompiledRun(plant, controller, plan, trace.arrays, np.empty((n, 3, 3)), state.q, state.dq)
+    times = []
+    cpu0 = time.process_time()
+    for start in range(0, n - block + 1, block):
+        t0 = time.perf_counter()
+        done, bad = run.run(start, start + block)
+        times.append((time.perf_counter() - t0) / block)
+        if bad:
+            raise RuntimeError(f"the benchmark run became non-finite at tick {done}")
+    cpu = (time.process_time() - cpu0) / (len(times) * block) * 1e6
+    plant.advanced_by(*(trace.arrays[k][: len(times) * block] for k in
+                        ("q", "dq", "tau_cmd", "tau_motor", "tau_applied")))  # fmt: skip
+    return float(np.median(times) * 1e6), cpu
+
+
 def table(result: dict[str, Any], prefix: str = "") -> str:
     """A benchmark result as aligned ``name  value`` lines, numbers to 3 significant figures,
     units from the key names (``_us`` µs, ``_s`` s, ``_rate`` fraction, ratios bare)."""
@@ -437,6 +464,7 @@ def bench_control(quick: bool = False) -> dict[str, Any]:
             "tick_vs_bare_step_runs": (np.array(ticks) / np.array(steps)).tolist(),
             "tick_cpu_vs_bare_step_cpu": float(np.median(np.array(cpus) / np.array(step_cpus))),
         }
+        out[name] |= _bench_compiled(plant, ctrl, plan, step)
     out["bare_pybullet_step"] = float(np.median(bare))
     out["bare_pybullet_step_cpu"] = float(np.median(bare_cpu))
     plant.close()
@@ -446,6 +474,34 @@ def bench_control(quick: bool = False) -> dict[str, Any]:
         m["plant_step_vs_pybullet_plant_step"] = m["plant_step_us"] / _plant_step_us(robot)
         m["impedance_tick_vs_pybullet_tick"] = m["impedance_tick_us"] / out["impedance"]["tick_us"]
     return out
+
+
+def _bench_compiled(plant: Any, ctrl: Any, plan: Any, step: Callable[[], Any]) -> dict[str, Any]:
+    """The compiled loop's tick against the bare step, three runs, each next to a bare-step
+    measurement (``{}`` when the compiled loop cannot take the run, with the reason)."""
+    from .compiled_loop import why_not_compiled
+
+    why = why_not_compiled(plant, ctrl)
+    if why is not None:
+        return {"compiled_unavailable": why}
+    _compiled_tick_times(plant, ctrl, plan)  # warm-up (loads or compiles the loop)
+    ticks, cpus, steps, step_cpus = [], [], [], []
+    for _ in range(3):
+        steps.append(_median_us(step, 2000))
+        step_cpus.append(_cpu_us(step, 2000))
+        tick, cpu = _compiled_tick_times(plant, ctrl, plan)
+        ticks.append(tick)
+        cpus.append(cpu)
+    ratios = np.array(ticks) / np.array(steps)
+    return {
+        "compiled_tick_us": float(np.median(ticks)),
+        "compiled_tick_cpu_us": float(np.median(cpus)),
+        "compiled_tick_vs_bare_step": float(np.median(ratios)),
+        "compiled_tick_vs_bare_step_runs": ratios.tolist(),
+        "compiled_tick_cpu_vs_bare_step_cpu": float(
+            np.median(np.array(cpus) / np.array(step_cpus))
+        ),
+    }
 
 
 def _plant_step_us(robot: RobotModel) -> float:

@@ -55,6 +55,9 @@ def test_bench_control_times_every_controller():
         # the ratio is the median of three runs' ratios, each against the bare step beside it
         assert len(r["tick_vs_bare_step_runs"]) == 3
         assert r["tick_vs_bare_step"] == sorted(r["tick_vs_bare_step_runs"])[1]
+        # the built-in controllers' compiled loop is measured the same way
+        assert "compiled_unavailable" not in r and len(r["compiled_tick_vs_bare_step_runs"]) == 3
+        assert r["compiled_tick_vs_bare_step"] == sorted(r["compiled_tick_vs_bare_step_runs"])[1]
     m = out["mujoco"]
     assert m["plant_step_us"] > m["bare_mj_step_us"]
     assert m["impedance_tick_vs_pybullet_tick"] == pytest.approx(

@@ -27,6 +27,8 @@ import numpy as np
 
 from .controllers.impedance import compiled_torque as impedance_torque
 from .controllers.joint_space import compiled_torque as joint_space_torque
+from .controllers.osc import compiled_torque as osc_torque
+from .controllers.pose_impedance import compiled_torque as pose_impedance_torque
 from .controllers.resolved_rate import compiled_torque as resolved_rate_torque
 from .kinematic_chain import KinematicChain, fk_jacobian, gravity_torque
 from .plants.bullet_api import (
@@ -48,15 +50,28 @@ from .plants.bullet_api import (
 #: Ticks per call into the compiled loop: progress and Ctrl-C are seen between calls.
 CHUNK_TICKS = 500
 
-#: ``kernel(gains, i, q, dq, p_WE, R_WE, v_WE, w_WE, J_WE_W, G, q_d, dq_d, ddq_d, p_d, dp_d,
-#: R_d, w_d, tau_out)``: a controller's compiled mirror of ``torque``. It reads row ``i`` of the
-#: plan arrays (R_d, w_d are empty on plans without orientation) and writes τ [N·m] to
-#: ``tau_out`` (n,); ``gains`` is the float64 vector its controller packs.
+#: ``kernel(gains, i, q, dq, p_WE, R_WE, v_WE, w_WE, J_WE_W, G, dynamics, plan, tau_out)``: a
+#: controller's compiled mirror of ``torque``. ``dynamics`` is the arm's
+#: :attr:`~kinodyn.kinematic_chain.KinematicChain.dynamics` (for M, C q̇, J̇ q̇), ``plan`` the
+#: tuple (q_d, dq_d, ddq_d, p_d, dp_d, ddp_d, R_d, w_d, dw_d) of the plan's arrays, whose row
+#: ``i`` is this tick's reference (ddp_d, R_d, w_d, dw_d have no rows where the plan has none);
+#: it writes τ [N·m] to ``tau_out`` (n,); ``gains`` is the float64 vector its controller packs.
 Kernel = Callable[..., None]
+
+
+def _unwrapped(controller: Any) -> tuple[Any, float]:
+    """(the controller inside a :class:`~kinodyn.controllers.base.TorqueRateLimited`, its
+    largest change per tick [N·m]), or (``controller``, 0)."""
+    from .controllers.base import TorqueRateLimited
+
+    if isinstance(controller, TorqueRateLimited):
+        return controller.inner, controller.max_rate * controller.time_step
+    return controller, 0.0
 
 
 def why_not_compiled(plant: Any, controller: Any) -> str | None:
     """Why the compiled loop cannot run ``controller`` on ``plant`` (``None``: it can)."""
+    controller, _ = _unwrapped(controller)
     compiled = getattr(controller, "compiled", None)
     mirror = compiled() if callable(compiled) else None
     if mirror is None or mirror[0] not in _kernels():
@@ -74,44 +89,54 @@ def why_not_compiled(plant: Any, controller: Any) -> str | None:
 
 def _kernels() -> tuple[Kernel, ...]:
     """The compiled mirrors the loop dispatches to, by index (see :func:`_torque`)."""
-    from .controllers import impedance, joint_space, resolved_rate
+    from .controllers import impedance, joint_space, osc, pose_impedance, resolved_rate
 
-    return (joint_space.compiled_torque, resolved_rate.compiled_torque, impedance.compiled_torque)
+    return (
+        joint_space.compiled_torque,
+        resolved_rate.compiled_torque,
+        impedance.compiled_torque,
+        pose_impedance.compiled_torque,
+        osc.compiled_torque,
+    )
 
 
 @nb.njit(cache=True, fastmath=False)
-def _torque(  # type: ignore[no-untyped-def]
-    kind, gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau
-):
+def _torque(kind, gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # type: ignore[no-untyped-def]
     """Dispatch to the compiled mirror number ``kind`` of :func:`_kernels` (a static table, so
     that the loop compiles once and is cached on disk)."""
     if kind == 0:
-        joint_space_torque(
-            gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau
-        )
+        joint_space_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau)
     elif kind == 1:
-        resolved_rate_torque(
-            gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau
-        )
+        resolved_rate_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau)
+    elif kind == 2:
+        impedance_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau)
+    elif kind == 3:
+        pose_impedance_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau)
     else:
-        impedance_torque(
-            gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau
-        )
+        osc_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau)
 
 
 @nb.njit(cache=True, fastmath=False)
 def _loop(  # type: ignore[no-untyped-def]
     fns, h, body, joints, dofs, sensor,
-    kind, gains,
+    kind, gains, rate_step, last,
     q, dq,
-    placements, axes, tip, masses, coms, g_W,
+    dynamics,
     effort, b,
-    q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d,
+    plan,
     out_q, out_dq, out_x, out_dx, out_R, out_w, out_cmd, out_mot, out_app,
     start, stop,
 ):  # fmt: skip
     """Ticks ``start`` to ``stop`` of a run (see the module docstring); returns (ticks done,
     1 if the torque or state became non-finite at the last one else 0)."""
+    placements, axes, tip, masses, coms, g_W = (
+        dynamics[0],
+        dynamics[1],
+        dynamics[2],
+        dynamics[3],
+        dynamics[4],
+        dynamics[6],
+    )
     n = q.shape[0]
     X = np.empty((4, 4))
     J = np.empty((6, n))
@@ -142,7 +167,12 @@ def _loop(  # type: ignore[no-untyped-def]
         out_R[i] = R
         out_w[i] = w
         gravity_torque(q, placements, axes, masses, coms, g_W, G)
-        _torque(kind, gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau)
+        _torque(kind, gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau)
+        if rate_step > 0.0:  # TorqueRateLimited: the first tick of a run passes unchanged
+            for k in range(n):
+                if i > 0:
+                    tau[k] = last[k] + min(max(tau[k] - last[k], -rate_step), rate_step)
+                last[k] = tau[k]
         total = 0.0
         for k in range(n):
             total += tau[k]
@@ -199,11 +229,15 @@ class CompiledRun:
         engine = plant.compiled_engine()
         if isinstance(engine, str):
             raise ValueError(engine)
-        kernel, gains = controller.compiled()
+        inner, rate_step = _unwrapped(controller)
+        kernel, gains = inner.compiled()
         chain = KinematicChain.from_model(controller.robot)
         self._q, self._dq = np.array(q0, dtype=float), np.array(dq0, dtype=float)
-        empty_R, empty_w = np.empty((0, 3, 3)), np.empty((0, 3))
         a = arrays
+
+        def rows(x: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
+            return np.empty((0, *shape)) if x is None else np.ascontiguousarray(x, np.float64)
+
         self._args = (
             engine.api.addresses,
             engine.handle,
@@ -213,27 +247,23 @@ class CompiledRun:
             np.zeros(16),  # struct b3JointSensorState (9 doubles), with room
             _kernels().index(kernel),
             np.ascontiguousarray(gains, dtype=np.float64),
+            rate_step,
+            np.zeros(plant.nq),  # the last command, kept between calls (torque-rate limit)
             self._q,
             self._dq,
-            chain.placements,
-            chain.axes,
-            chain.tip,
-            chain.masses,
-            chain.coms,
-            chain.gravity,
+            chain.dynamics,
             np.ascontiguousarray(engine.effort_limit, dtype=np.float64),
             np.ascontiguousarray(engine.joint_damping, dtype=np.float64),
-            *(
-                np.ascontiguousarray(x, dtype=np.float64)
-                for x in (
-                    plan.q,
-                    plan.dq,
-                    plan.ddq,
-                    plan.p,
-                    plan.dp,
-                    empty_R if plan.R is None else plan.R,
-                    empty_w if plan.w is None else plan.w,
-                )
+            (
+                rows(plan.q, (plant.nq,)),
+                rows(plan.dq, (plant.nq,)),
+                rows(plan.ddq, (plant.nq,)),
+                rows(plan.p, (3,)),
+                rows(plan.dp, (3,)),
+                rows(plan.ddp, (3,)),
+                rows(plan.R, (3, 3)),
+                rows(plan.w, (3,)),
+                rows(plan.dw, (3,)),
             ),
             a["q"],
             a["dq"],

@@ -13,6 +13,7 @@ import numpy as np
 
 from .kinematic_chain import fk_jacobian
 from .linalg import cholesky_solve, damped_gram
+from .rotations import log3_into
 
 
 @nb.njit(cache=True)
@@ -22,36 +23,6 @@ def _wrap_to_limits(q, lo, hi):  # type: ignore[no-untyped-def]
         w = (q[k] + np.pi) % (2.0 * np.pi) - np.pi
         if lo[k] <= w <= hi[k]:
             q[k] = w
-
-
-@nb.njit(cache=True)
-def _log3(R: np.ndarray, out: np.ndarray) -> None:
-    """Rotation vector (axis·angle) of the rotation matrix R, written to ``out`` (3,)."""
-    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
-    c = min(1.0, max(-1.0, c))
-    theta = np.arccos(c)
-    w0, w1, w2 = R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]
-    if theta < 1e-6:
-        f = 0.5 + theta * theta / 12.0
-    elif theta < np.pi - 1e-4:
-        f = 0.5 * theta / np.sin(theta)
-    else:  # near π: axis from the diagonal
-        k = 0
-        if R[1, 1] > R[k, k]:
-            k = 1
-        if R[2, 2] > R[k, k]:
-            k = 2
-        a = np.zeros(3)
-        a[k] = np.sqrt(max(0.0, (R[k, k] - c) / (1.0 - c)))
-        for j in range(3):
-            if j != k:
-                a[j] = (R[k, j] + R[j, k]) / (2.0 * a[k] * (1.0 - c))
-        nrm = np.sqrt(a[0] ** 2 + a[1] ** 2 + a[2] ** 2)
-        sgn = 1.0 if (a[0] * w0 + a[1] * w1 + a[2] * w2) >= 0 else -1.0
-        for j in range(3):
-            out[j] = sgn * theta * a[j] / nrm
-        return
-    out[0], out[1], out[2] = f * w0, f * w1, f * w2
 
 
 @nb.njit(cache=True)
@@ -66,7 +37,7 @@ def _residual(p_d, R_d, X, is_pose, w, e, rot_err):  # type: ignore[no-untyped-d
     for r in range(3):
         for c in range(3):
             Rerr[r, c] = R_d[r, 0] * X[c, 0] + R_d[r, 1] * X[c, 1] + R_d[r, 2] * X[c, 2]
-    _log3(Rerr, rot_err)
+    log3_into(Rerr, rot_err)
     for r in range(3):
         e[3 + r] = w * rot_err[r]
     return pos, np.sqrt(rot_err[0] ** 2 + rot_err[1] ** 2 + rot_err[2] ** 2)

@@ -28,6 +28,8 @@ class KinematicChain:
         tip: X_{last joint, tip frame}, shape (4, 4).
         masses: mass of the body each joint moves (links fixed to it included) [kg], (n,).
         coms: that body's centre of mass in its joint frame [m], (n, 3).
+        inertias: its rotational inertia about that centre, joint-frame axes [kg·m²],
+            (n, 3, 3).
         gravity: the model's gravitational acceleration, world axes [m/s²], (3,).
     """
 
@@ -36,6 +38,7 @@ class KinematicChain:
     tip: np.ndarray
     masses: np.ndarray
     coms: np.ndarray
+    inertias: np.ndarray
     gravity: np.ndarray
 
     @classmethod
@@ -46,7 +49,7 @@ class KinematicChain:
             BackendError: a joint is not revolute, or the arm is not a serial chain.
         """
         model = robot.model
-        placements, axes, masses, coms = [], [], [], []
+        placements, axes, masses, coms, inertias = [], [], [], [], []
         for i in range(1, model.njoints):
             if model.parents[i] != i - 1:
                 raise BackendError(
@@ -70,6 +73,7 @@ class KinematicChain:
             axes.append(axis / np.linalg.norm(axis))
             masses.append(model.inertias[i].mass)
             coms.append(np.array(model.inertias[i].lever))
+            inertias.append(np.array(model.inertias[i].inertia))
         f = model.frames[robot.frame_id(frame)]
         parent = getattr(f, "parentJoint", None)
         if parent is None:  # Pinocchio 2
@@ -82,6 +86,7 @@ class KinematicChain:
             tip=np.ascontiguousarray(f.placement.homogeneous, dtype=np.float64),
             masses=np.ascontiguousarray(masses, dtype=np.float64),
             coms=np.ascontiguousarray(coms, dtype=np.float64),
+            inertias=np.ascontiguousarray(inertias, dtype=np.float64),
             gravity=np.array(model.gravity.linear, dtype=np.float64),
         )
 
@@ -91,6 +96,22 @@ class KinematicChain:
         J = np.empty((6, len(self.axes)))
         fk_jacobian(np.asarray(q, dtype=np.float64), self.placements, self.axes, self.tip, X, J)
         return X, J
+
+    @property
+    def dynamics(self) -> tuple[np.ndarray, ...]:
+        """(placements, axes, tip, masses, coms, inertias, gravity): what the compiled dynamics
+        (:func:`rnea`, :func:`mass_matrix`, :func:`tip_bias_acceleration`) take, as one tuple."""
+        return (
+            self.placements, self.axes, self.tip, self.masses, self.coms, self.inertias,
+            self.gravity,
+        )  # fmt: skip
+
+    def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """τ = M(q)q̈ + C(q, q̇)q̇ + G(q) [N·m], (n,) (unchecked; for tests)."""
+        out = np.empty(len(self.axes))
+        f = np.asarray
+        rnea(f(q, float), f(dq, float), f(ddq, float), self.dynamics, self.gravity, out)
+        return out
 
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
         """G(q) [N·m], (n,) (unchecked; for tests)."""
@@ -236,3 +257,159 @@ def gravity_torque(
         f1 = -(d2 * g_W[0] - d0 * g_W[2])
         f2 = -(d0 * g_W[1] - d1 * g_W[0])
         out[i] = f0 * z[i, 0] + f1 * z[i, 1] + f2 * z[i, 2]
+
+
+@nb.njit(cache=True, fastmath=False)
+def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@nb.njit(cache=True, fastmath=False)
+def _motion(q, dq, ddq, dynamics, g_W, z, o, Rs, w, dw, a):  # type: ignore[no-untyped-def]
+    """The outward pass, world axes: joint i's axis z[i], origin o[i], orientation Rs[i],
+    angular velocity w[i] and acceleration dw[i] of its body, and the (classical) linear
+    acceleration a[i] of its origin, with the base accelerating at −g_W (gravity's effect)."""
+    placements, axes = dynamics[0], dynamics[1]
+    n = q.shape[0]
+    R = np.eye(3)
+    p = np.zeros(3)
+    Rn = np.empty((3, 3))
+    w_prev = np.zeros(3)
+    dw_prev = np.zeros(3)
+    a_prev = np.empty(3)
+    o_prev = np.zeros(3)
+    t1 = np.empty(3)
+    t2 = np.empty(3)
+    d = np.empty(3)
+    for r in range(3):
+        a_prev[r] = -g_W[r]
+    for i in range(n):
+        _advance(i, q[i], placements, axes, R, p, z, o, Rn)
+        Rs[i] = R
+        for r in range(3):
+            d[r] = o[i, r] - o_prev[r]
+        _cross(w_prev, d, t1)
+        _cross(w_prev, t1, t2)
+        _cross(dw_prev, d, t1)
+        for r in range(3):
+            a[i, r] = a_prev[r] + t1[r] + t2[r]
+        _cross(w_prev, z[i], t1)
+        for r in range(3):
+            w[i, r] = w_prev[r] + z[i, r] * dq[i]
+            dw[i, r] = dw_prev[r] + z[i, r] * ddq[i] + t1[r] * dq[i]
+            w_prev[r], dw_prev[r], a_prev[r], o_prev[r] = w[i, r], dw[i, r], a[i, r], o[i, r]
+
+
+@nb.njit(cache=True, fastmath=False)
+def rnea(q, dq, ddq, dynamics, g_W, out):  # type: ignore[no-untyped-def]
+    """Write τ = M(q)q̈ + C(q, q̇)q̇ + G(q) [N·m], (n,) for gravity ``g_W`` [m/s²] (world axes;
+    zeros leave G out): the recursive Newton-Euler algorithm on the serial chain, world axes,
+    from ``dynamics`` (:attr:`KinematicChain.dynamics`). ``tests/test_kinematic_chain.py``
+    compares it with Pinocchio's."""
+    masses, coms, inertias = dynamics[3], dynamics[4], dynamics[5]
+    n = q.shape[0]
+    z = np.empty((n, 3))
+    o = np.empty((n, 3))
+    Rs = np.empty((n, 3, 3))
+    w = np.empty((n, 3))
+    dw = np.empty((n, 3))
+    a = np.empty((n, 3))
+    _motion(q, dq, ddq, dynamics, g_W, z, o, Rs, w, dw, a)
+    f_next = np.zeros(3)
+    n_next = np.zeros(3)
+    o_next = np.zeros(3)
+    c = np.empty(3)
+    ac = np.empty(3)
+    t1 = np.empty(3)
+    t2 = np.empty(3)
+    F = np.empty(3)
+    Iw = np.empty(3)
+    Ia = np.empty(3)
+    IW = np.empty((3, 3))
+    for i in range(n - 1, -1, -1):
+        R = Rs[i]
+        for r in range(3):
+            c[r] = R[r, 0] * coms[i, 0] + R[r, 1] * coms[i, 1] + R[r, 2] * coms[i, 2]
+        _cross(dw[i], c, t1)
+        _cross(w[i], c, t2)
+        _cross(w[i], t2, ac)
+        for r in range(3):
+            ac[r] += a[i, r] + t1[r]
+            F[r] = masses[i] * ac[r]
+        Ib = inertias[i]  # I_W = R I Rᵀ
+        for r in range(3):
+            for k in range(3):
+                s = 0.0
+                for u in range(3):
+                    s += R[r, u] * (Ib[u, 0] * R[k, 0] + Ib[u, 1] * R[k, 1] + Ib[u, 2] * R[k, 2])
+                IW[r, k] = s
+        for r in range(3):
+            Iw[r] = IW[r, 0] * w[i, 0] + IW[r, 1] * w[i, 1] + IW[r, 2] * w[i, 2]
+            Ia[r] = IW[r, 0] * dw[i, 0] + IW[r, 1] * dw[i, 1] + IW[r, 2] * dw[i, 2]
+        _cross(w[i], Iw, t1)  # ω × Iω
+        _cross(c, F, t2)  # moment of F about the origin
+        for r in range(3):
+            Ia[r] += t1[r] + t2[r]
+        if i < n - 1:
+            for r in range(3):
+                t1[r] = o_next[r] - o[i, r]
+            _cross(t1, f_next, t2)
+            for r in range(3):
+                Ia[r] += t2[r]
+        for r in range(3):
+            n_next[r] += Ia[r]
+            f_next[r] += F[r]
+            o_next[r] = o[i, r]
+        out[i] = z[i, 0] * n_next[0] + z[i, 1] * n_next[1] + z[i, 2] * n_next[2]
+
+
+@nb.njit(cache=True, fastmath=False)
+def mass_matrix(q, dynamics, out):  # type: ignore[no-untyped-def]
+    """Write M(q) [kg·m²], (n, n): column k is RNEA(q, 0, e_k) without gravity."""
+    n = q.shape[0]
+    zero = np.zeros(n)
+    e = np.zeros(n)
+    col = np.empty(n)
+    g0 = np.zeros(3)
+    for k in range(n):
+        e[k] = 1.0
+        rnea(q, zero, e, dynamics, g0, col)
+        e[k] = 0.0
+        for r in range(n):
+            out[r, k] = col[r]
+    for r in range(n):  # exactly symmetric
+        for k in range(r + 1, n):
+            m = 0.5 * (out[r, k] + out[k, r])
+            out[r, k] = m
+            out[k, r] = m
+
+
+@nb.njit(cache=True, fastmath=False)
+def tip_bias_acceleration(q, dq, dynamics, out):  # type: ignore[no-untyped-def]
+    """Write J̇q̇ of the tip frame, (p̈, ω̇) at q̈ = 0 [m/s², rad/s²], world axes, (6,): the
+    classical acceleration of the tip's origin (Pinocchio's
+    ``getFrameClassicalAcceleration``, LOCAL_WORLD_ALIGNED)."""
+    tip = dynamics[2]
+    n = q.shape[0]
+    z = np.empty((n, 3))
+    o = np.empty((n, 3))
+    Rs = np.empty((n, 3, 3))
+    w = np.empty((n, 3))
+    dw = np.empty((n, 3))
+    a = np.empty((n, 3))
+    _motion(q, dq, np.zeros(n), dynamics, np.zeros(3), z, o, Rs, w, dw, a)
+    R = Rs[n - 1]
+    r_t = np.empty(3)
+    for r in range(3):
+        r_t[r] = R[r, 0] * tip[0, 3] + R[r, 1] * tip[1, 3] + R[r, 2] * tip[2, 3]
+    t1 = np.empty(3)
+    t2 = np.empty(3)
+    t3 = np.empty(3)
+    _cross(dw[n - 1], r_t, t1)
+    _cross(w[n - 1], r_t, t2)
+    _cross(w[n - 1], t2, t3)
+    for r in range(3):
+        out[r] = a[n - 1, r] + t1[r] + t3[r]
+        out[3 + r] = dw[n - 1, r]

@@ -9,6 +9,7 @@ Every function takes one item or a stack (leading axes) and is vectorised over t
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 from .errors import InvalidInputError
@@ -173,3 +174,77 @@ def geodesic(R_start: np.ndarray, R_goal: np.ndarray, s: np.ndarray) -> np.ndarr
     """
     r = log_so3(np.asarray(R_goal) @ np.swapaxes(np.asarray(R_start), -1, -2))
     return exp_so3(np.asarray(s, dtype=np.float64)[..., None] * r) @ R_start
+
+
+# ---------------------------------------------------------------- compiled, one item at a time
+@nb.njit(cache=True)
+def log3_into(R: np.ndarray, out: np.ndarray) -> None:
+    """Rotation vector (axis·angle) [rad] of the rotation matrix R, written to ``out`` (3,):
+    :func:`log_so3` for one matrix, compiled (for the IK kernels and the compiled loop)."""
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    c = min(1.0, max(-1.0, c))
+    theta = np.arccos(c)
+    w0, w1, w2 = R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]
+    if theta < 1e-6:
+        f = 0.5 + theta * theta / 12.0
+    elif theta < np.pi - 1e-4:
+        f = 0.5 * theta / np.sin(theta)
+    else:  # near π: axis from the diagonal
+        k = 0
+        if R[1, 1] > R[k, k]:
+            k = 1
+        if R[2, 2] > R[k, k]:
+            k = 2
+        a = np.zeros(3)
+        a[k] = np.sqrt(max(0.0, (R[k, k] - c) / (1.0 - c)))
+        for j in range(3):
+            if j != k:
+                a[j] = (R[k, j] + R[j, k]) / (2.0 * a[k] * (1.0 - c))
+        nrm = np.sqrt(a[0] ** 2 + a[1] ** 2 + a[2] ** 2)
+        sgn = 1.0 if (a[0] * w0 + a[1] * w1 + a[2] * w2) >= 0 else -1.0
+        for j in range(3):
+            out[j] = sgn * theta * a[j] / nrm
+        return
+    out[0], out[1], out[2] = f * w0, f * w1, f * w2
+
+
+@nb.njit(cache=True)
+def matrix_to_quaternion_into(R: np.ndarray, out: np.ndarray) -> None:
+    """:func:`matrix_to_quaternion` for one matrix (xyzw, w ≥ 0), compiled, into ``out`` (4,)."""
+    m00, m11, m22 = R[0, 0], R[1, 1], R[2, 2]
+    trace = m00 + m11 + m22
+    if trace >= m00 and trace >= m11 and trace >= m22:
+        s = np.sqrt(max(1.0 + trace, 1e-300)) * 2.0
+        x, y, z, w = (
+            (R[2, 1] - R[1, 2]) / s,
+            (R[0, 2] - R[2, 0]) / s,
+            (R[1, 0] - R[0, 1]) / s,
+            0.25 * s,
+        )
+    elif m00 >= m11 and m00 >= m22:
+        s = np.sqrt(max(1.0 + m00 - m11 - m22, 1e-300)) * 2.0
+        x, y, z, w = (
+            0.25 * s,
+            (R[0, 1] + R[1, 0]) / s,
+            (R[0, 2] + R[2, 0]) / s,
+            (R[2, 1] - R[1, 2]) / s,
+        )
+    elif m11 >= m22:
+        s = np.sqrt(max(1.0 + m11 - m00 - m22, 1e-300)) * 2.0
+        x, y, z, w = (
+            (R[0, 1] + R[1, 0]) / s,
+            0.25 * s,
+            (R[1, 2] + R[2, 1]) / s,
+            (R[0, 2] - R[2, 0]) / s,
+        )
+    else:
+        s = np.sqrt(max(1.0 + m22 - m00 - m11, 1e-300)) * 2.0
+        x, y, z, w = (
+            (R[0, 2] + R[2, 0]) / s,
+            (R[1, 2] + R[2, 1]) / s,
+            0.25 * s,
+            (R[1, 0] - R[0, 1]) / s,
+        )
+    n = np.sqrt(x * x + y * y + z * z + w * w)
+    sign = -1.0 if w < 0.0 else 1.0
+    out[0], out[1], out[2], out[3] = sign * x / n, sign * y / n, sign * z / n, sign * w / n

@@ -11,11 +11,14 @@ from kinodyn.controllers import (
     ImpedanceController,
     JointSpaceController,
     OperationalSpaceController,
+    PoseImpedanceController,
     ResolvedRateController,
 )
 from kinodyn.controllers.base import ArmState, Reference, TorqueRateLimited
 from kinodyn.errors import SimulationError
+from kinodyn.kinematic_chain import KinematicChain
 from kinodyn.plan import Plan
+from kinodyn.rotations import exp_so3
 from kinodyn.runner import run_closed_loop
 
 MIRRORED = [
@@ -34,6 +37,17 @@ MIRRORED = [
         r, nullspace_stiffness=4.0, nullspace_damping=0.5, pinv_damping=0.01
     ),
     lambda r: ImpedanceController(r, nullspace_damping=1.0),
+    lambda r: JointSpaceController(r, kp=80.0, kd=3.0, feedforward=True),
+    lambda r: PoseImpedanceController(r),
+    lambda r: PoseImpedanceController(
+        r, orientation_error="quaternion", coriolis_compensation=False, nullspace_stiffness=0.0
+    ),
+    lambda r: PoseImpedanceController(
+        r, rotational_stiffness=[10, 20, 30], gravity_compensation=False, pinv_damping=0.01
+    ),
+    lambda r: OperationalSpaceController(r),
+    lambda r: OperationalSpaceController(r, task="position", nullspace_gain=0.0),
+    lambda r: OperationalSpaceController(r, gravity_compensation=False, nullspace_gain=4.0),
 ]
 
 
@@ -43,19 +57,22 @@ def test_each_compiled_mirror_gives_the_controllers_torque(robot, rng, make):
     ctrl = make(robot)
     kernel, gains = ctrl.compiled()
     lo, hi = robot.limits.lower, robot.limits.upper
+    chain = KinematicChain.from_model(robot)
     for _ in range(20):
         q = rng.uniform(lo, hi)
         dq = rng.normal(0, 0.5, robot.nq)
         s = ArmState.measure(robot, 0.0, q, dq)
-        ref_q, ref_dq = rng.uniform(lo, hi), rng.normal(0, 0.5, robot.nq)
-        ref_p, ref_dp = s.p_WE + rng.normal(0, 0.05, 3), rng.normal(0, 0.2, 3)
-        ref = Reference(ref_q, ref_dq, np.zeros(robot.nq), ref_p, ref_dp)
+        ref_q, ref_dq, ref_ddq = (rng.uniform(lo, hi), *rng.normal(0, 0.5, (2, robot.nq)))
+        ref_p, ref_dp, ref_ddp = s.p_WE + rng.normal(0, 0.05, 3), *rng.normal(0, 0.2, (2, 3))
+        ref_R = s.R_WE @ exp_so3(rng.normal(0, 0.3, 3))
+        ref_w, ref_dw = rng.normal(0, 0.3, (2, 3))
+        ref = Reference(ref_q, ref_dq, ref_ddq, ref_p, ref_dp, ref_ddp, ref_R, ref_w, ref_dw)
         expected = ctrl.torque(s, ref)
         tau = np.empty(robot.nq)
-        rows = [x[None] for x in (ref_q, ref_dq, np.zeros(robot.nq), ref_p, ref_dp)]
+        plan = tuple(np.ascontiguousarray(x)[None] for x in ref)
         kernel(
             gains, 0, q, dq, s.p_WE, s.R_WE, s.v_WE, s.w_WE, np.ascontiguousarray(s.J_WE_W),
-            robot.gravity(q), *rows, np.empty((0, 3, 3)), np.empty((0, 3)), tau,
+            robot.gravity(q), chain.dynamics, plan, tau,
         )  # fmt: skip
         np.testing.assert_allclose(tau, expected, rtol=1e-12, atol=1e-10)
 
@@ -73,13 +90,20 @@ def _plan(robot, space, offsets, duration=0.4):
         lambda r: JointSpaceController(r, kp=100.0, kd=10.0),
         lambda r: ResolvedRateController(r, nullspace_gain=2.0),
         lambda r: ImpedanceController(r, nullspace_stiffness=2.0, nullspace_damping=0.5),
+        lambda r: JointSpaceController(r, kp=100.0, kd=10.0, feedforward=True),
+        lambda r: TorqueRateLimited(PoseImpedanceController(r), 1000.0, 1e-3),
+        lambda r: OperationalSpaceController(r),
     ],
 )
 def test_a_compiled_run_equals_the_python_run_to_rounding(robot, plant, make):
     """Rounding-level differences (1e-15) stay small over the run; they grow for a few ticks
     (to ~1e-7 rad/s here) when the fingers, held at their stops, switch contact a tick apart."""
     ctrl = make(robot)
-    plan = _plan(robot, ctrl.reference, [0.15 * np.ones(robot.nq), -0.1 * np.ones(robot.nq)])
+    plan = _plan(
+        robot,
+        getattr(ctrl, "inner", ctrl).reference,
+        [0.15 * np.ones(robot.nq), -0.1 * np.ones(robot.nq)],
+    )
     python = run_closed_loop(plant, ctrl, plan)
     end_python = plant.state()
     compiled = run_closed_loop(plant, ctrl, plan, compiled=True)
@@ -130,13 +154,19 @@ def test_runs_the_compiled_loop_cannot_take_are_refused_with_the_reason(robot, p
 
     plan = _plan(robot, "cartesian", [0.1 * np.ones(robot.nq)], duration=0.1)
     assert why_not_compiled(plant, ImpedanceController(robot)) is None
-    ff = JointSpaceController(robot, feedforward=True)
-    assert "JointSpaceController" in why_not_compiled(plant, ff)
-    assert "OperationalSpaceController" in why_not_compiled(
-        plant, OperationalSpaceController(robot)
-    )
-    limited = TorqueRateLimited(ImpedanceController(robot), 1000.0, 1e-3)
-    assert "TorqueRateLimited" in why_not_compiled(plant, limited)
+    for ctrl in (
+        JointSpaceController(robot, feedforward=True),
+        OperationalSpaceController(robot),
+        TorqueRateLimited(PoseImpedanceController(robot), 1000.0, 1e-3),
+    ):
+        assert why_not_compiled(plant, ctrl) is None
+
+    class Mine(ImpedanceController):  # a user's controller: its own torque, no mirror
+        def compiled(self):
+            return None
+
+    mine = Mine(robot)
+    assert "Mine" in why_not_compiled(plant, mine)
     franka = FrankaPlant(plant)  # wraps the plant (delay, noise); closing it is the plant's job
     assert "engine access" in why_not_compiled(franka, ImpedanceController(robot))
     with pytest.raises(SimulationError, match="Python every tick"):
@@ -144,7 +174,7 @@ def test_runs_the_compiled_loop_cannot_take_are_refused_with_the_reason(robot, p
             plant, ImpedanceController(robot), plan, compiled=True, on_tick=lambda i, p: None
         )
     with pytest.raises(SimulationError, match="has no compiled torque"):
-        run_closed_loop(plant, ff, plan, compiled=True)
+        run_closed_loop(plant, mine, plan, compiled=True)
 
 
 def test_the_cli_runs_compiled_and_says_which_loop_ran(tmp_path):

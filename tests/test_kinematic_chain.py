@@ -23,3 +23,25 @@ def test_chain_for_another_frame(robot, rng):
     np.testing.assert_allclose(chain.pose_jacobian(q)[0], robot.pose(q, "panda_link8"), atol=1e-12)
     with pytest.raises(FrameNotFoundError):
         KinematicChain.from_model(robot, "nope")
+
+
+def test_compiled_dynamics_equal_pinocchios(robot, rng):
+    """RNEA, G, M and the tip's J̇q̇ of the compiled chain (the compiled loop's dynamics)."""
+    import pinocchio as pin
+
+    from kinodyn.kinematic_chain import mass_matrix, tip_bias_acceleration
+
+    chain = KinematicChain.from_model(robot)
+    model, data, fid = robot.model, robot.model.createData(), robot.frame_id()
+    M, bias = np.empty((robot.nq, robot.nq)), np.empty(6)
+    for q in robot.random_configurations(rng, 30):
+        dq, ddq = rng.normal(0, 1.5, robot.nq), rng.normal(0, 3.0, robot.nq)
+        tau = pin.rnea(model, data, q, dq, ddq)
+        np.testing.assert_allclose(chain.inverse_dynamics(q, dq, ddq), tau, atol=1e-11)
+        np.testing.assert_allclose(chain.gravity_torque(q), robot.gravity(q), atol=1e-11)
+        mass_matrix(q, chain.dynamics, M)
+        np.testing.assert_allclose(M, robot.mass_matrix(q), atol=1e-12)
+        tip_bias_acceleration(q, dq, chain.dynamics, bias)
+        pin.forwardKinematics(model, data, q, dq, np.zeros(robot.nq))
+        a = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        np.testing.assert_allclose(bias, np.concatenate([a.linear, a.angular]), atol=1e-11)

@@ -15,10 +15,14 @@ import numba as nb
 import numpy as np
 
 from .._validation import check_array, check_gain, check_scalar
-from ..linalg import damped_pinv_into
 from ..robot import RobotModel
 from .base import ArmState, Reference, gains_kwargs
-from .terms import gravity_torque, posture_torque, projected_posture_torque
+from .terms import (
+    add_projected_posture_into,
+    gravity_torque,
+    posture_torque,
+    projected_posture_torque,
+)
 
 #: A gain as a config gives it: a scalar, a diagonal (3 values) or a full 3×3 matrix.
 Gain3 = float | tuple[float, ...] | tuple[tuple[float, ...], ...]
@@ -142,13 +146,12 @@ class ImpedanceController:
 
 
 @nb.njit(cache=True, fastmath=False)
-def compiled_torque(  # type: ignore[no-untyped-def]
-    gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau
-):
+def compiled_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # type: ignore[no-untyped-def]
     """:meth:`ImpedanceController.torque` for the compiled loop (a
     :data:`~kinodyn.compiled_loop.Kernel`); ``gains`` as :meth:`ImpedanceController.compiled`
     packs them: P (9), D (9), gravity flag, K_n, D_n, λ, θ̄ (n)."""
     n = q.shape[0]
+    p_d, dp_d = plan[3], plan[4]
     F = np.empty(3)
     for r in range(3):
         f = 0.0
@@ -161,15 +164,7 @@ def compiled_torque(  # type: ignore[no-untyped-def]
         t = J[0, k] * F[0] + J[1, k] * F[1] + J[2, k] * F[2]
         tau[k] = t + G[k] if gravity != 0.0 else t
     if kn > 0.0 or dn > 0.0:
-        J3 = np.ascontiguousarray(J[:3])
-        J_pinv = np.empty((n, 3))
-        damped_pinv_into(J3, lam, J_pinv)
         tau0 = np.empty(n)
         for k in range(n):
             tau0[k] = kn * (gains[22 + k] - q[k]) - dn * dq[k]
-        y = np.zeros(3)  # J^{T#} τ₀ = J†ᵀ τ₀
-        for r in range(3):
-            for k in range(n):
-                y[r] += J_pinv[k, r] * tau0[k]
-        for k in range(n):
-            tau[k] += tau0[k] - (J[0, k] * y[0] + J[1, k] * y[1] + J[2, k] * y[2])
+        add_projected_posture_into(J, 3, tau0, lam, tau)

@@ -19,6 +19,7 @@ import pinocchio as pin
 
 from .._validation import check_array
 from ..errors import InvalidInputError
+from ..kinematic_chain import rnea
 from ..robot import RobotModel
 from .base import ArmState, Reference
 from .terms import gravity_torque
@@ -103,12 +104,9 @@ class JointSpaceController:
                 )
         return cls(robot, **asdict(gains))
 
-    def compiled(self) -> tuple[Any, np.ndarray] | None:
-        """(:func:`compiled_torque`, its gains vector) for :mod:`kinodyn.compiled_loop`;
-        ``None`` with the inverse-dynamics feedforward (it has no compiled mirror)."""
-        if self.feedforward:
-            return None
-        return compiled_torque, np.concatenate([self.kp, self.kd])
+    def compiled(self) -> tuple[Any, np.ndarray]:
+        """(:func:`compiled_torque`, its gains vector) for :mod:`kinodyn.compiled_loop`."""
+        return compiled_torque, np.concatenate([self.kp, self.kd, [float(self.feedforward)]])
 
     def torque(self, state: ArmState, reference: Reference) -> np.ndarray:
         m, d = self.robot.model, self._data  # type: ignore[attr-defined]
@@ -120,11 +118,15 @@ class JointSpaceController:
 
 
 @nb.njit(cache=True, fastmath=False)
-def compiled_torque(  # type: ignore[no-untyped-def]
-    gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau
-):
-    """:meth:`JointSpaceController.torque` without feedforward, for the compiled loop (a
-    :data:`~kinodyn.compiled_loop.Kernel`); ``gains`` are K_p (n) then K_d (n)."""
+def compiled_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # type: ignore[no-untyped-def]
+    """:meth:`JointSpaceController.torque` for the compiled loop (a
+    :data:`~kinodyn.compiled_loop.Kernel`); ``gains`` are K_p (n), K_d (n), the feedforward
+    flag."""
     n = q.shape[0]
+    q_d, dq_d, ddq_d = plan[0], plan[1], plan[2]
+    ff = G
+    if gains[2 * n] != 0.0:  # M q̈_d + C q̇ + G
+        ff = np.empty(n)
+        rnea(q, dq, np.ascontiguousarray(ddq_d[i]), dynamics, dynamics[6], ff)
     for k in range(n):
-        tau[k] = gains[k] * (q_d[i, k] - q[k]) + gains[n + k] * (dq_d[i, k] - dq[k]) + G[k]
+        tau[k] = gains[k] * (q_d[i, k] - q[k]) + gains[n + k] * (dq_d[i, k] - dq[k]) + ff[k]

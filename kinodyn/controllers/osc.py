@@ -15,15 +15,23 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
+import numba as nb
 import numpy as np
 import pinocchio as pin
 
 from .._validation import check_array, check_gain, check_scalar
 from ..errors import ConfigError, InvalidInputError
+from ..kinematic_chain import mass_matrix, tip_bias_acceleration
 from ..robot import RobotModel
 from .base import ArmState, Reference, gains_kwargs
 from .impedance import Gain3
-from .terms import coriolis_gravity_torque, critical_damping, orientation_error
+from .terms import (
+    add_coriolis_gravity_into,
+    coriolis_gravity_torque,
+    critical_damping,
+    orientation_error,
+    orientation_error_into,
+)
 
 TASKS = ("pose", "position")
 
@@ -148,6 +156,16 @@ class OperationalSpaceController:
                 ff[3:] = reference.dw
         return ff[:m] + self.kp @ e[:m] + self.kd @ de[:m]  # type: ignore[attr-defined]
 
+    def compiled(self) -> tuple[Any, np.ndarray]:
+        """(:func:`compiled_torque`, its gains vector) for :mod:`kinodyn.compiled_loop`: the
+        task size m, K_p and K_d (each m×m in a 6×6 block), K_n, D_n, the gravity flag, θ̄."""
+        m = self.task_dim  # type: ignore[attr-defined]
+        Kp, Kd = np.zeros((6, 6)), np.zeros((6, 6))
+        Kp[:m, :m], Kd[:m, :m] = self.kp, self.kd  # type: ignore[attr-defined]
+        head = [float(m), self.nullspace_gain, self.nullspace_damping]  # type: ignore[attr-defined]
+        gains = [head, Kp.ravel(), Kd.ravel(), [float(self.gravity_compensation)]]
+        return compiled_torque, np.concatenate([*gains, self.rest_posture])  # type: ignore[list-item]
+
     def torque(self, state: ArmState, reference: Reference) -> np.ndarray:
         q, dq = state.q, state.dq
         M = self.mass_matrix(q)
@@ -169,3 +187,64 @@ class OperationalSpaceController:
             coriolis=True,
             gravity=self.gravity_compensation,
         )
+
+
+@nb.njit(cache=True, fastmath=False)
+def compiled_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # type: ignore[no-untyped-def]
+    """:meth:`OperationalSpaceController.torque` for the compiled loop (a
+    :data:`~kinodyn.compiled_loop.Kernel`), gains as :meth:`OperationalSpaceController.compiled`
+    packs them."""
+    n = q.shape[0]
+    m = int(gains[0])
+    kn, dn, gravity = gains[1], gains[2], gains[75] != 0.0
+    p_d, dp_d, ddp_d, R_d, w_d, dw_d = plan[3], plan[4], plan[5], plan[6], plan[7], plan[8]
+    M = np.empty((n, n))
+    mass_matrix(q, dynamics, M)
+    M_inv = np.linalg.inv(M)
+    Jm = np.ascontiguousarray(J[:m])
+    e = np.zeros(6)  # desired − actual
+    de = np.zeros(6)
+    ff = np.zeros(6)
+    for r in range(3):
+        e[r] = p_d[i, r] - p[r]
+        de[r] = dp_d[i, r] - v[r]
+    if ddp_d.shape[0] > i and np.all(np.isfinite(ddp_d[i])):
+        for r in range(3):
+            ff[r] = ddp_d[i, r]
+    if m == 6:
+        eo = np.empty(3)
+        orientation_error_into(R, R_d[i], False, eo)
+        for r in range(3):
+            e[3 + r] = -eo[r]
+            de[3 + r] = w_d[i, r] - w[r]
+        if dw_d.shape[0] > i and np.all(np.isfinite(dw_d[i])):
+            for r in range(3):
+                ff[3 + r] = dw_d[i, r]
+    bias = np.empty(6)
+    tip_bias_acceleration(q, dq, dynamics, bias)
+    a = np.empty(m)  # a − J̇q̇
+    for r in range(m):
+        s = ff[r]
+        for c in range(m):
+            s += gains[3 + 6 * r + c] * e[c] + gains[39 + 6 * r + c] * de[c]
+        a[r] = s - bias[r]
+    Lam = np.linalg.inv(Jm @ M_inv @ Jm.T)
+    F = Lam @ a
+    for k in range(n):
+        t = 0.0
+        for r in range(m):
+            t += Jm[r, k] * F[r]
+        tau[k] = t
+    if kn > 0.0:
+        ddq0 = np.empty(n)
+        for k in range(n):
+            ddq0[k] = kn * (gains[76 + k] - q[k]) - dn * dq[k]
+        tau0 = M @ ddq0
+        J_bar = M_inv @ Jm.T @ Lam  # (n, m)
+        y = J_bar.T @ tau0
+        for k in range(n):
+            s = 0.0
+            for r in range(m):
+                s += Jm[r, k] * y[r]
+            tau[k] += tau0[k] - s
+    add_coriolis_gravity_into(q, dq, G, dynamics, True, gravity, tau)

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
+import numba as nb
 import numpy as np
 
 from .._validation import check_array, check_gain, check_scalar
@@ -26,9 +27,12 @@ from .base import ArmState, Reference, gains_kwargs
 from .impedance import Gain3
 from .terms import (
     ORIENTATION_ERRORS,
+    add_coriolis_gravity_into,
+    add_projected_posture_into,
     coriolis_gravity_torque,
     critical_damping,
     orientation_error,
+    orientation_error_into,
     projected_posture_torque,
 )
 
@@ -171,6 +175,10 @@ class PoseImpedanceController:
         de[3:] = state.w_WE - reference.w  # type: ignore[operator]
         return -self.stiffness @ self.pose_error(state, reference) - self.damping @ de  # type: ignore[attr-defined]
 
+    def compiled(self) -> tuple[Any, np.ndarray]:
+        """(:func:`compiled_torque`, its gains vector) for :mod:`kinodyn.compiled_loop`."""
+        return compiled_torque, compiled_gains(self)
+
     def torque(self, state: ArmState, reference: Reference) -> np.ndarray:
         J = state.J_WE_W
         tau = J.T @ self.wrench(state, reference)  # type: ignore[union-attr]
@@ -189,6 +197,55 @@ class PoseImpedanceController:
                 gravity=self.gravity_compensation,
             )
         return tau
+
+
+def compiled_gains(ctrl: PoseImpedanceController) -> np.ndarray:
+    """The gains vector of :func:`compiled_torque`: K (36), D (36), K_n, D_n, λ, the orientation
+    error (0 log, 1 quaternion), the Coriolis and gravity flags, θ̄ (n)."""
+    flags = [
+        ctrl.nullspace_stiffness,
+        ctrl.nullspace_damping,  # type: ignore[attr-defined]
+        ctrl.pinv_damping,
+        float(ctrl.orientation_error == "quaternion"),
+        float(ctrl.coriolis_compensation),
+        float(ctrl.gravity_compensation),
+    ]
+    return np.concatenate([ctrl.stiffness.ravel(), ctrl.damping.ravel(), flags, ctrl.rest_posture])  # type: ignore[attr-defined]
+
+
+@nb.njit(cache=True, fastmath=False)
+def compiled_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # type: ignore[no-untyped-def]
+    """:meth:`PoseImpedanceController.torque` for the compiled loop (a
+    :data:`~kinodyn.compiled_loop.Kernel`), gains as :func:`compiled_gains` packs them."""
+    n = q.shape[0]
+    p_d, dp_d, R_d, w_d = plan[3], plan[4], plan[6], plan[7]
+    e = np.empty(6)
+    de = np.empty(6)
+    eo = np.empty(3)
+    orientation_error_into(R, R_d[i], gains[75] != 0.0, eo)
+    for r in range(3):
+        e[r] = p[r] - p_d[i, r]
+        e[3 + r] = eo[r]
+        de[r] = v[r] - dp_d[i, r]
+        de[3 + r] = w[r] - w_d[i, r]
+    F = np.empty(6)  # −K e − D ė
+    for r in range(6):
+        f = 0.0
+        for c in range(6):
+            f -= gains[6 * r + c] * e[c] + gains[36 + 6 * r + c] * de[c]
+        F[r] = f
+    for k in range(n):
+        t = 0.0
+        for r in range(6):
+            t += J[r, k] * F[r]
+        tau[k] = t
+    kn, dn, lam = gains[72], gains[73], gains[74]
+    if kn > 0.0:
+        tau0 = np.empty(n)
+        for k in range(n):
+            tau0[k] = kn * (gains[78 + k] - q[k]) - dn * dq[k]
+        add_projected_posture_into(J, 6, tau0, lam, tau)
+    add_coriolis_gravity_into(q, dq, G, dynamics, gains[76] != 0.0, gains[77] != 0.0, tau)
 
 
 def _empty_or(value: Any) -> Any:

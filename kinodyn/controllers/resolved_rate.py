@@ -118,13 +118,12 @@ class ResolvedRateController:
 
 
 @nb.njit(cache=True, fastmath=False)
-def compiled_torque(  # type: ignore[no-untyped-def]
-    gains, i, q, dq, p, R, v, w, J, G, q_d, dq_d, ddq_d, p_d, dp_d, R_d, w_d, tau
-):
+def compiled_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # type: ignore[no-untyped-def]
     """:meth:`ResolvedRateController.torque` for the compiled loop (a
     :data:`~kinodyn.compiled_loop.Kernel`); ``gains`` as :meth:`ResolvedRateController.compiled`
     packs them: P, D, λ, gravity flag, k, θ̄ (n)."""
     n = q.shape[0]
+    p_d, dp_d = plan[3], plan[4]
     P, D, lam, gravity, k_ns = gains[0], gains[1], gains[2], gains[3], gains[4]
     J3 = np.ascontiguousarray(J[:3])
     J_pinv = np.empty((n, 3))

@@ -6,14 +6,19 @@
 - :func:`posture_torque`: the posture spring-damper K_n (θ̄ − θ) − D_n θ̇ [N·m].
 
 The damped pseudo-inverse and the velocity nullspace projector live in :mod:`kinodyn.linalg`.
+The ``*_into`` functions at the end are the same terms compiled, for the controllers' compiled
+mirrors (:mod:`kinodyn.compiled_loop`).
 """
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 import pinocchio as pin
 
-from ..linalg import damped_pinv
+from ..kinematic_chain import rnea
+from ..linalg import damped_pinv, damped_pinv_into
+from ..rotations import log3_into, matrix_to_quaternion_into
 
 
 def gravity_torque(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
@@ -87,3 +92,66 @@ def critical_damping(stiffness: np.ndarray, ratio: float) -> np.ndarray:
     ratio": with a unit mass, ζ = 1 is critically damped)."""
     w, V = np.linalg.eigh(stiffness)
     return 2.0 * ratio * (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
+
+
+# ---------------------------------------------------------------- compiled terms
+@nb.njit(cache=True, fastmath=False)
+def add_projected_posture_into(J, m, tau0, pinv_damping, tau):  # type: ignore[no-untyped-def]
+    """tau += (I − Jᵀ J^{T#}) τ₀ for the first ``m`` rows of J (6, n): compiled
+    :func:`projected_posture_torque`."""
+    n = tau0.shape[0]
+    Jm = np.ascontiguousarray(J[:m])
+    J_pinv = np.empty((n, m))
+    damped_pinv_into(Jm, pinv_damping, J_pinv)
+    y = np.zeros(m)  # J^{T#} τ₀ = J†ᵀ τ₀
+    for r in range(m):
+        for k in range(n):
+            y[r] += J_pinv[k, r] * tau0[k]
+    for k in range(n):
+        s = 0.0
+        for r in range(m):
+            s += Jm[r, k] * y[r]
+        tau[k] += tau0[k] - s
+
+
+@nb.njit(cache=True, fastmath=False)
+def orientation_error_into(R, R_d, quaternion, out):  # type: ignore[no-untyped-def]
+    """Compiled :func:`orientation_error` [rad], world axes, into ``out`` (3,): the rotation
+    vector of R R_dᵀ, or with ``quaternion`` the vector part of the error quaternion."""
+    if not quaternion:
+        E = np.empty((3, 3))
+        for r in range(3):
+            for c in range(3):
+                E[r, c] = R[r, 0] * R_d[c, 0] + R[r, 1] * R_d[c, 1] + R[r, 2] * R_d[c, 2]
+        log3_into(E, out)
+        return
+    qa = np.empty(4)
+    qd = np.empty(4)
+    matrix_to_quaternion_into(R, qa)
+    matrix_to_quaternion_into(R_d, qd)
+    if qa[0] * qd[0] + qa[1] * qd[1] + qa[2] * qd[2] + qa[3] * qd[3] < 0.0:
+        for k in range(4):
+            qa[k] = -qa[k]
+    w, w_d = qa[3], qd[3]
+    err = np.empty(3)  # w v_d − w_d v − v × v_d
+    err[0] = w * qd[0] - w_d * qa[0] - (qa[1] * qd[2] - qa[2] * qd[1])
+    err[1] = w * qd[1] - w_d * qa[1] - (qa[2] * qd[0] - qa[0] * qd[2])
+    err[2] = w * qd[2] - w_d * qa[2] - (qa[0] * qd[1] - qa[1] * qd[0])
+    for r in range(3):
+        out[r] = -(R[r, 0] * err[0] + R[r, 1] * err[1] + R[r, 2] * err[2])
+
+
+@nb.njit(cache=True, fastmath=False)
+def add_coriolis_gravity_into(q, dq, G, dynamics, coriolis, gravity, tau):  # type: ignore[no-untyped-def]
+    """tau += C(q, q̇)q̇ and/or G(q) [N·m]: compiled :func:`coriolis_gravity_torque` (``G`` is
+    G(q), already computed)."""
+    n = q.shape[0]
+    if coriolis:
+        h = np.empty(n)
+        g = dynamics[6] if gravity else np.zeros(3)
+        rnea(q, dq, np.zeros(n), dynamics, g, h)
+        for k in range(n):
+            tau[k] += h[k]
+    elif gravity:
+        for k in range(n):
+            tau[k] += G[k]

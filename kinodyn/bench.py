@@ -80,8 +80,9 @@ def _compiled_tick_times(
         if bad:
             raise RuntimeError(f"the benchmark run became non-finite at tick {done}")
     cpu = (time.process_time() - cpu0) / (len(times) * block) * 1e6
-    plant.advanced_by(*(trace.arrays[k][: len(times) * block] for k in
-                        ("q", "dq", "tau_cmd", "tau_motor", "tau_applied")))  # fmt: skip
+    m = len(times) * block
+    plant.advanced_by(run.q_true[:m], run.dq_true[:m], *(trace.arrays[k][:m] for k in
+                      ("tau_cmd", "tau_motor", "tau_applied")))  # fmt: skip
     return float(np.median(times) * 1e6), cpu
 
 

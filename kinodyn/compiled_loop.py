@@ -30,7 +30,7 @@ from .controllers.joint_space import compiled_torque as joint_space_torque
 from .controllers.osc import compiled_torque as osc_torque
 from .controllers.pose_impedance import compiled_torque as pose_impedance_torque
 from .controllers.resolved_rate import compiled_torque as resolved_rate_torque
-from .kinematic_chain import KinematicChain, fk_jacobian, gravity_torque
+from .kinematic_chain import KinematicChain, fk_jacobian, gravity_torque, mass_matrix, rnea
 from .plants.bullet_api import (
     CONTROL_INIT,
     JOINT_STATE,
@@ -117,18 +117,54 @@ def _torque(kind, gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # ty
 
 
 @nb.njit(cache=True, fastmath=False)
+def _engine_torque(
+    i, q, dq, motor_cmd, effort, b, joint_model, dynamics, out_mot, out_app, tau_engine
+):  # type: ignore[no-untyped-def]
+    """The plant's torque path (:mod:`kinodyn.plants.torque`) at the true state (q, q̇): τ_motor
+    and τ_applied into row ``i`` of the trace, and the torque the engine receives (with
+    armature, τ − A(M + A)⁻¹(τ − h))."""
+    armature, phi, g_engine = joint_model
+    n = q.shape[0]
+    for k in range(n):
+        motor = min(max(motor_cmd[k], -effort[k]), effort[k])
+        applied = motor - b[k] * dq[k]
+        if phi.shape[0] == 3:  # Gaz et al.'s friction
+            f1, f2, f3 = phi[0, k], phi[1, k], phi[2, k]
+            applied -= f1 / (1.0 + np.exp(-f2 * (dq[k] + f3))) - f1 / (1.0 + np.exp(-f2 * f3))
+        out_mot[i, k] = motor
+        out_app[i, k] = applied
+        tau_engine[k] = applied
+    if armature.shape[0] == n:
+        h = np.empty(n)
+        rnea(q, dq, np.zeros(n), dynamics, g_engine, h)
+        M = np.empty((n, n))
+        mass_matrix(q, dynamics, M)
+        rhs = np.empty(n)
+        for k in range(n):
+            M[k, k] += armature[k]
+            rhs[k] = tau_engine[k] - h[k]
+        x = np.linalg.solve(M, rhs)
+        for k in range(n):
+            tau_engine[k] -= armature[k] * x[k]
+
+
+@nb.njit(cache=True, fastmath=False)
 def _loop(  # type: ignore[no-untyped-def]
     fns, h, body, joints, dofs, sensor,
     kind, gains, rate_step, last,
-    q, dq,
+    q, dq, qm, dqm,
     dynamics,
-    effort, b,
+    effort, b, joint_model, signals, rng,
     plan,
-    out_q, out_dq, out_x, out_dx, out_R, out_w, out_cmd, out_mot, out_app,
+    out_q, out_dq, out_x, out_dx, out_R, out_w, out_cmd, out_mot, out_app, out_qt, out_dqt,
     start, stop,
 ):  # fmt: skip
     """Ticks ``start`` to ``stop`` of a run (see the module docstring); returns (ticks done,
-    1 if the torque or state became non-finite at the last one else 0)."""
+    1 if the torque or state became non-finite at the last one else 0).
+
+    (q, dq) is the engine's state, (qm, dqm) the measured one the controller sees (with the
+    signal path's noise). ``signals`` = (delay ticks, noise_q [rad], noise_dq [rad/s], the
+    plant's largest command change per tick [N·m], the last command that acted)."""
     placements, axes, tip, masses, coms, g_W = (
         dynamics[0],
         dynamics[1],
@@ -137,18 +173,22 @@ def _loop(  # type: ignore[no-untyped-def]
         dynamics[4],
         dynamics[6],
     )
+    delay, noise_q, noise_dq, plant_step, acting_last = signals
+    noisy = noise_q != 0.0 or noise_dq != 0.0
     n = q.shape[0]
     X = np.empty((4, 4))
     J = np.empty((6, n))
     G = np.empty(n)
     tau = np.empty(n)
+    acting = np.empty(n)
+    tau_engine = np.empty(n)
     p = np.empty(3)
     R = np.empty((3, 3))
     v = np.empty(3)
     w = np.empty(3)
     out = sensor.ctypes.data
     for i in range(start, stop):
-        fk_jacobian(q, placements, axes, tip, X, J)
+        fk_jacobian(qm, placements, axes, tip, X, J)
         for r in range(3):
             p[r] = X[r, 3]
             for c in range(3):
@@ -156,18 +196,20 @@ def _loop(  # type: ignore[no-untyped-def]
             vr = 0.0
             wr = 0.0
             for k in range(n):
-                vr += J[r, k] * dq[k]
-                wr += J[3 + r, k] * dq[k]
+                vr += J[r, k] * dqm[k]
+                wr += J[3 + r, k] * dqm[k]
             v[r] = vr
             w[r] = wr
-        out_q[i] = q
-        out_dq[i] = dq
+        out_q[i] = qm
+        out_dq[i] = dqm
+        out_qt[i] = q
+        out_dqt[i] = dq
         out_x[i] = p
         out_dx[i] = v
         out_R[i] = R
         out_w[i] = w
-        gravity_torque(q, placements, axes, masses, coms, g_W, G)
-        _torque(kind, gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau)
+        gravity_torque(qm, placements, axes, masses, coms, g_W, G)
+        _torque(kind, gains, i, qm, dqm, p, R, v, w, J, G, dynamics, plan, tau)
         if rate_step > 0.0:  # TorqueRateLimited: the first tick of a run passes unchanged
             for k in range(n):
                 if i > 0:
@@ -178,14 +220,23 @@ def _loop(  # type: ignore[no-untyped-def]
             total += tau[k]
         if not np.isfinite(total):  # NaN in the state shows up here too
             return i, 1
+        out_cmd[i] = tau
+        # the signal path: the command of tick i − delay acts (the first one until then),
+        # changing by at most plant_step per tick
+        acting[:] = out_cmd[max(i - delay, 0)]
+        if plant_step > 0.0:
+            for k in range(n):
+                if i > 0:
+                    acting[k] = acting_last[k] + min(
+                        max(acting[k] - acting_last[k], -plant_step), plant_step
+                    )
+                acting_last[k] = acting[k]
+        _engine_torque(
+            i, q, dq, acting, effort, b, joint_model, dynamics, out_mot, out_app, tau_engine
+        )
         cmd = call_p_pii(fns[CONTROL_INIT], h, body, TORQUE_MODE)
         for k in range(n):
-            motor = min(max(tau[k], -effort[k]), effort[k])
-            applied = motor - b[k] * dq[k]
-            out_cmd[i, k] = tau[k]
-            out_mot[i, k] = motor
-            out_app[i, k] = applied
-            call_i_pid(fns[SET_TORQUE], cmd, dofs[k], applied)
+            call_i_pid(fns[SET_TORQUE], cmd, dofs[k], tau_engine[k])
         call_p_pp(fns[SUBMIT], h, cmd)
         call_p_pp(fns[SUBMIT], h, call_p_p(fns[STEP_INIT], h))
         status = call_p_pp(fns[SUBMIT], h, call_p_pi(fns[STATE_INIT], h, body))
@@ -193,6 +244,15 @@ def _loop(  # type: ignore[no-untyped-def]
             call_i_ppip(fns[JOINT_STATE], h, status, joints[k], out)
             q[k] = sensor[0]
             dq[k] = sensor[1]
+        if noisy:  # as the realistic plant's state(): q's noise, then q̇'s
+            zq = rng.standard_normal(n)
+            zdq = rng.standard_normal(n)
+            for k in range(n):
+                qm[k] = q[k] + noise_q * zq[k]
+                dqm[k] = dq[k] + noise_dq * zdq[k]
+        else:
+            qm[:] = q
+            dqm[:] = dq
     return stop, 0
 
 
@@ -232,8 +292,17 @@ class CompiledRun:
         inner, rate_step = _unwrapped(controller)
         kernel, gains = inner.compiled()
         chain = KinematicChain.from_model(controller.robot)
-        self._q, self._dq = np.array(q0, dtype=float), np.array(dq0, dtype=float)
+        n_ticks, nq = len(plan), plant.nq
+        self._q, self._dq = engine.q.copy(), engine.dq.copy()  # the engine's
+        self._qm, self._dqm = np.array(q0, dtype=float), np.array(dq0, dtype=float)  # measured
+        #: the engine's true (q, q̇) at each tick (the trace has the measured ones)
+        self.q_true, self.dq_true = np.empty((n_ticks, nq)), np.empty((n_ticks, nq))
         a = arrays
+        e = engine
+        acting = e.last_acting if e.last_acting is not None else np.zeros(nq)
+        signals = (int(e.delay_ticks), float(e.noise_q), float(e.noise_dq),
+                   float(e.max_command_step), acting)  # fmt: skip
+        rng = e.rng if e.rng is not None else np.random.default_rng(0)
 
         def rows(x: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
             return np.empty((0, *shape)) if x is None else np.ascontiguousarray(x, np.float64)
@@ -251,9 +320,18 @@ class CompiledRun:
             np.zeros(plant.nq),  # the last command, kept between calls (torque-rate limit)
             self._q,
             self._dq,
+            self._qm,
+            self._dqm,
             chain.dynamics,
             np.ascontiguousarray(engine.effort_limit, dtype=np.float64),
             np.ascontiguousarray(engine.joint_damping, dtype=np.float64),
+            (
+                np.ascontiguousarray(e.armature, dtype=np.float64),
+                np.ascontiguousarray(e.friction, dtype=np.float64),
+                np.ascontiguousarray(e.gravity_W, dtype=np.float64),
+            ),
+            signals,
+            rng,
             (
                 rows(plan.q, (plant.nq,)),
                 rows(plan.dq, (plant.nq,)),
@@ -274,6 +352,8 @@ class CompiledRun:
             a["tau_cmd"],
             a["tau_motor"],
             a["tau_applied"],
+            self.q_true,
+            self.dq_true,
         )
 
     def run(self, start: int, stop: int) -> tuple[int, bool]:
@@ -284,5 +364,5 @@ class CompiledRun:
 
     @property
     def state(self) -> tuple[np.ndarray, np.ndarray]:
-        """(q, q̇) after the last step [rad, rad/s] (copies)."""
+        """The engine's (q, q̇) after the last step [rad, rad/s] (copies)."""
         return self._q.copy(), self._dq.copy()

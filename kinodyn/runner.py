@@ -169,7 +169,7 @@ def _run_compiled(
     except (Exception, KeyboardInterrupt) as exc:
         failure = exc
     _, lim = plant.advanced_by(
-        a["q"][:done], a["dq"][:done], a["tau_cmd"][:done], a["tau_motor"][:done],
+        run.q_true[:done], run.dq_true[:done], a["tau_cmd"][:done], a["tau_motor"][:done],
         a["tau_applied"][:done],
     )  # fmt: skip
     a["tau_limit"][:done] = lim

@@ -139,6 +139,41 @@ def test_joint_stop_torques_of_a_compiled_run_are_the_plants(robot, plant):
     np.testing.assert_allclose(compiled.tau_limit, python.tau_limit, atol=1e-4)
 
 
+def test_the_realistic_panda_runs_compiled_with_the_same_noise_delay_and_joints(robot):
+    """Armature, friction, delay, encoder noise and the torque-rate limit: the compiled run
+    equals the Python run to rounding (the noise draws included), and a second plant run
+    continues from where the first left its signal path."""
+    from kinodyn.plants.franka import (
+        GAZ_2019_FRICTION,
+        MENAGERIE_ARMATURE,
+        FrankaPlant,
+        JointModel,
+    )
+    from kinodyn.plants.pybullet import PyBulletPlant
+
+    ctrl = ImpedanceController(robot)
+    plan = _plan(robot, "cartesian", [0.15 * np.ones(robot.nq)], duration=0.4)
+    joints = JointModel(MENAGERIE_ARMATURE, GAZ_2019_FRICTION)
+    with PyBulletPlant(joint_model=joints, joint_damping=0.05) as inner:
+        franka = FrankaPlant(inner, delay_ticks=2, noise_q=1e-5, noise_dq=1e-3,
+                             max_torque_rate=1000.0, seed=7)  # fmt: skip
+        python = run_closed_loop(franka, ctrl, plan)
+        after_python = (franka.state(), inner.last_tau_applied)
+        compiled = run_closed_loop(franka, ctrl, plan, compiled=True)
+        after_compiled = (franka.state(), inner.last_tau_applied)
+    for name in ("q", "x"):
+        np.testing.assert_allclose(compiled.arrays[name], python.arrays[name], atol=1e-9)
+    for name in ("dq", "tau_cmd", "tau_motor", "tau_applied"):
+        np.testing.assert_allclose(compiled.arrays[name], python.arrays[name], atol=1e-4)
+    noise = python.q - np.vstack([python.q[1:], python.q[-1:]])  # it is noisy ...
+    assert np.abs(np.diff(noise, axis=0)).max() > 1e-6
+    # ... and the plant's state after either run is drawn with the same next noise
+    np.testing.assert_allclose(after_compiled[0].q, after_python[0].q, atol=1e-9)
+    np.testing.assert_allclose(after_compiled[1], after_python[1], atol=1e-4)
+    # the acting command lags the commanded one by the delay (first one held)
+    assert not np.allclose(python.tau_motor[3:], python.tau_cmd[3:], atol=1e-3)
+
+
 def test_a_non_finite_reference_stops_both_loops_at_the_same_tick(robot, plant):
     ctrl = ImpedanceController(robot)
     plan = _plan(robot, "cartesian", [0.1 * np.ones(robot.nq)], duration=0.3)
@@ -167,8 +202,18 @@ def test_runs_the_compiled_loop_cannot_take_are_refused_with_the_reason(robot, p
 
     mine = Mine(robot)
     assert "Mine" in why_not_compiled(plant, mine)
-    franka = FrankaPlant(plant)  # wraps the plant (delay, noise); closing it is the plant's job
-    assert "engine access" in why_not_compiled(franka, ImpedanceController(robot))
+
+    class Engine:  # a user's plant: the protocol only
+        nq, time_step = robot.nq, 1e-3
+
+    assert "Engine offers no engine access" in why_not_compiled(
+        FrankaPlant(Engine()), ImpedanceController(robot)
+    )
+    plant.set_external_force([0.0, 0.0, 1.0])
+    try:
+        assert "external force" in why_not_compiled(plant, ImpedanceController(robot))
+    finally:
+        plant.set_external_force(None)
     with pytest.raises(SimulationError, match="Python every tick"):
         run_closed_loop(
             plant, ImpedanceController(robot), plan, compiled=True, on_tick=lambda i, p: None

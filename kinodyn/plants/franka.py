@@ -116,6 +116,7 @@ class FrankaPlant:
         self._rng = np.random.default_rng(self.seed)
         self._queue: deque[np.ndarray] = deque()
         self._last: np.ndarray | None = None
+        self._acting = np.zeros(self.nq)
 
     # the Plant protocol
     def reset(self, q: object, dq: object | None = None) -> PlantState:
@@ -154,6 +155,44 @@ class FrankaPlant:
 
     def set_external_force(self, force_W: object | None) -> None:
         self.inner.set_external_force(force_W)
+
+    # compiled loops (kinodyn.compiled_loop)
+    def compiled_engine(self) -> Any:
+        """The inner plant's engine access with this signal path, or why there is none."""
+        access = getattr(self.inner, "compiled_engine", None)
+        if not callable(access):
+            return f"{type(self.inner).__name__} offers no engine access"
+        engine = access()
+        if isinstance(engine, str):
+            return engine
+        self._acting = np.zeros(self.nq)  # the loop keeps the last acting command here
+        return engine._replace(
+            delay_ticks=self.delay_ticks,
+            noise_q=self.noise_q,
+            noise_dq=self.noise_dq,
+            max_command_step=self.max_torque_rate * self.time_step,
+            rng=self._rng,
+            last_acting=self._acting,
+        )
+
+    def advanced_by(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        tau_cmd: np.ndarray,
+        tau_motor: np.ndarray,
+        tau_applied: np.ndarray,
+    ) -> tuple[PlantState, np.ndarray]:
+        """Account for the steps a compiled loop took (see ``PyBulletPlant.advanced_by``; q, q̇
+        are the engine's true states): the queue holds the last commands, the rate limit
+        continues from the last acting command, and the noise generator has moved on."""
+        steps = len(q)
+        if steps:
+            if self.delay_ticks:
+                history = [tau_cmd[0]] * self.delay_ticks + list(tau_cmd)
+                self._queue = deque(c.copy() for c in history[-self.delay_ticks :])
+            self._last = self._acting.copy()
+        return self.inner.advanced_by(q, dq, tau_cmd, tau_motor, tau_applied)  # type: ignore[no-any-return]
 
     def probe(self, q: object) -> PlantProbe:
         return self.inner.probe(q)  # the engine's rigid bodies: the URDF the model reads

@@ -497,8 +497,6 @@ class PyBulletPlant:
         """
         if self._p is None:
             return "the plant is closed"
-        if self.joints is not None:
-            return "the plant's joint model (armature, friction) is computed in Python"
         if self._force is not None:
             return "an external force is applied (the compiled loop applies none)"
         from .bullet_api import EngineAccess, client_handle
@@ -508,6 +506,14 @@ class PyBulletPlant:
             return access
         api, handle = access
         dofs = tuple(int(self._p.getJointInfo(self.body, j)[4]) for j in self._arm)
+        joints = self.joints
+        armature = np.zeros(0)
+        if joints is not None and joints.armature is not None:
+            armature = np.asarray(joints.armature, dtype=float)
+        friction = np.zeros((0, self.nq))
+        if joints is not None and joints.friction is not None:
+            friction = np.array([joints.friction[k] for k in ("phi1", "phi2", "phi3")], float)
+        state = self.state()
         return EngineAccess(
             api,
             handle,
@@ -517,6 +523,11 @@ class PyBulletPlant:
             self.effort_limit.copy(),
             self._b.copy(),
             self.time_step,
+            state.q.copy(),
+            state.dq.copy(),
+            np.array([0.0, 0.0, self.gravity_z]),
+            armature,
+            friction,
         )
 
     def advanced_by(

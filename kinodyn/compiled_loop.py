@@ -32,19 +32,27 @@ from .controllers.pose_impedance import compiled_torque as pose_impedance_torque
 from .controllers.resolved_rate import compiled_torque as resolved_rate_torque
 from .kinematic_chain import KinematicChain, fk_jacobian, gravity_torque, mass_matrix, rnea
 from .plants.bullet_api import (
+    APPLY_FORCE,
     CONTROL_INIT,
+    FORCE_INIT,
     JOINT_STATE,
+    LINK_FRAME_POSITION,
+    LINK_STATE,
     SET_TORQUE,
+    STATE_FK,
     STATE_INIT,
     STEP_INIT,
     SUBMIT,
     TORQUE_MODE,
+    WORLD_FRAME,
+    call_i_pi,
     call_i_pid,
     call_i_ppip,
     call_p_p,
     call_p_pi,
     call_p_pii,
     call_p_pp,
+    call_v_piippi,
 )
 
 #: Ticks per call into the compiled loop: progress and Ctrl-C are seen between calls.
@@ -117,12 +125,12 @@ def _torque(kind, gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # ty
 
 
 @nb.njit(cache=True, fastmath=False)
-def _engine_torque(
-    i, q, dq, motor_cmd, effort, b, joint_model, dynamics, out_mot, out_app, tau_engine
-):  # type: ignore[no-untyped-def]
+def _engine_torque(  # type: ignore[no-untyped-def]
+    i, q, dq, motor_cmd, effort, b, joint_model, dynamics, J, f, out_mot, out_app, tau_engine
+):
     """The plant's torque path (:mod:`kinodyn.plants.torque`) at the true state (q, q̇): τ_motor
     and τ_applied into row ``i`` of the trace, and the torque the engine receives (with
-    armature, τ − A(M + A)⁻¹(τ − h))."""
+    armature, τ − A(M + A)⁻¹(τ − h + Jᵀf), J the hand's Jacobian at q and f the force on it)."""
     armature, phi, g_engine = joint_model
     n = q.shape[0]
     for k in range(n):
@@ -142,7 +150,7 @@ def _engine_torque(
         rhs = np.empty(n)
         for k in range(n):
             M[k, k] += armature[k]
-            rhs[k] = tau_engine[k] - h[k]
+            rhs[k] = tau_engine[k] - h[k] + J[0, k] * f[0] + J[1, k] * f[1] + J[2, k] * f[2]
         x = np.linalg.solve(M, rhs)
         for k in range(n):
             tau_engine[k] -= armature[k] * x[k]
@@ -155,6 +163,7 @@ def _loop(  # type: ignore[no-untyped-def]
     q, dq, qm, dqm,
     dynamics,
     effort, b, joint_model, signals, rng,
+    forces, ee_link,
     plan,
     out_q, out_dq, out_x, out_dx, out_R, out_w, out_cmd, out_mot, out_app, out_qt, out_dqt,
     start, stop,
@@ -164,7 +173,9 @@ def _loop(  # type: ignore[no-untyped-def]
 
     (q, dq) is the engine's state, (qm, dqm) the measured one the controller sees (with the
     signal path's noise). ``signals`` = (delay ticks, noise_q [rad], noise_dq [rad/s], the
-    plant's largest command change per tick [N·m], the last command that acted)."""
+    plant's largest command change per tick [N·m], the last command that acted). ``forces``
+    (n_ticks, 3) holds the force [N] on the end-effector link ``ee_link`` in each tick (world
+    axes, at the link's origin; no rows: none)."""
     placements, axes, tip, masses, coms, g_W = (
         dynamics[0],
         dynamics[1],
@@ -182,6 +193,11 @@ def _loop(  # type: ignore[no-untyped-def]
     tau = np.empty(n)
     acting = np.empty(n)
     tau_engine = np.empty(n)
+    f = np.zeros(3)
+    X_true = np.empty((4, 4))
+    link = np.zeros(64)  # struct b3LinkState (33 doubles), with room
+    J_true = np.zeros((6, n))
+    pushed = forces.shape[0] > 0
     p = np.empty(3)
     R = np.empty((3, 3))
     v = np.empty(3)
@@ -231,13 +247,36 @@ def _loop(  # type: ignore[no-untyped-def]
                         max(acting[k] - acting_last[k], -plant_step), plant_step
                     )
                 acting_last[k] = acting[k]
+        if pushed:
+            for r in range(3):
+                f[r] = forces[i, r]
+            if noisy:  # the force acts where the hand is, not where it is measured
+                fk_jacobian(q, placements, axes, tip, X_true, J_true)
+            else:
+                X_true[:] = X
+                J_true[:] = J
         _engine_torque(
-            i, q, dq, acting, effort, b, joint_model, dynamics, out_mot, out_app, tau_engine
-        )
+            i, q, dq, acting, effort, b, joint_model, dynamics, J_true, f, out_mot, out_app,
+            tau_engine,
+        )  # fmt: skip
         cmd = call_p_pii(fns[CONTROL_INIT], h, body, TORQUE_MODE)
         for k in range(n):
             call_i_pid(fns[SET_TORQUE], cmd, dofs[k], tau_engine[k])
         call_p_pp(fns[SUBMIT], h, cmd)
+        if pushed and (f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0):
+            # where the link is, as the Python plant asks it (getLinkState with forward
+            # kinematics, which also updates the link transforms the force is applied about)
+            cmd = call_p_pi(fns[STATE_INIT], h, body)
+            call_i_pi(fns[STATE_FK], cmd, 1)
+            status = call_p_pp(fns[SUBMIT], h, cmd)
+            call_i_ppip(fns[LINK_STATE], h, status, ee_link, link.ctypes.data)
+            where = link[LINK_FRAME_POSITION : LINK_FRAME_POSITION + 3].copy()
+            cmd = call_p_p(fns[FORCE_INIT], h)
+            call_v_piippi(
+                fns[APPLY_FORCE], cmd, body, ee_link, f.ctypes.data, where.ctypes.data,
+                WORLD_FRAME,
+            )  # fmt: skip
+            call_p_pp(fns[SUBMIT], h, cmd)
         call_p_pp(fns[SUBMIT], h, call_p_p(fns[STEP_INIT], h))
         status = call_p_pp(fns[SUBMIT], h, call_p_pi(fns[STATE_INIT], h, body))
         for k in range(n):
@@ -274,6 +313,8 @@ class CompiledRun:
         arrays: the trace's arrays to fill (``q``, ``dq``, ``x``, ``dx``, ``w``, ``tau_*``).
         R_out: (n_ticks, 3, 3) for the hand's orientation.
         q0, dq0: the state at tick 0 [rad, rad/s].
+        forces_W: the force on the end-effector frame in each tick [N], world axes,
+            (n_ticks, 3); ``None``: none.
     """
 
     def __init__(
@@ -285,6 +326,7 @@ class CompiledRun:
         R_out: np.ndarray,
         q0: np.ndarray,
         dq0: np.ndarray,
+        forces_W: np.ndarray | None = None,
     ) -> None:
         engine = plant.compiled_engine()
         if isinstance(engine, str):
@@ -332,6 +374,8 @@ class CompiledRun:
             ),
             signals,
             rng,
+            np.zeros((0, 3)) if forces_W is None else np.ascontiguousarray(forces_W, np.float64),
+            int(engine.ee_link),
             (
                 rows(plan.q, (plant.nq,)),
                 rows(plan.dq, (plant.nq,)),

@@ -60,7 +60,8 @@ def run_closed_loop(
         on_tick: called after each step with (tick index, plant), e.g. to grab video frames.
         compiled: run the whole loop compiled (:mod:`kinodyn.compiled_loop`): several times
             faster, numbers equal to the Python loop's to rounding (not bit for bit). For the
-            built-in controllers on a PyBullet plant, without ``on_tick`` or external force.
+            built-in controllers on a PyBullet plant (realistic or not), without ``on_tick``;
+            ``external_force`` is then evaluated for every tick before the run.
 
     Returns:
         The trace; ``trace.meta["complete"]`` is False if the state became non-finite.
@@ -81,8 +82,8 @@ def run_closed_loop(
         from .compiled_loop import why_not_compiled
 
         why = why_not_compiled(plant, controller)
-        if why is None and (on_tick is not None or external_force is not None):
-            why = "the run calls Python every tick (on_tick or an external force)"
+        if why is None and on_tick is not None:
+            why = "the run calls Python every tick (on_tick)"
         if why is not None:
             raise SimulationError(f"{label}: the compiled loop cannot take this run: {why}")
     trace = Trace.allocate(n_ticks, robot.nq, meta)
@@ -103,7 +104,14 @@ def run_closed_loop(
     done, reason = 0, ""
     bar = Progress(label, n_ticks, enabled=progress)
     if compiled:
-        return _run_compiled(plant, controller, plan, trace, R_arr, state, bar)
+        forces = None
+        if external_force is not None:  # a schedule of time alone: evaluated up front
+            forces = np.zeros((n_ticks, 3))
+            for i in range(n_ticks):
+                f = external_force(float(plan.t[i]))
+                if f is not None:
+                    forces[i] = fext[i] = f
+        return _run_compiled(plant, controller, plan, trace, R_arr, state, bar, forces)
     try:
         with bar:
             for i in range(n_ticks):
@@ -151,12 +159,14 @@ def _run_compiled(
     R_arr: np.ndarray,
     state: Any,
     bar: Progress,
+    forces: np.ndarray | None,
 ) -> Trace:
-    """:func:`run_closed_loop`'s compiled path (checked applicable by the caller)."""
+    """:func:`run_closed_loop`'s compiled path (checked applicable by the caller); ``forces``
+    [N] (n_ticks, 3) on the end-effector frame, or ``None``."""
     from .compiled_loop import CHUNK_TICKS, CompiledRun
 
     a, n_ticks = trace.arrays, len(plan)
-    run = CompiledRun(plant, controller, plan, a, R_arr, state.q, state.dq)
+    run = CompiledRun(plant, controller, plan, a, R_arr, state.q, state.dq, forces)
     done, reason, failure = 0, "", None
     try:
         with bar:
@@ -170,7 +180,7 @@ def _run_compiled(
         failure = exc
     _, lim = plant.advanced_by(
         run.q_true[:done], run.dq_true[:done], a["tau_cmd"][:done], a["tau_motor"][:done],
-        a["tau_applied"][:done],
+        a["tau_applied"][:done], None if forces is None else forces[:done],
     )  # fmt: skip
     a["tau_limit"][:done] = lim
     a["quat"][:done] = matrix_to_quaternion(R_arr[:done])

@@ -240,3 +240,22 @@ def test_the_cli_runs_compiled_and_says_which_loop_ran(tmp_path):
         for n in ("fast", "slow")
     )
     assert m_fast["ee_error_rms_m"] == pytest.approx(m_slow["ee_error_rms_m"], rel=1e-9)
+
+
+def test_an_external_force_schedule_acts_as_in_the_python_loop(robot, plant):
+    """The push experiment's schedule: the compiled loop applies it where PyBullet says the
+    hand is, recorded in f_ext, to rounding the Python loop's run."""
+    ctrl = ImpedanceController(robot)
+    plan = Plan.hold_position(robot, robot.q_ready, time_step=1e-3, duration=0.3)
+
+    def push(t: float) -> np.ndarray | None:
+        return np.array([15.0, 0.0, -5.0]) if 0.05 <= t < 0.2 else None
+
+    python = run_closed_loop(plant, ctrl, plan, external_force=push)
+    compiled = run_closed_loop(plant, ctrl, plan, external_force=push, compiled=True)
+    np.testing.assert_array_equal(compiled.f_ext, python.f_ext)
+    assert np.abs(python.f_ext).max(axis=1).astype(bool).sum() == 150
+    moved = np.abs(python.x - python.x[0]).max()
+    assert moved > 5e-3  # the push moved the hand
+    np.testing.assert_allclose(compiled.x, python.x, atol=1e-9)
+    np.testing.assert_allclose(compiled.tau_cmd, python.tau_cmd, atol=1e-5)

@@ -109,6 +109,24 @@ def make_plant(cfg: ExperimentConfig, robot: RobotModel, **kwargs: Any) -> Any:
     return plant
 
 
+def loop_choice(
+    opts: Any, plant: Any, controller: Any, on_tick: Any = None
+) -> tuple[bool, dict[str, str]]:
+    """Whether a run takes the compiled loop (asked for with ``opts.compiled`` and possible),
+    and the metadata that says which loop ran and, if the compiled one was asked for and could
+    not, why."""
+    if not getattr(opts, "compiled", False):
+        return False, {"loop": "python"}
+    from ..compiled_loop import why_not_compiled
+
+    why = why_not_compiled(plant, controller)
+    if why is None and on_tick is not None:
+        why = "a video or the live view needs Python every tick"
+    if why is None:
+        return True, {"loop": "compiled", "loop_note": ""}
+    return False, {"loop": "python", "loop_note": f"the Python loop: {why}"}
+
+
 def base_meta(cfg: ExperimentConfig, robot: RobotModel | None = None) -> dict[str, Any]:
     meta = {
         "experiment": cfg.name,

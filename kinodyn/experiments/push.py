@@ -28,7 +28,15 @@ from ..rundir import RunFolder
 from ..runner import RunInterrupted, run_closed_loop
 from ..trace import Trace, load_trace
 from .base import ExperimentKind, RunOptions
-from .common import base_meta, check_plant_applies, check_run_size, fmt, make_plant, stopped
+from .common import (
+    base_meta,
+    check_plant_applies,
+    check_run_size,
+    fmt,
+    loop_choice,
+    make_plant,
+    stopped,
+)
 
 Vector3 = tuple[float, float, float]
 
@@ -142,6 +150,8 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
                 "space": "cartesian",
                 "goals": [p0.tolist()],
             }
+            compiled, loop = loop_choice(opts, plant, ctrl)
+            meta |= loop
             try:
                 trace = run_closed_loop(
                     plant,
@@ -152,6 +162,7 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
                     progress=opts.progress,
                     label=f"push {i + 1}/{len(cases)}",
                     external_force=_force_schedule(f, pc.settle, pc.settle + pc.duration),
+                    compiled=compiled,
                 )
             except RunInterrupted as exc:
                 trace, failure = exc.trace, exc

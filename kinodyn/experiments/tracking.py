@@ -28,6 +28,7 @@ from .common import (
     check_run_size,
     fmt,
     goals_of,
+    loop_choice,
     make_plant,
     require,
     solve_goals,
@@ -127,16 +128,8 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
 
             view = LiveView(plant, plan, opts.gui_speed)
             on_tick = view if recorder is None else _both(recorder, view)
-        compiled = False
-        if opts.compiled:
-            from ..compiled_loop import why_not_compiled
-
-            why = why_not_compiled(plant, controller)
-            if why is None and on_tick is not None:
-                why = "a video or the live view needs Python every tick"
-            compiled = why is None
-            meta["loop_note"] = "" if compiled else f"the Python loop: {why}"
-        meta["loop"] = "compiled" if compiled else "python"
+        compiled, loop = loop_choice(opts, plant, controller, on_tick)
+        meta |= loop
         failure: RunInterrupted | None = None
         try:
             trace = run_closed_loop(

@@ -57,21 +57,26 @@ class Api:
         self.state_init = c("b3RequestActualStateCommandInit", _P, _P, _I)
         self.joint_state = c("b3GetJointState", _I, _P, _P, _I, _P)
         self.num_joints = c("b3GetNumJoints", _I, _P, _I)
+        self.force_init = c("b3ApplyExternalForceCommandInit", _P, _P)
+        self.apply_force = c("b3ApplyExternalForce", None, _P, _I, _I, _P, _P, _I)
+        self.state_fk = c("b3RequestActualStateCommandComputeForwardKinematics", _I, _P, _I)
+        self.link_state = c("b3GetLinkState", _I, _P, _P, _I, _P)
         #: the addresses of the functions in :data:`CALLS`'s order, for compiled code
         self.addresses = np.array(
             [
                 ctypes.cast(getattr(self, name), ctypes.c_void_p).value
                 for name in ("submit", "control_init", "set_torque", "step_init")
-                + ("state_init", "joint_state")
+                + ("state_init", "joint_state", "force_init", "apply_force", "state_fk")
+                + ("link_state",)
             ],
             dtype=np.int64,
         )
 
 
 # Compiled callers: call_<ret>_<params>(address, *args), "p" a pointer (int64), "i" a C int
-# (passed as int64), "d" a double.
-_LL = {"p": ir.IntType(64), "i": ir.IntType(32), "d": ir.DoubleType()}
-_NB = {"p": types.int64, "i": types.int64, "d": types.float64}
+# (passed as int64), "d" a double, "v" (as a return type) nothing.
+_LL = {"p": ir.IntType(64), "i": ir.IntType(32), "d": ir.DoubleType(), "v": ir.VoidType()}
+_NB = {"p": types.int64, "i": types.int64, "d": types.float64, "v": types.none}
 
 
 def _codegen(ret: str, params: str) -> tuple[Any, Any]:
@@ -80,6 +85,8 @@ def _codegen(ret: str, params: str) -> tuple[Any, Any]:
         fn = builder.inttoptr(llargs[0], fnty.as_pointer())
         args = [builder.trunc(v, _LL["i"]) if c == "i" else v for c, v in zip(params, llargs[1:])]
         out = builder.call(fn, args)
+        if ret == "v":
+            return context.get_dummy_value()
         return builder.sext(out, ir.IntType(64)) if ret == "i" else out
 
     return _NB[ret](types.int64, *[_NB[c] for c in params]), codegen
@@ -106,10 +113,17 @@ def _c_call(ret: str, params: str) -> Any:
 
         return intrinsic(call3)
 
-    def call4(typingctx: Any, fn: Any, a: Any, b: Any, c: Any, d: Any) -> Any:
+    if len(params) == 4:
+
+        def call4(typingctx: Any, fn: Any, a: Any, b: Any, c: Any, d: Any) -> Any:
+            return _codegen(ret, params)
+
+        return intrinsic(call4)
+
+    def call6(typingctx: Any, fn: Any, a: Any, b: Any, c: Any, d: Any, e: Any, f: Any) -> Any:
         return _codegen(ret, params)
 
-    return intrinsic(call4)
+    return intrinsic(call6)
 
 
 call_p_p = _c_call("p", "p")  # b3InitStepSimulationCommand(h)
@@ -117,10 +131,20 @@ call_p_pp = _c_call("p", "pp")  # b3SubmitClientCommandAndWaitStatus(h, cmd)
 call_p_pi = _c_call("p", "pi")  # b3RequestActualStateCommandInit(h, body)
 call_p_pii = _c_call("p", "pii")  # b3JointControlCommandInit2(h, body, mode)
 call_i_pid = _c_call("i", "pid")  # b3JointControlSetDesiredForceTorque(cmd, dof, tau)
-call_i_ppip = _c_call("i", "ppip")  # b3GetJointState(h, status, joint, out)
+call_i_ppip = _c_call("i", "ppip")  # b3GetJointState(h, status, joint, out), b3GetLinkState
+call_v_piippi = _c_call("v", "piippi")  # b3ApplyExternalForce(cmd, body, link, f, p, frame)
+call_i_pi = _c_call("i", "pi")  # b3RequestActualStateCommandComputeForwardKinematics(cmd, 1)
 
 #: Indices into :attr:`Api.addresses`.
-SUBMIT, CONTROL_INIT, SET_TORQUE, STEP_INIT, STATE_INIT, JOINT_STATE = range(6)
+(
+    SUBMIT, CONTROL_INIT, SET_TORQUE, STEP_INIT, STATE_INIT, JOINT_STATE, FORCE_INIT, APPLY_FORCE,
+    STATE_FK, LINK_STATE,
+) = range(10)  # fmt: skip
+#: doubles in ``struct b3LinkState`` before ``m_worldLinkFramePosition`` (getLinkState's [4])
+LINK_FRAME_POSITION = 14
+#: ``b3ApplyExternalForce``'s flag for a force and point in world coordinates (pybullet's
+#: ``WORLD_FRAME``).
+WORLD_FRAME = 2
 
 
 class EngineAccess(NamedTuple):
@@ -139,6 +163,7 @@ class EngineAccess(NamedTuple):
         gravity_W: the engine's gravity [m/s²], world axes, (3,).
         armature: a [kg·m²], (nq,), or shape (0,) without armature.
         friction: Gaz et al.'s φ1, φ2, φ3 as rows, (3, nq), or shape (0, nq) without friction.
+        ee_link: the PyBullet link index external forces push (at its frame origin).
         delay_ticks, noise_q, noise_dq, max_command_step, rng, last_acting: the signal path of
             a :class:`~kinodyn.plants.franka.FrankaPlant` around the engine (delay [ticks],
             noise standard deviations [rad, rad/s], the largest change of the acting command
@@ -159,6 +184,7 @@ class EngineAccess(NamedTuple):
     gravity_W: np.ndarray
     armature: np.ndarray
     friction: np.ndarray
+    ee_link: int
     delay_ticks: int = 0
     noise_q: float = 0.0
     noise_dq: float = 0.0

@@ -182,6 +182,7 @@ class FrankaPlant:
         tau_cmd: np.ndarray,
         tau_motor: np.ndarray,
         tau_applied: np.ndarray,
+        forces_W: np.ndarray | None = None,
     ) -> tuple[PlantState, np.ndarray]:
         """Account for the steps a compiled loop took (see ``PyBulletPlant.advanced_by``; q, q̇
         are the engine's true states): the queue holds the last commands, the rate limit
@@ -192,7 +193,7 @@ class FrankaPlant:
                 history = [tau_cmd[0]] * self.delay_ticks + list(tau_cmd)
                 self._queue = deque(c.copy() for c in history[-self.delay_ticks :])
             self._last = self._acting.copy()
-        return self.inner.advanced_by(q, dq, tau_cmd, tau_motor, tau_applied)  # type: ignore[no-any-return]
+        return self.inner.advanced_by(q, dq, tau_cmd, tau_motor, tau_applied, forces_W)  # type: ignore[no-any-return]
 
     def probe(self, q: object) -> PlantProbe:
         return self.inner.probe(q)  # the engine's rigid bodies: the URDF the model reads

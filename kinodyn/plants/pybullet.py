@@ -468,8 +468,10 @@ class PyBulletPlant:
         dq_after: np.ndarray,
         tau_applied: np.ndarray,
         at: np.ndarray,
+        force_W: np.ndarray | None = None,
     ) -> np.ndarray:
-        """ID(q, q̇, (q̇_after − q̇)/dt) − τ_applied − Jᵀ f_ext on the joints ``at`` a stop."""
+        """ID(q, q̇, (q̇_after − q̇)/dt) − τ_applied − Jᵀ f_ext on the joints ``at`` a stop
+        (f_ext: ``force_W`` [N] on the end-effector frame if given, else the plant's force)."""
         ddq = (dq_after - dq) / self.time_step
         zero = [0.0] * len(self._movable)
         full_dq, full_ddq = list(zero), list(zero)
@@ -479,8 +481,9 @@ class PyBulletPlant:
             self._p.calculateInverseDynamics(self.body, self._full(q), full_dq, full_ddq)
         )[self._arm_in_movable]
         residual = tau - tau_applied
-        if self._force is not None:
-            link, force = self._force
+        pushed = self._force if force_W is None else (self._ee_link, force_W)
+        if pushed is not None:
+            link, force = pushed
             lin, _ = self._p.calculateJacobian(
                 self.body, link, [0.0, 0.0, 0.0], self._full(q), zero, zero
             )
@@ -528,6 +531,7 @@ class PyBulletPlant:
             np.array([0.0, 0.0, self.gravity_z]),
             armature,
             friction,
+            self._ee_link,
         )
 
     def advanced_by(
@@ -537,9 +541,11 @@ class PyBulletPlant:
         tau_cmd: np.ndarray,
         tau_motor: np.ndarray,
         tau_applied: np.ndarray,
+        forces_W: np.ndarray | None = None,
     ) -> tuple[PlantState, np.ndarray]:
         """Account for the steps a compiled loop took on this plant's engine, from the states
-        (q, q̇) it stepped from [rad, rad/s] and the torques it applied [N·m], each (steps, nq):
+        (q, q̇) it stepped from [rad, rad/s] and the torques it applied [N·m], each (steps, nq),
+        and the force on the end-effector frame in each step [N], (steps, 3) (``None``: none):
         time moves on, cached reads are dropped, the last torques are kept in ``last_tau_*``.
 
         Returns the state the engine is now in and τ_limit [N·m] of each step, (steps, nq), as
@@ -568,7 +574,8 @@ class PyBulletPlant:
             was_at = self._was_at if k == 0 else at_after[k - 1]
             at = at_after[k] if was_at is None else at_after[k] | was_at
             if at.any():
-                tau_limit[k] = self._stop_torque(q[k], dq[k], dq_after[k], tau_applied[k], at)
+                f = None if forces_W is None else forces_W[k]
+                tau_limit[k] = self._stop_torque(q[k], dq[k], dq_after[k], tau_applied[k], at, f)
         self._was_at = at_after[-1]
         return state, tau_limit
 

@@ -558,7 +558,8 @@ def _bench_mujoco(
 
 
 def bench_sweep(quick: bool = False) -> dict[str, Any]:
-    """A small impedance sweep: points per minute with 1 and 2 local workers, and the sweep
+    """A small impedance sweep: points per minute with 1 and 2 local workers (and with the
+    compiled loop on 1), and the sweep
     machinery's overhead per point against plain in-process runs of the same configurations
     with the same outputs (data only, as sweep points keep by default; the sweep's table,
     figures and page included in its time)."""
@@ -593,6 +594,12 @@ def bench_sweep(quick: bool = False) -> dict[str, Any]:
         t0 = time.perf_counter()
         run_sweep(dataclasses.replace(spec, jobs=2), root / "sweep2", quiet=True)
         t_two = time.perf_counter() - t0
+        compiled = dataclasses.replace(spec, compiled=True)
+        if not quick:  # the compiled loop loaded (or compiled) out of the timed run
+            run_experiment(warm, root / "warm-compiled", dataclasses.replace(opts, compiled=True))
+        t0 = time.perf_counter()
+        run_sweep(compiled, root / "sweep1c", quiet=True)
+        t_compiled = time.perf_counter() - t0
     return {
         "points": n,
         "simulated_s_per_point": seconds,
@@ -600,12 +607,14 @@ def bench_sweep(quick: bool = False) -> dict[str, Any]:
         "sweep_fixed_s": t_fixed,
         "points_per_min_1_worker": 60.0 * n / t_one,
         "points_per_min_2_workers": 60.0 * n / t_two,
+        "points_per_min_1_worker_compiled": 60.0 * n / t_compiled,
         "ratios": {
             # everything the sweep adds, per point, for this small sweep
             "sweep_overhead_all_in": t_one / t_plain - 1.0,
             # what it adds per point beyond its fixed cost (which a larger sweep spreads out)
             "sweep_overhead_per_point": (t_one - t_fixed) / t_plain - 1.0,
             "two_workers_vs_one": t_one / t_two,
+            "compiled_vs_python_1_worker": t_one / t_compiled,
         },
     }
 

@@ -195,6 +195,12 @@ def _parser() -> argparse.ArgumentParser:
         help="draw every point's figures and replay (a couple of seconds a point); by default "
         "points keep their data and kinodyn plot/replay draws any of them later",
     )
+    sw.add_argument(
+        "--compiled",
+        action="store_true",
+        default=None,
+        help="run the points' closed loops compiled where they can (see kinodyn run --compiled)",
+    )
     sw.add_argument("--quiet", action="store_true")
     cmp_ = sub.add_parser(
         "compare", help="two folders of runs side by side: every metric and a verdict per run"
@@ -493,6 +499,7 @@ def _sweep(args: argparse.Namespace) -> int:
         backend=args.backend,
         address=args.address,
         point_figures=args.point_figures,
+        compiled=args.compiled,
     )
     if args.grid:
         cli["grid"] = parse_grid(args.grid)

@@ -152,6 +152,8 @@ class SweepSpec:
         point_figures: draw every point's figures and replay page (a couple of seconds each);
             by default points keep their data only, and ``kinodyn plot DIR/POINT`` or
             ``kinodyn replay DIR/POINT`` draws any of them later.
+        compiled: run the points' closed loops compiled where they can
+            (:mod:`kinodyn.compiled_loop`; equal to the Python loop to rounding).
     """
 
     experiments: tuple[str, ...]
@@ -166,6 +168,7 @@ class SweepSpec:
     jobs: int = 1
     address: str | None = None
     point_figures: bool = False
+    compiled: bool = False
 
     def __post_init__(self) -> None:
         if not self.experiments:
@@ -176,6 +179,11 @@ class SweepSpec:
                                  ("goals", self.goals, 0), ("jobs", self.jobs, 1)):  # fmt: skip
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise ConfigError(f"{name}: expected an integer >= {low}, received {value!r}")
+        for name in ("point_figures", "compiled"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(
+                    f"{name}: expected true or false, received {getattr(self, name)!r}"
+                )
         if self.ranges and not self.samples:
             raise ConfigError("ranges are drawn per random sample: set samples >= 1")
         if self.goals and not self.samples:
@@ -210,7 +218,7 @@ class SweepSpec:
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{path}: not valid TOML: {exc}") from None
         known = {"experiment", "experiments", "grid", "random", "set", "metrics", "backend",
-                 "jobs", "address", "point_figures"}  # fmt: skip
+                 "jobs", "address", "point_figures", "compiled"}  # fmt: skip
         unknown = sorted(set(data) - known)
         if unknown:
             raise ConfigError(f"{path}: unknown keys {unknown}; valid keys: {sorted(known)}")
@@ -248,6 +256,7 @@ class SweepSpec:
             jobs=data.get("jobs", 1),
             address=data.get("address"),
             point_figures=data.get("point_figures", False),
+            compiled=data.get("compiled", False),
         )
         kwargs.update({k: v for k, v in changes.items() if v is not None})
         return cls(**kwargs)
@@ -410,7 +419,7 @@ def run_sweep(
 
     out = check_output_dir(out)
     pts = sweep_points(spec, out, robot)
-    opts = RunOptions(progress=False, figures=spec.point_figures)
+    opts = RunOptions(progress=False, figures=spec.point_figures, compiled=spec.compiled)
     checked: set[str] = set()
     for p in pts:  # every experiment (and its first point's settings) before anything runs
         if p.config.kind not in checked or not spec.samples:

@@ -19,6 +19,7 @@ nav:
   - Watching runs (replay, live, video): watching.md
   - Engines (PyBullet, MuJoCo): engines.md
   - Parameter sweeps: sweeps.md
+  - Fast runs (the compiled loop): compiled-loop.md
   - Your own components: own-components.md
   - Library API: api.md
   - API reference: reference.md

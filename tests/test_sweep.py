@@ -180,12 +180,34 @@ def test_two_grid_keys_draw_a_heatmap_and_bad_sweep_files_are_one_line(tmp_path,
             "expected [low, high]",
         ),  # fmt: skip
         ('experiment = "impedance"\n', "needs something to vary"),
+        (
+            'experiment = "impedance"\ncompiled = "yes"\n[grid]\n"controller.damping" = [5.0]\n',
+            "compiled: expected true or false, received 'yes'",
+        ),  # fmt: skip
     ):
         bad.write_text(text)
         assert main(["sweep", "--file", str(bad), "--out", str(tmp_path / "x")]) == 2
         assert message in capsys.readouterr().err
     assert main(["sweep", "--file", "no-such-study", "--out", str(tmp_path / "x")]) == 2
     assert "shipped: impedance-stiffness-damping" in capsys.readouterr().err
+
+
+def test_a_compiled_sweep_runs_its_points_compiled_and_matches_the_python_one(tmp_path, capsys):
+    from kinodyn.trace import load_trace
+
+    tables = {}
+    for name, flags in (("fast", ["--compiled"]), ("slow", [])):
+        out = tmp_path / name
+        args = ["sweep", "impedance", "--grid", "controller.stiffness=[300.0, 850.0]"]
+        assert main([*args, "--out", str(out), *SHORT, *flags]) == 0
+        with open(out / "results.csv") as fh:
+            tables[name] = list(csv.DictReader(fh))
+        loops = {load_trace(out / r["point"]).meta["loop"] for r in tables[name]}
+        assert loops == {"compiled" if flags else "python"}
+    for fast, slow in zip(tables["fast"], tables["slow"]):
+        assert float(fast["ee_error_rms_m"]) == pytest.approx(
+            float(slow["ee_error_rms_m"]), rel=1e-6
+        )
 
 
 def test_the_shipped_sweeps_load():

@@ -523,7 +523,8 @@ def _plant_step_us(robot: RobotModel) -> float:
 def _bench_mujoco(
     robot: RobotModel, q_goals: np.ndarray, goals: np.ndarray, seconds: float
 ) -> dict[str, Any] | None:
-    """The MuJoCo plant: its bare mj_step, its plant step and an impedance tick [µs]."""
+    """The MuJoCo plant: its bare mj_step, its plant step and an impedance tick [µs], in the
+    Python loop and compiled."""
     try:
         import mujoco
     except ImportError:
@@ -549,11 +550,15 @@ def _bench_mujoco(
         run = functools.partial(run_closed_loop, plant, ctrl, plan)
         run()  # warm-up
         ticks = [_tick_times(run, len(plan))[0] for _ in range(3)]
+        compiled = _bench_compiled(
+            plant, ctrl, plan, lambda: mujoco.mj_step(plant.model, plant.data)
+        )
     return {
         "bare_mj_step_us": bare,
         "plant_step_us": step_us,
         "impedance_tick_us": float(np.median(ticks)),
         "impedance_tick_vs_bare_mj_step": float(np.median(ticks)) / bare,
+        **{f"impedance_{k}": v for k, v in compiled.items()},
     }
 
 

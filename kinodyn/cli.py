@@ -116,8 +116,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--compiled",
         action="store_true",
-        help="run closed loops compiled where they can (built-in controllers on PyBullet, "
-        "no video or live view): several times faster, equal to the default loop to "
+        help="run closed loops compiled where they can (built-in controllers on PyBullet or "
+        "MuJoCo, no video or live view): several times faster, equal to the default loop to "
         "rounding rather than bit for bit",
     )
     run.add_argument(

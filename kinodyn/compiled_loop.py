@@ -1,20 +1,23 @@
-"""The closed loop compiled end to end: a built-in controller on a PyBullet plant without Python
-between ticks.
+"""The closed loop compiled end to end: a built-in controller on a PyBullet or MuJoCo plant
+without Python between ticks.
 
 :func:`kinodyn.runner.run_closed_loop` with ``compiled=True`` hands the whole run to one
 numba-compiled loop that, every tick, computes the hand's kinematics and G(q) with the arm's
 compiled chain (:mod:`kinodyn.kinematic_chain`, read from the Pinocchio model), calls the
-controller's compiled mirror of ``torque(state, reference)``, saturates and damps the command
-as the plant does (:mod:`kinodyn.plants.torque`) and steps PyBullet through its C API
-(:mod:`kinodyn.plants.bullet_api`): the same plant, client and physics as the Python loop.
+controller's compiled mirror of ``torque(state, reference)``, takes the command through the
+plant's torque path (:mod:`kinodyn.plants.torque`; on the realistic Panda also its friction,
+armature, delay, noise and rate limit) and steps the engine through its C API
+(:mod:`kinodyn.plants.bullet_api`, :mod:`kinodyn.plants.mujoco_api`): the same plant, client
+and physics as the Python loop.
 
 What it gives up, and why it is opt-in: its numbers agree with the Python loop's (Pinocchio's
-kinematics and gravity, numpy's products) to rounding, ~1e-13 over a run, not bit for bit. Runs
-with it are deterministic run to run.
+kinematics and gravity, numpy's products) to rounding, not bit for bit. Runs with it are
+deterministic run to run.
 
-It applies when the controller has a compiled mirror (``controller.compiled()`` returns one),
-the plant offers engine access (``plant.compiled_engine()``), and the run has no per-tick
-Python hook (``on_tick``) or external force; :func:`why_not_compiled` says what is missing.
+It applies when the controller has a compiled mirror (``controller.compiled()`` returns one
+the loop knows: the built-ins'), the plant offers engine access (``plant.compiled_engine()``),
+and the run has no per-tick Python hook (``on_tick``); :func:`why_not_compiled` says what is
+missing.
 """
 
 from __future__ import annotations
@@ -25,6 +28,18 @@ from typing import Any
 import numba as nb
 import numpy as np
 
+from .ccall import (
+    call_i_pi,
+    call_i_pid,
+    call_i_ppip,
+    call_p_p,
+    call_p_pi,
+    call_p_pii,
+    call_p_pp,
+    call_v_piippi,
+    call_v_pp,
+    call_v_pppppip,
+)
 from .controllers.impedance import compiled_torque as impedance_torque
 from .controllers.joint_space import compiled_torque as joint_space_torque
 from .controllers.osc import compiled_torque as osc_torque
@@ -45,15 +60,8 @@ from .plants.bullet_api import (
     SUBMIT,
     TORQUE_MODE,
     WORLD_FRAME,
-    call_i_pi,
-    call_i_pid,
-    call_i_ppip,
-    call_p_p,
-    call_p_pi,
-    call_p_pii,
-    call_p_pp,
-    call_v_piippi,
 )
+from .plants.mujoco_api import MJ_APPLY_FT, MJ_KINEMATICS, MJ_STEP
 
 #: Ticks per call into the compiled loop: progress and Ctrl-C are seen between calls.
 CHUNK_TICKS = 500
@@ -157,15 +165,77 @@ def _engine_torque(  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True, fastmath=False)
+def _bullet_step(bullet, tau_engine, f, push, q, dq):  # type: ignore[no-untyped-def]
+    """One PyBullet step through its C API: the joint torques ``tau_engine`` [N·m], the force
+    ``f`` [N] on the end-effector link if ``push``, then the state read into (q, dq).
+    ``bullet`` = (addresses, client, body, joints, dofs, sensor buffer, end-effector link)."""
+    fns, h, body, joints, dofs, sensor, ee_link = bullet
+    n = q.shape[0]
+    cmd = call_p_pii(fns[CONTROL_INIT], h, body, TORQUE_MODE)
+    for k in range(n):
+        call_i_pid(fns[SET_TORQUE], cmd, dofs[k], tau_engine[k])
+    call_p_pp(fns[SUBMIT], h, cmd)
+    if push:
+        # where the link is, as the Python plant asks it (getLinkState with forward
+        # kinematics, which also updates the link transforms the force is applied about)
+        link = np.zeros(64)  # struct b3LinkState (33 doubles), with room
+        cmd = call_p_pi(fns[STATE_INIT], h, body)
+        call_i_pi(fns[STATE_FK], cmd, 1)
+        status = call_p_pp(fns[SUBMIT], h, cmd)
+        call_i_ppip(fns[LINK_STATE], h, status, ee_link, link.ctypes.data)
+        where = link[LINK_FRAME_POSITION : LINK_FRAME_POSITION + 3].copy()
+        cmd = call_p_p(fns[FORCE_INIT], h)
+        call_v_piippi(
+            fns[APPLY_FORCE], cmd, body, ee_link, f.ctypes.data, where.ctypes.data, WORLD_FRAME
+        )
+        call_p_pp(fns[SUBMIT], h, cmd)
+    call_p_pp(fns[SUBMIT], h, call_p_p(fns[STEP_INIT], h))
+    status = call_p_pp(fns[SUBMIT], h, call_p_pi(fns[STATE_INIT], h, body))
+    out = sensor.ctypes.data
+    for k in range(n):
+        call_i_ppip(fns[JOINT_STATE], h, status, joints[k], out)
+        q[k] = sensor[0]
+        dq[k] = sensor[1]
+
+
+@nb.njit(cache=True, fastmath=False)
+def _mujoco_step(mj, tau_engine, f, push, q, dq, tau_limit):  # type: ignore[no-untyped-def]
+    """One MuJoCo step as :meth:`MuJoCoPlant.step` takes it: ``tau_engine`` [N·m] into
+    qfrc_applied, the force ``f`` [N] at the end-effector body's origin if ``push``,
+    ``mj_step``, then the state into (q, dq) and the stop torques (qfrc_constraint) into
+    ``tau_limit``. ``mj`` = (addresses, model, data, qpos, qvel, qfrc_applied,
+    qfrc_constraint, xpos, qadr, dadr, end-effector body)."""
+    fns, m, d, qpos, qvel, qfrc_applied, qfrc_constraint, xpos, qadr, dadr, ee_body = mj
+    n = q.shape[0]
+    qfrc_applied[:] = 0.0
+    for k in range(n):
+        qfrc_applied[dadr[k]] = tau_engine[k]
+    if push:
+        call_v_pp(fns[MJ_KINEMATICS], m, d)
+        point = xpos[ee_body].copy()
+        zero = np.zeros(3)
+        call_v_pppppip(
+            fns[MJ_APPLY_FT], m, d, f.ctypes.data, zero.ctypes.data, point.ctypes.data,
+            ee_body, qfrc_applied.ctypes.data,
+        )  # fmt: skip
+    call_v_pp(fns[MJ_STEP], m, d)
+    for k in range(n):
+        q[k] = qpos[qadr[k]]
+        dq[k] = qvel[dadr[k]]
+        tau_limit[k] = qfrc_constraint[dadr[k]]
+
+
+@nb.njit(cache=True, fastmath=False)
 def _loop(  # type: ignore[no-untyped-def]
-    fns, h, body, joints, dofs, sensor,
+    engine, bullet, mj,
     kind, gains, rate_step, last,
     q, dq, qm, dqm,
     dynamics,
     effort, b, joint_model, signals, rng,
-    forces, ee_link,
+    forces,
     plan,
-    out_q, out_dq, out_x, out_dx, out_R, out_w, out_cmd, out_mot, out_app, out_qt, out_dqt,
+    out_q, out_dq, out_x, out_dx, out_R, out_w, out_cmd, out_mot, out_app, out_lim,
+    out_qt, out_dqt,
     start, stop,
 ):  # fmt: skip
     """Ticks ``start`` to ``stop`` of a run (see the module docstring); returns (ticks done,
@@ -174,8 +244,10 @@ def _loop(  # type: ignore[no-untyped-def]
     (q, dq) is the engine's state, (qm, dqm) the measured one the controller sees (with the
     signal path's noise). ``signals`` = (delay ticks, noise_q [rad], noise_dq [rad/s], the
     plant's largest command change per tick [N·m], the last command that acted). ``forces``
-    (n_ticks, 3) holds the force [N] on the end-effector link ``ee_link`` in each tick (world
-    axes, at the link's origin; no rows: none)."""
+    (n_ticks, 3) holds the force [N] on the end-effector frame in each tick (world axes, at
+    its origin; no rows: none). ``engine`` is 0 for PyBullet (``bullet``, see
+    :func:`_bullet_step`) or 1 for MuJoCo (``mj``, :func:`_mujoco_step`; it writes the stop
+    torques to ``out_lim``)."""
     placements, axes, tip, masses, coms, g_W = (
         dynamics[0],
         dynamics[1],
@@ -195,14 +267,12 @@ def _loop(  # type: ignore[no-untyped-def]
     tau_engine = np.empty(n)
     f = np.zeros(3)
     X_true = np.empty((4, 4))
-    link = np.zeros(64)  # struct b3LinkState (33 doubles), with room
     J_true = np.zeros((6, n))
     pushed = forces.shape[0] > 0
     p = np.empty(3)
     R = np.empty((3, 3))
     v = np.empty(3)
     w = np.empty(3)
-    out = sensor.ctypes.data
     for i in range(start, stop):
         fk_jacobian(qm, placements, axes, tip, X, J)
         for r in range(3):
@@ -259,30 +329,11 @@ def _loop(  # type: ignore[no-untyped-def]
             i, q, dq, acting, effort, b, joint_model, dynamics, J_true, f, out_mot, out_app,
             tau_engine,
         )  # fmt: skip
-        cmd = call_p_pii(fns[CONTROL_INIT], h, body, TORQUE_MODE)
-        for k in range(n):
-            call_i_pid(fns[SET_TORQUE], cmd, dofs[k], tau_engine[k])
-        call_p_pp(fns[SUBMIT], h, cmd)
-        if pushed and (f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0):
-            # where the link is, as the Python plant asks it (getLinkState with forward
-            # kinematics, which also updates the link transforms the force is applied about)
-            cmd = call_p_pi(fns[STATE_INIT], h, body)
-            call_i_pi(fns[STATE_FK], cmd, 1)
-            status = call_p_pp(fns[SUBMIT], h, cmd)
-            call_i_ppip(fns[LINK_STATE], h, status, ee_link, link.ctypes.data)
-            where = link[LINK_FRAME_POSITION : LINK_FRAME_POSITION + 3].copy()
-            cmd = call_p_p(fns[FORCE_INIT], h)
-            call_v_piippi(
-                fns[APPLY_FORCE], cmd, body, ee_link, f.ctypes.data, where.ctypes.data,
-                WORLD_FRAME,
-            )  # fmt: skip
-            call_p_pp(fns[SUBMIT], h, cmd)
-        call_p_pp(fns[SUBMIT], h, call_p_p(fns[STEP_INIT], h))
-        status = call_p_pp(fns[SUBMIT], h, call_p_pi(fns[STATE_INIT], h, body))
-        for k in range(n):
-            call_i_ppip(fns[JOINT_STATE], h, status, joints[k], out)
-            q[k] = sensor[0]
-            dq[k] = sensor[1]
+        push = pushed and (f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0)
+        if engine == 0:
+            _bullet_step(bullet, tau_engine, f, push, q, dq)
+        else:
+            _mujoco_step(mj, tau_engine, f, push, q, dq, out_lim[i])
         if noisy:  # as the realistic plant's state(): q's noise, then q̇'s
             zq = rng.standard_normal(n)
             zdq = rng.standard_normal(n)
@@ -349,13 +400,31 @@ class CompiledRun:
         def rows(x: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
             return np.empty((0, *shape)) if x is None else np.ascontiguousarray(x, np.float64)
 
+        from .plants.mujoco_api import MuJoCoAccess
+
+        bullet = (np.zeros(10, np.int64), 0, 0, np.zeros(0, np.int32), np.zeros(0, np.int32),
+                  np.zeros(16), 0)  # fmt: skip
+        mj = (np.zeros(3, np.int64), 0, 0, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0),
+              np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64), 0)  # fmt: skip
+        if isinstance(e, MuJoCoAccess):
+            kind_of_engine = 1
+            mj = (e.addresses, int(e.model), int(e.data), e.qpos, e.qvel, e.qfrc_applied,
+                  e.qfrc_constraint, e.xpos, e.qadr, e.dadr, int(e.ee_body))  # fmt: skip
+        else:
+            kind_of_engine = 0
+            bullet = (
+                e.api.addresses,
+                int(e.handle),
+                int(e.body),
+                np.ascontiguousarray(e.joints, dtype=np.int32),
+                np.ascontiguousarray(e.dofs, dtype=np.int32),
+                np.zeros(16),  # struct b3JointSensorState (9 doubles), with room
+                int(e.ee_link),
+            )
         self._args = (
-            engine.api.addresses,
-            engine.handle,
-            engine.body,
-            np.ascontiguousarray(engine.joints, dtype=np.int32),
-            np.ascontiguousarray(engine.dofs, dtype=np.int32),
-            np.zeros(16),  # struct b3JointSensorState (9 doubles), with room
+            kind_of_engine,
+            bullet,
+            mj,
             _kernels().index(kernel),
             np.ascontiguousarray(gains, dtype=np.float64),
             rate_step,
@@ -375,7 +444,6 @@ class CompiledRun:
             signals,
             rng,
             np.zeros((0, 3)) if forces_W is None else np.ascontiguousarray(forces_W, np.float64),
-            int(engine.ee_link),
             (
                 rows(plan.q, (plant.nq,)),
                 rows(plan.dq, (plant.nq,)),
@@ -396,6 +464,7 @@ class CompiledRun:
             a["tau_cmd"],
             a["tau_motor"],
             a["tau_applied"],
+            a["tau_limit"],
             self.q_true,
             self.dq_true,
         )

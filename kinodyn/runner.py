@@ -60,7 +60,8 @@ def run_closed_loop(
         on_tick: called after each step with (tick index, plant), e.g. to grab video frames.
         compiled: run the whole loop compiled (:mod:`kinodyn.compiled_loop`): several times
             faster, numbers equal to the Python loop's to rounding (not bit for bit). For the
-            built-in controllers on a PyBullet plant (realistic or not), without ``on_tick``;
+            built-in controllers on a PyBullet or MuJoCo plant (realistic or not), without
+            ``on_tick``;
             ``external_force`` is then evaluated for every tick before the run.
 
     Returns:
@@ -182,7 +183,8 @@ def _run_compiled(
         run.q_true[:done], run.dq_true[:done], a["tau_cmd"][:done], a["tau_motor"][:done],
         a["tau_applied"][:done], None if forces is None else forces[:done],
     )  # fmt: skip
-    a["tau_limit"][:done] = lim
+    if lim is not None:  # else the loop recorded them
+        a["tau_limit"][:done] = lim
     a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
     if failure is not None:
         partial = trace.truncated(done)

@@ -259,3 +259,32 @@ def test_an_external_force_schedule_acts_as_in_the_python_loop(robot, plant):
     assert moved > 5e-3  # the push moved the hand
     np.testing.assert_allclose(compiled.x, python.x, atol=1e-9)
     np.testing.assert_allclose(compiled.tau_cmd, python.tau_cmd, atol=1e-5)
+
+
+def test_the_mujoco_plant_runs_compiled_too(robot):
+    """MuJoCo through its C API on the plant's own model and data: the same run to rounding,
+    with a push, the realistic Panda's signal path and the stop torques MuJoCo reports."""
+    pytest.importorskip("mujoco")
+    from kinodyn.plants.franka import GAZ_2019_FRICTION, MENAGERIE_ARMATURE, FrankaPlant, JointModel
+    from kinodyn.plants.mujoco import MuJoCoPlant
+
+    ctrl = JointSpaceController(robot, kp=100.0, kd=10.0)
+    offset = np.zeros(robot.nq)
+    offset[3] = robot.limits.upper[3] - robot.q_ready[3] + 0.2  # 0.2 rad past joint 4's stop
+    plan = _plan(robot, "joint", [offset], duration=0.3)
+
+    def push(t: float) -> np.ndarray | None:
+        return np.array([0.0, 8.0, 0.0]) if t >= 0.1 else None
+
+    joints = JointModel(MENAGERIE_ARMATURE, GAZ_2019_FRICTION)
+    with MuJoCoPlant(joint_model=joints) as inner:
+        plant = FrankaPlant(inner, noise_q=1e-5, noise_dq=1e-3, max_torque_rate=1000.0)
+        assert why_not_compiled(plant, ctrl) is None
+        python = run_closed_loop(plant, ctrl, plan, external_force=push)
+        compiled = run_closed_loop(plant, ctrl, plan, external_force=push, compiled=True)
+        assert plant.state().t == pytest.approx(len(plan) * 1e-3)
+    assert np.abs(python.tau_limit).max() > 1.0  # the stop pushed back
+    for name in ("q", "x", "dq"):
+        np.testing.assert_allclose(compiled.arrays[name], python.arrays[name], atol=1e-10)
+    for name in ("tau_cmd", "tau_applied", "tau_limit"):
+        np.testing.assert_allclose(compiled.arrays[name], python.arrays[name], atol=1e-8)

@@ -9,10 +9,8 @@ in the extension's ELF symbol table and checks what it returns against the Pytho
 anything uses it. A build without that symbol (stripped, another platform) gets ``None`` and a
 reason: callers then keep the Python path.
 
-Compiled code calls the functions through the ``call_*`` numba intrinsics below, which call a C
-function whose address is an ordinary integer argument (:attr:`Api.addresses`), so that the
-loops that use them can be cached on disk (numba would freeze a ctypes function's address into
-the compiled code, which then differs in every process).
+Compiled code calls the functions through :mod:`kinodyn.ccall` with their addresses
+(:attr:`Api.addresses`, indexed by the constants below).
 
 Everything here is unchecked raw access; :mod:`kinodyn.compiled_loop` is its one user.
 """
@@ -27,9 +25,6 @@ import sys
 from typing import Any, NamedTuple
 
 import numpy as np
-from llvmlite import ir
-from numba import types
-from numba.extending import intrinsic
 
 from .pybullet import pybullet
 
@@ -72,68 +67,6 @@ class Api:
             dtype=np.int64,
         )
 
-
-# Compiled callers: call_<ret>_<params>(address, *args), "p" a pointer (int64), "i" a C int
-# (passed as int64), "d" a double, "v" (as a return type) nothing.
-_LL = {"p": ir.IntType(64), "i": ir.IntType(32), "d": ir.DoubleType(), "v": ir.VoidType()}
-_NB = {"p": types.int64, "i": types.int64, "d": types.float64, "v": types.none}
-
-
-def _codegen(ret: str, params: str) -> tuple[Any, Any]:
-    def codegen(context: Any, builder: Any, signature: Any, llargs: Any) -> Any:
-        fnty = ir.FunctionType(_LL[ret], [_LL[c] for c in params])
-        fn = builder.inttoptr(llargs[0], fnty.as_pointer())
-        args = [builder.trunc(v, _LL["i"]) if c == "i" else v for c, v in zip(params, llargs[1:])]
-        out = builder.call(fn, args)
-        if ret == "v":
-            return context.get_dummy_value()
-        return builder.sext(out, ir.IntType(64)) if ret == "i" else out
-
-    return _NB[ret](types.int64, *[_NB[c] for c in params]), codegen
-
-
-def _c_call(ret: str, params: str) -> Any:
-    """A numba intrinsic calling a C function ``ret f(params)`` at an integer address."""
-    if len(params) == 1:
-
-        def call1(typingctx: Any, fn: Any, a: Any) -> Any:
-            return _codegen(ret, params)
-
-        return intrinsic(call1)
-    if len(params) == 2:
-
-        def call2(typingctx: Any, fn: Any, a: Any, b: Any) -> Any:
-            return _codegen(ret, params)
-
-        return intrinsic(call2)
-    if len(params) == 3:
-
-        def call3(typingctx: Any, fn: Any, a: Any, b: Any, c: Any) -> Any:
-            return _codegen(ret, params)
-
-        return intrinsic(call3)
-
-    if len(params) == 4:
-
-        def call4(typingctx: Any, fn: Any, a: Any, b: Any, c: Any, d: Any) -> Any:
-            return _codegen(ret, params)
-
-        return intrinsic(call4)
-
-    def call6(typingctx: Any, fn: Any, a: Any, b: Any, c: Any, d: Any, e: Any, f: Any) -> Any:
-        return _codegen(ret, params)
-
-    return intrinsic(call6)
-
-
-call_p_p = _c_call("p", "p")  # b3InitStepSimulationCommand(h)
-call_p_pp = _c_call("p", "pp")  # b3SubmitClientCommandAndWaitStatus(h, cmd)
-call_p_pi = _c_call("p", "pi")  # b3RequestActualStateCommandInit(h, body)
-call_p_pii = _c_call("p", "pii")  # b3JointControlCommandInit2(h, body, mode)
-call_i_pid = _c_call("i", "pid")  # b3JointControlSetDesiredForceTorque(cmd, dof, tau)
-call_i_ppip = _c_call("i", "ppip")  # b3GetJointState(h, status, joint, out), b3GetLinkState
-call_v_piippi = _c_call("v", "piippi")  # b3ApplyExternalForce(cmd, body, link, f, p, frame)
-call_i_pi = _c_call("i", "pi")  # b3RequestActualStateCommandComputeForwardKinematics(cmd, 1)
 
 #: Indices into :attr:`Api.addresses`.
 (

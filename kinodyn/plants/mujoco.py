@@ -228,6 +228,60 @@ class MuJoCoPlant:
             )
         self._force = None if force_W is None else check_array("force_W", force_W, (3,))
 
+    # ------------------------------------------------------------------ compiled loops
+    def compiled_engine(self) -> Any:
+        """Engine access for :mod:`kinodyn.compiled_loop` (a
+        :class:`~kinodyn.plants.mujoco_api.MuJoCoAccess`), or why there is none (a string)."""
+        if self._closed:
+            return "the plant is closed"
+        if self._force is not None:
+            return "an external force is applied (the compiled loop applies none)"
+        from .mujoco_api import MuJoCoAccess, addresses
+
+        found = addresses()
+        if isinstance(found, str):
+            return found
+        joints = self.joints
+        friction = np.zeros((0, self.nq))
+        if joints is not None and joints.friction is not None:
+            friction = np.array([joints.friction[k] for k in ("phi1", "phi2", "phi3")], float)
+        d, state = self.data, self.state()
+        return MuJoCoAccess(
+            found,
+            self.model._address,
+            d._address,
+            d.qpos,
+            d.qvel,
+            d.qfrc_applied,
+            d.qfrc_constraint,
+            d.xpos,
+            self._qadr.astype(np.int64),
+            self._dadr.astype(np.int64),
+            int(self._ee_body),
+            np.array(self.effort_limit),
+            self._b.copy(),
+            self.time_step,
+            state.q,
+            state.dq,
+            np.array([0.0, 0.0, self.gravity_z]),
+            np.zeros(0),  # armature: MuJoCo's own dof_armature
+            friction,
+        )
+
+    def advanced_by(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        tau_cmd: np.ndarray,
+        tau_motor: np.ndarray,
+        tau_applied: np.ndarray,
+        forces_W: np.ndarray | None = None,
+    ) -> tuple[PlantState, None]:
+        """After a compiled loop stepped this plant's data: the state it is in, and ``None``
+        for the stop torques (the loop read MuJoCo's ``qfrc_constraint`` every step)."""
+        self._check_open()
+        return self.state(), None
+
     def probe(self, q: object) -> PlantProbe:
         """End-effector position, G(q) and M(q) as MuJoCo computes them (resets to ``q``)."""
         q = check_array("q", q, (self.nq,))

@@ -635,7 +635,9 @@ def bench_outputs(quick: bool = False) -> dict[str, Any]:
     do the same), in one process after a warm-up run (imports, kernels, first figures).
 
     ``outputs_share`` is figures and replay over all three; ``kinodyn run all`` also draws the
-    push, ik and pose runs' figures, so its share differs somewhat (docs/benchmarks.md).
+    push, ik and pose runs' figures, so its share differs somewhat (docs/benchmarks.md). Both
+    loops are measured (``python_loop``, ``compiled_loop``): the outputs are the same, the
+    simulation is not.
     """
     import tempfile
 
@@ -645,27 +647,31 @@ def bench_outputs(quick: bool = False) -> dict[str, Any]:
 
     short = ["trajectory.segment_duration=0.2", "trajectory.hold=0.0"]
     sets = short if quick else []
-    data_only = RunOptions(progress=False, figures=False)
-    runs: dict[str, dict[str, float]] = {}
+    out: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="kinodyn-bench-outputs-") as tmp:
         root = Path(tmp)
         warm = load_config(find_experiment(OUTPUT_RUNS[-1]), [*short, 'name="warm-up"'])
-        run_experiment(warm, root, RunOptions(progress=False))  # imports, kernels, figures
-        for name in OUTPUT_RUNS:
-            cfg = load_config(find_experiment(name), sets)
-            t0 = time.process_time()
-            run_experiment(cfg, root, data_only)
-            t1 = time.process_time()
-            replot(root / name)
-            t2 = time.process_time()
-            write_replay(root / name)
-            t3 = time.process_time()
-            runs[name] = {
-                "data_run_cpu_s": t1 - t0,
-                "figures_cpu_s": t2 - t1,
-                "replay_cpu_s": t3 - t2,
-                "outputs_share": (t3 - t1) / (t3 - t0),
-            }
-    data = sum(r["data_run_cpu_s"] for r in runs.values())
-    outputs = sum(r["figures_cpu_s"] + r["replay_cpu_s"] for r in runs.values())
-    return {**runs, "outputs_share": outputs / (data + outputs)}
+        for compiled in (False, True):  # imports, kernels, the loop, figures
+            run_experiment(warm, root, RunOptions(progress=False, compiled=compiled))
+        for compiled, key in ((False, "python_loop"), (True, "compiled_loop")):
+            data_only = RunOptions(progress=False, figures=False, compiled=compiled)
+            runs: dict[str, dict[str, float]] = {}
+            for name in OUTPUT_RUNS:
+                cfg = load_config(find_experiment(name), sets)
+                t0 = time.process_time()
+                run_experiment(cfg, root / key, data_only)
+                t1 = time.process_time()
+                replot(root / key / name)
+                t2 = time.process_time()
+                write_replay(root / key / name)
+                t3 = time.process_time()
+                runs[name] = {
+                    "data_run_cpu_s": t1 - t0,
+                    "figures_cpu_s": t2 - t1,
+                    "replay_cpu_s": t3 - t2,
+                    "outputs_share": (t3 - t1) / (t3 - t0),
+                }
+            data = sum(r["data_run_cpu_s"] for r in runs.values())
+            outputs = sum(r["figures_cpu_s"] + r["replay_cpu_s"] for r in runs.values())
+            out[key] = {**runs, "outputs_share": outputs / (data + outputs)}
+    return out

@@ -100,13 +100,15 @@ def test_bench_sweep_reports_throughput_and_overhead():
 
 
 def test_bench_outputs_reports_each_runs_outputs_against_its_data_run():
-    out = bench.run("outputs", quick=True)
-    assert set(out) == {*bench.OUTPUT_RUNS, "outputs_share"}
-    data = outputs = 0.0
-    for name in bench.OUTPUT_RUNS:
-        r = out[name]
-        assert r["data_run_cpu_s"] > 0 and r["figures_cpu_s"] > 0 and r["replay_cpu_s"] > 0
-        spent = r["figures_cpu_s"] + r["replay_cpu_s"]
-        assert r["outputs_share"] == pytest.approx(spent / (spent + r["data_run_cpu_s"]))
-        data, outputs = data + r["data_run_cpu_s"], outputs + spent
-    assert out["outputs_share"] == pytest.approx(outputs / (data + outputs))
+    both = bench.run("outputs", quick=True)
+    assert set(both) == {"python_loop", "compiled_loop"}
+    for out in both.values():
+        assert set(out) == {*bench.OUTPUT_RUNS, "outputs_share"}
+        data = outputs = 0.0
+        for name in bench.OUTPUT_RUNS:
+            r = out[name]
+            assert r["data_run_cpu_s"] > 0 and r["figures_cpu_s"] > 0 and r["replay_cpu_s"] > 0
+            spent = r["figures_cpu_s"] + r["replay_cpu_s"]
+            assert r["outputs_share"] == pytest.approx(spent / (spent + r["data_run_cpu_s"]))
+            data, outputs = data + r["data_run_cpu_s"], outputs + spent
+        assert out["outputs_share"] == pytest.approx(outputs / (data + outputs))

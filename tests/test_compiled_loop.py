@@ -174,6 +174,26 @@ def test_the_realistic_panda_runs_compiled_with_the_same_noise_delay_and_joints(
     assert not np.allclose(python.tau_motor[3:], python.tau_cmd[3:], atol=1e-3)
 
 
+def test_a_push_on_the_realistic_panda_enters_its_armature_correction_where_the_hand_is(robot):
+    """With armature the engine torque carries Jᵀf, J at the arm's true configuration (not the
+    noisy measured one the controller sees)."""
+    from kinodyn.plants.franka import MENAGERIE_ARMATURE, FrankaPlant, JointModel
+    from kinodyn.plants.pybullet import PyBulletPlant
+
+    ctrl = ImpedanceController(robot)
+    plan = Plan.hold_position(robot, robot.q_ready, time_step=1e-3, duration=0.3)
+
+    def push(t: float) -> np.ndarray | None:
+        return np.array([20.0, 0.0, -20.0]) if t >= 0.05 else None
+
+    with PyBulletPlant(joint_model=JointModel(MENAGERIE_ARMATURE, None)) as inner:
+        plant = FrankaPlant(inner, delay_ticks=0, noise_q=2e-3, seed=3)
+        python = run_closed_loop(plant, ctrl, plan, external_force=push)
+        compiled = run_closed_loop(plant, ctrl, plan, external_force=push, compiled=True)
+    np.testing.assert_allclose(compiled.tau_applied, python.tau_applied, atol=1e-5)
+    np.testing.assert_allclose(compiled.x, python.x, atol=1e-9)
+
+
 def test_a_non_finite_reference_stops_both_loops_at_the_same_tick(robot, plant):
     ctrl = ImpedanceController(robot)
     plan = _plan(robot, "cartesian", [0.1 * np.ones(robot.nq)], duration=0.3)
@@ -288,3 +308,20 @@ def test_the_mujoco_plant_runs_compiled_too(robot):
         np.testing.assert_allclose(compiled.arrays[name], python.arrays[name], atol=1e-10)
     for name in ("tau_cmd", "tau_applied", "tau_limit"):
         np.testing.assert_allclose(compiled.arrays[name], python.arrays[name], atol=1e-8)
+
+
+def test_a_binding_torque_rate_limit_limits_both_loops_alike(robot, plant):
+    """Started 0.2 rad off its set point, a stiff PD commands steps the rate limit cuts, up
+    and down, to 1 N·m per tick; the compiled loop cuts them identically."""
+
+    def limited():
+        return TorqueRateLimited(JointSpaceController(robot, kp=300.0, kd=20.0), 1000.0, 1e-3)
+
+    plan = Plan.hold_position(robot, robot.q_ready, time_step=1e-3, duration=0.3)
+    q0 = robot.q_ready + 0.2
+    python = run_closed_loop(plant, limited(), plan, q0=q0)
+    compiled = run_closed_loop(plant, limited(), plan, q0=q0, compiled=True)
+    steps = np.diff(python.tau_cmd, axis=0)
+    assert np.isclose(steps, 1.0).sum() > 100 and np.isclose(steps, -1.0).sum() > 100
+    assert np.abs(steps).max() <= 1.0 + 1e-12
+    np.testing.assert_allclose(compiled.tau_cmd, python.tau_cmd, atol=1e-9)

@@ -1,0 +1,199 @@
+"""Hand-made mutation test of the compiled code mutmut cannot mutate (numba kernels): each
+mutation is applied to a copy of the package and ``tests/test_compiled_loop.py`` (and the chain's
+dynamics test) run against it; a mutation no test fails on survives.
+
+    python tools/mutate_kernels.py            # ~25 s a mutation here (numba recompiles)
+    python tools/mutate_kernels.py "loop:"    # only the mutations whose description has this
+
+Prints one line per mutation (killed / SURVIVED) and the totals.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+#: (file, text, replacement, what it breaks)
+MUTATIONS = [
+    (
+        "kinodyn/controllers/impedance.py",
+        "(p_d[i, c] - p[c])",
+        "(p[c] - p_d[i, c])",
+        "impedance: stiffness sign",
+    ),
+    (
+        "kinodyn/controllers/impedance.py",
+        "- dn * dq[k]",
+        "+ dn * dq[k]",
+        "impedance: posture damping sign",
+    ),
+    (
+        "kinodyn/controllers/impedance.py",
+        "if gravity != 0.0 else t",
+        "if gravity == 0.0 else t",
+        "impedance: gravity flag",
+    ),
+    (
+        "kinodyn/controllers/resolved_rate.py",
+        "(p_d[i, r] - p[r]) + dp_d[i, r]",
+        "(p_d[i, r] - p[r]) - dp_d[i, r]",
+        "resolved-rate: feedforward sign",
+    ),
+    (
+        "kinodyn/controllers/resolved_rate.py",
+        "dq_des[k] += u[k] - (",
+        "dq_des[k] += u[k] + (",
+        "resolved-rate: projector sign",
+    ),
+    (
+        "kinodyn/controllers/joint_space.py",
+        "gains[n + k] * (dq_d[i, k] - dq[k])",
+        "gains[k] * (dq_d[i, k] - dq[k])",
+        "joint-space: K_d read as K_p",
+    ),
+    (
+        "kinodyn/controllers/joint_space.py",
+        "if gains[2 * n] != 0.0:",
+        "if gains[2 * n] == 0.0:",
+        "joint-space: feedforward flag",
+    ),
+    (
+        "kinodyn/controllers/pose_impedance.py",
+        "gains[36 + 6 * r + c] * de[c]",
+        "gains[37 + 6 * r + c] * de[c]",
+        "pose impedance: D shifted",
+    ),
+    (
+        "kinodyn/controllers/pose_impedance.py",
+        "gains[75] != 0.0",
+        "gains[76] != 0.0",
+        "pose impedance: error kind read from the Coriolis flag",
+    ),
+    ("kinodyn/controllers/osc.py", "a[r] = s - bias[r]", "a[r] = s + bias[r]", "osc: J̇q̇ sign"),
+    (
+        "kinodyn/controllers/osc.py",
+        "e[3 + r] = -eo[r]",
+        "e[3 + r] = eo[r]",
+        "osc: orientation error sign",
+    ),
+    (
+        "kinodyn/controllers/terms.py",
+        "tau[k] += tau0[k] - s",
+        "tau[k] += tau0[k] + s",
+        "terms: projected posture",
+    ),
+    (
+        "kinodyn/controllers/terms.py",
+        "- (qa[2] * qd[0] - qa[0] * qd[2])",
+        "- (qa[0] * qd[2] - qa[2] * qd[0])",
+        "terms: quaternion error cross product",
+    ),
+    (
+        "kinodyn/kinematic_chain.py",
+        "_cross(w[i], Iw, t1)",
+        "_cross(Iw, w[i], t1)",
+        "rnea: gyroscopic term sign",
+    ),
+    (
+        "kinodyn/kinematic_chain.py",
+        "out[r] = a[n - 1, r] + t1[r] + t3[r]",
+        "out[r] = a[n - 1, r] + t1[r]",
+        "J̇q̇: centripetal term dropped",
+    ),
+    (
+        "kinodyn/kinematic_chain.py",
+        "m = 0.5 * (out[r, k] + out[k, r])",
+        "m = out[r, k]",
+        "M(q): symmetrised from one triangle",
+    ),
+    (
+        "kinodyn/compiled_loop.py",
+        "min(max(tau[k] - last[k], -rate_step), rate_step)",
+        "min(max(tau[k] - last[k], -rate_step), 2 * rate_step)",
+        "loop: controller rate limit",
+    ),
+    (
+        "kinodyn/compiled_loop.py",
+        "out_cmd[max(i - delay, 0)]",
+        "out_cmd[max(i - delay + 1, 0)]",
+        "loop: delay one tick short",
+    ),
+    (
+        "kinodyn/compiled_loop.py",
+        "dqm[k] = dq[k] + noise_dq * zdq[k]",
+        "dqm[k] = dq[k] + noise_dq * zq[k]",
+        "loop: velocity noise reuses the position draw",
+    ),
+    ("kinodyn/compiled_loop.py", "applied -= f1 /", "applied += f1 /", "loop: friction sign"),
+    (
+        "kinodyn/compiled_loop.py",
+        "tau_engine[k] -= armature[k] * x[k]",
+        "tau_engine[k] += armature[k] * x[k]",
+        "loop: armature correction sign",
+    ),
+    (
+        "kinodyn/compiled_loop.py",
+        "push = pushed and (",
+        "push = False and (",
+        "loop: external force never applied",
+    ),
+    (
+        "kinodyn/compiled_loop.py",
+        "tau_limit[k] = qfrc_constraint[dadr[k]]",
+        "tau_limit[k] = 0.0 * qfrc_constraint[dadr[k]]",
+        "loop: MuJoCo stop torques dropped",
+    ),
+    (
+        "kinodyn/compiled_loop.py",
+        "if noisy:  # the force acts where the hand is",
+        "if False:  # the force acts where the hand is",
+        "loop: force Jacobian at the measured state",
+    ),
+]
+
+TESTS = [
+    "tests/test_compiled_loop.py",
+    "tests/test_kinematic_chain.py::test_compiled_dynamics_equal_pinocchios",
+]
+
+
+def main() -> int:
+    chosen = [m for m in MUTATIONS if len(sys.argv) < 2 or sys.argv[1] in m[3]]
+    killed = 0
+    for path, old, new, what in [("kinodyn/runner.py", "", "", "control")] + chosen:
+        with tempfile.TemporaryDirectory(prefix="kinodyn-mutant-") as tmp:
+            copy = Path(tmp) / "repo"
+            shutil.copytree(
+                ROOT,
+                copy,
+                ignore=shutil.ignore_patterns(".git", "runs*", "mutants", "__pycache__", "site"),
+            )
+            source = (copy / path).read_text()
+            if what != "control" and source.count(old) != 1:
+                print(f"?? {what}: the text occurs {source.count(old)} times in {path}")
+                return 2
+            if what != "control":
+                (copy / path).write_text(source.replace(old, new))
+            env = dict(os.environ, PYTHONPATH=str(copy), NUMBA_CACHE_DIR=str(Path(tmp) / "cache"))
+            out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-n", "0", "-p", "no:cacheprovider", *TESTS],
+                                 cwd=copy, env=env, capture_output=True, text=True)  # fmt: skip
+            caught = out.returncode != 0
+            if what == "control":  # the unmutated copy must pass, or every kill means nothing
+                if caught:
+                    print("the unmutated copy fails its tests:\n" + out.stdout[-2000:])
+                    return 2
+                continue
+            killed += caught
+            print(f"{'killed  ' if caught else 'SURVIVED'} {what}", flush=True)
+    print(f"{killed} of {len(chosen)} mutations killed")
+    return 0 if killed == len(chosen) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -110,12 +110,15 @@ def compare(
             why = f"{worst.label}: {worst.a:.4g} vs {worst.b:.4g} ({100 * worst.relative():.1f} %)"
         from .experiments.tracking import differences
 
+        config_differences = {
+            k: [va, vb] for k, (va, vb) in differences(ra.config, rb.config).items()
+        }
+        if ra.loop != rb.loop:  # not configuration, but what made the numbers
+            config_differences["loop"] = [ra.loop, rb.loop]
         out["runs"][name] = {
             "verdict": "differ" if bad else "agree",
             "why": why,
-            "config_differences": {
-                k: [va, vb] for k, (va, vb) in differences(ra.config, rb.config).items()
-            },
+            "config_differences": config_differences,
             "rows": [
                 {
                     "metric": r.metric,

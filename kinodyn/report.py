@@ -55,6 +55,22 @@ class RunRecord:
     def description(self) -> str:
         return str(self.config.get("description", ""))
 
+    @property
+    def loop(self) -> str:
+        """Which closed loop made the run: ``"compiled"`` or ``"python"`` (its trace's
+        metadata; runs without a trace or from before the compiled loop: ``"python"``)."""
+        trace = self.folder / "trace.npz"
+        if not trace.is_file():
+            return "python"
+        try:
+            import numpy as np
+
+            with np.load(trace) as data:
+                meta = json.loads(str(data["__meta__"]))
+        except (OSError, ValueError, KeyError):
+            return "python"
+        return str(meta.get("loop", "python"))
+
     def controller_type(self) -> str:
         return str(self.config.get("controller", {}).get("type", ""))
 
@@ -106,6 +122,11 @@ class ReportBuilder:
                 "**Overridden** on top of the experiment file: "
                 + ", ".join(f"`{o}`" for o in run.overrides)
                 + "."
+            )
+        if run.loop == "compiled":
+            self.p(
+                "Run with the **compiled loop** (`--compiled`): its numbers equal the default "
+                "loop's to rounding, not bit for bit."
             )
 
 

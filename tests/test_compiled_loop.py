@@ -260,6 +260,18 @@ def test_the_cli_runs_compiled_and_says_which_loop_ran(tmp_path):
         for n in ("fast", "slow")
     )
     assert m_fast["ee_error_rms_m"] == pytest.approx(m_slow["ee_error_rms_m"], rel=1e-9)
+    # comparing the two folders names the loop; the report says which loop made a run
+    from kinodyn.compare import compare
+
+    result = compare(tmp_path / "slow", tmp_path / "fast")
+    run = result["runs"]["impedance"]
+    assert run["verdict"] == "agree" and run["config_differences"] == {
+        "loop": ["python", "compiled"]
+    }
+    assert main(["report", str(tmp_path / "fast")]) == 0
+    assert main(["report", str(tmp_path / "slow")]) == 0
+    assert "compiled loop" in (tmp_path / "fast" / "report.md").read_text()
+    assert "compiled loop" not in (tmp_path / "slow" / "report.md").read_text()
 
 
 def test_an_external_force_schedule_acts_as_in_the_python_loop(robot, plant):

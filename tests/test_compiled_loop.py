@@ -337,3 +337,30 @@ def test_a_binding_torque_rate_limit_limits_both_loops_alike(robot, plant):
     assert np.isclose(steps, 1.0).sum() > 100 and np.isclose(steps, -1.0).sum() > 100
     assert np.abs(steps).max() <= 1.0 + 1e-12
     np.testing.assert_allclose(compiled.tau_cmd, python.tau_cmd, atol=1e-9)
+
+
+def test_ctrl_c_between_chunks_keeps_the_completed_ticks(robot, plant, monkeypatch):
+    """Ctrl-C reaches Python between the compiled loop's chunks: the run stops there with the
+    ticks done, and the plant knows how far it got."""
+    from kinodyn import compiled_loop
+    from kinodyn.runner import RunInterrupted
+
+    calls = []
+    real = compiled_loop.CompiledRun.run
+
+    def run(self, start, stop):
+        calls.append(start)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(self, start, stop)
+
+    monkeypatch.setattr(compiled_loop.CompiledRun, "run", run)
+    plan = Plan.hold_position(robot, robot.q_ready, time_step=1e-3, duration=2.0)
+    with pytest.raises(RunInterrupted) as stop:
+        run_closed_loop(plant, ImpedanceController(robot), plan, compiled=True)
+    done = 2 * compiled_loop.CHUNK_TICKS
+    partial = stop.value.trace
+    assert isinstance(stop.value.cause, KeyboardInterrupt) and len(partial) == done
+    assert partial.meta["complete"] is False and partial.meta["ticks"] == done
+    assert plant.state().t == pytest.approx(done * 1e-3)
+    assert np.abs(partial.q - robot.q_ready).max() < 1e-3 and np.all(partial.tau_cmd[-1] != 0)

@@ -651,7 +651,7 @@ def bench_outputs(quick: bool = False) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="kinodyn-bench-outputs-") as tmp:
         root = Path(tmp)
         warm = load_config(find_experiment(OUTPUT_RUNS[-1]), [*short, 'name="warm-up"'])
-        for compiled in (False, True):  # imports, kernels, the loop, figures
+        for compiled in (False,) if quick else (False, True):  # imports, kernels, figures
             run_experiment(warm, root, RunOptions(progress=False, compiled=compiled))
         for compiled, key in ((False, "python_loop"), (True, "compiled_loop")):
             data_only = RunOptions(progress=False, figures=False, compiled=compiled)

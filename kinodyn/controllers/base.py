@@ -17,6 +17,10 @@ A controller **declares** (as class attributes):
 
 A class that declares these can be named in a TOML as ``type = "package.module:Name"`` or
 registered with :func:`register_controller`, and is then treated exactly like a built-in.
+
+The built-ins also have ``compiled() -> (kernel, gains)``: a numba-compiled mirror of their
+``torque`` for :mod:`kinodyn.compiled_loop` (tested equal to it); a controller without one runs
+in the Python loop.
 """
 
 from __future__ import annotations

@@ -74,6 +74,7 @@ def _clear(fig: Any, axes: Any) -> None:
         ax.relim()
         ax.set_autoscale_on(True)
         ax.set_title("")
+        ax.set_prop_cycle(None)  # the next line without a colour starts the cycle again
 
 
 def _save(
@@ -84,8 +85,19 @@ def _save(
     fig.subplots_adjust(**(layout or {"left": 0.08, "right": 0.97, "bottom": 0.1, "top": 0.9}))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    # zlib level 1: a third of the default level's encoding time for ~10 % larger files
-    fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 1})
+    canvas = fig.canvas
+    if hasattr(canvas, "buffer_rgba"):  # Agg: draw at ``dpi``, then kinodyn's PNG writer
+        from .png import write_png
+
+        before = fig.dpi
+        fig.set_dpi(dpi)
+        try:
+            canvas.draw()
+            write_png(path, np.asarray(canvas.buffer_rgba()))
+        finally:
+            fig.set_dpi(before)  # as savefig leaves it: a pooled figure is built at its own dpi
+    else:  # a backend without a pixel buffer (a vector one): matplotlib writes it
+        fig.savefig(path, dpi=dpi)
     pooled = _POOLED.pop(fig, None)
     if pooled is None:
         _plt().close(fig)

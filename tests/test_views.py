@@ -227,3 +227,41 @@ def test_long_series_are_thinned_to_their_bucket_extremes():
     gappy = y.copy()
     gappy[100] = np.nan  # a series with gaps is drawn as it is
     assert len(thin_for_drawing(t, gappy)[0]) == n
+
+
+def test_the_png_writer_round_trips_pixels_and_refuses_what_is_not_an_image(tmp_path, rng):
+    """kinodyn's PNG files decode (Pillow) to exactly the pixels written, RGBA and RGB; and a
+    figure written through it is pixel for pixel what matplotlib's own savefig writes."""
+    from PIL import Image
+
+    from kinodyn.png import encode_png, write_png
+
+    for channels in (4, 3):
+        pixels = rng.integers(0, 256, (37, 53, channels), dtype=np.uint8)
+        pixels[:10] = 255  # a flat band, as plots have
+        back = np.asarray(Image.open(write_png(tmp_path / f"x{channels}.png", pixels)))
+        np.testing.assert_array_equal(back, pixels)
+    for bad in (np.zeros((4, 4, 4)), np.zeros((4, 4), np.uint8), np.zeros((4, 4, 2), np.uint8)):
+        with pytest.raises(ValueError, match="expected uint8"):
+            encode_png(bad)
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from kinodyn.plots import _figure, _save
+
+    def draw(path):  # the second on the figure the first returned to the pool
+        fig, axes = _figure("png-check", 2, 1, (6.0, 4.0), True)
+        for k, ax in enumerate(axes.flat):
+            ax.plot(np.linspace(0, 1, 50), np.sin(np.linspace(0, 6 + k, 50)), label="a line")
+            ax.set_title(f"panel {k}")
+            ax.legend()
+        if path is None:
+            fig.subplots_adjust(left=0.08, right=0.97, bottom=0.1, top=0.9)
+            fig.savefig(tmp_path / "matplotlib.png", dpi=110)
+            return tmp_path / "matplotlib.png"
+        return _save(fig, path)
+
+    ours = np.asarray(Image.open(draw(tmp_path / "ours.png")).convert("RGBA"))
+    theirs = np.asarray(Image.open(draw(None)).convert("RGBA"))
+    np.testing.assert_array_equal(ours, theirs)

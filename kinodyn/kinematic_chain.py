@@ -367,23 +367,80 @@ def rnea(q, dq, ddq, dynamics, g_W, out):  # type: ignore[no-untyped-def]
 
 @nb.njit(cache=True, fastmath=False)
 def mass_matrix(q, dynamics, out):  # type: ignore[no-untyped-def]
-    """Write M(q) [kg·m²], (n, n): column k is RNEA(q, 0, e_k) without gravity."""
+    """Write M(q) [kg·m²], (n, n), by the composite-rigid-body algorithm in world axes: the
+    bodies j..n−1 form a composite C_j (mass m, centre c, inertia I about c); a unit
+    acceleration of joint j alone (at rest) needs the force f = m z_j × (c − o_j) and the moment
+    I z_j + (c − o_j) × f about o_j, and M_ij (i ≤ j) is that wrench's moment about joint i's
+    axis. ``tests/test_kinematic_chain.py`` compares it with Pinocchio's CRBA."""
+    placements, axes, masses, coms, inertias = (
+        dynamics[0],
+        dynamics[1],
+        dynamics[3],
+        dynamics[4],
+        dynamics[5],
+    )
     n = q.shape[0]
-    zero = np.zeros(n)
-    e = np.zeros(n)
-    col = np.empty(n)
-    g0 = np.zeros(3)
-    for k in range(n):
-        e[k] = 1.0
-        rnea(q, zero, e, dynamics, g0, col)
-        e[k] = 0.0
-        for r in range(n):
-            out[r, k] = col[r]
-    for r in range(n):  # exactly symmetric
-        for k in range(r + 1, n):
-            m = 0.5 * (out[r, k] + out[k, r])
-            out[r, k] = m
-            out[k, r] = m
+    R = np.eye(3)
+    p = np.zeros(3)
+    z = np.empty((n, 3))
+    o = np.empty((n, 3))
+    Rn = np.empty((3, 3))
+    c = np.empty((n, 3))  # each body's centre of mass, world
+    IW = np.empty((n, 3, 3))  # each body's inertia about its centre, world axes
+    for i in range(n):
+        _advance(i, q[i], placements, axes, R, p, z, o, Rn)
+        Ib = inertias[i]
+        for r in range(3):
+            c[i, r] = p[r] + R[r, 0] * coms[i, 0] + R[r, 1] * coms[i, 1] + R[r, 2] * coms[i, 2]
+            for k in range(3):
+                s = 0.0
+                for u in range(3):
+                    s += R[r, u] * (Ib[u, 0] * R[k, 0] + Ib[u, 1] * R[k, 1] + Ib[u, 2] * R[k, 2])
+                IW[i, r, k] = s
+    m = 0.0
+    mc = np.zeros(3)  # Σ m_k c_k
+    IO = np.zeros((3, 3))  # Σ (I_k + m_k (|c_k|² 1 − c_k c_kᵀ)): about the world origin
+    IC = np.empty((3, 3))
+    cc = np.empty(3)
+    d = np.empty(3)
+    f = np.empty(3)
+    nj = np.empty(3)
+    for j in range(n - 1, -1, -1):
+        mk = masses[j]
+        m += mk
+        c2 = c[j, 0] * c[j, 0] + c[j, 1] * c[j, 1] + c[j, 2] * c[j, 2]
+        for r in range(3):
+            mc[r] += mk * c[j, r]
+            for k in range(3):
+                IO[r, k] += IW[j, r, k] + mk * ((c2 if r == k else 0.0) - c[j, r] * c[j, k])
+        if m <= 0.0:  # massless links beyond: they need no torque
+            for i in range(j + 1):
+                out[i, j] = 0.0
+                out[j, i] = 0.0
+            continue
+        for r in range(3):
+            cc[r] = mc[r] / m
+        cc2 = cc[0] * cc[0] + cc[1] * cc[1] + cc[2] * cc[2]
+        for r in range(3):  # about the composite's centre (parallel axes)
+            for k in range(3):
+                IC[r, k] = IO[r, k] - m * ((cc2 if r == k else 0.0) - cc[r] * cc[k])
+        for r in range(3):
+            d[r] = cc[r] - o[j, r]
+        _cross(z[j], d, f)
+        for r in range(3):
+            f[r] *= m
+        _cross(d, f, nj)
+        for r in range(3):
+            nj[r] += IC[r, 0] * z[j, 0] + IC[r, 1] * z[j, 1] + IC[r, 2] * z[j, 2]
+        for i in range(j + 1):
+            # moment about o_i: n_j + (o_j − o_i) × f, along z_i
+            e0, e1, e2 = o[j, 0] - o[i, 0], o[j, 1] - o[i, 1], o[j, 2] - o[i, 2]
+            m0 = nj[0] + e1 * f[2] - e2 * f[1]
+            m1 = nj[1] + e2 * f[0] - e0 * f[2]
+            m2 = nj[2] + e0 * f[1] - e1 * f[0]
+            v = z[i, 0] * m0 + z[i, 1] * m1 + z[i, 2] * m2
+            out[i, j] = v
+            out[j, i] = v
 
 
 @nb.njit(cache=True, fastmath=False)

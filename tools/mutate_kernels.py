@@ -108,9 +108,15 @@ MUTATIONS = [
     ),
     (
         "kinodyn/kinematic_chain.py",
-        "m = 0.5 * (out[r, k] + out[k, r])",
-        "m = out[r, k]",
-        "M(q): symmetrised from one triangle",
+        "IC[r, k] = IO[r, k] - m * (",
+        "IC[r, k] = IO[r, k] + m * (",
+        "M(q): parallel-axis sign",
+    ),
+    (
+        "kinodyn/kinematic_chain.py",
+        "m0 = nj[0] + e1 * f[2] - e2 * f[1]",
+        "m0 = nj[0] - e1 * f[2] - e2 * f[1]",
+        "M(q): moment arm",
     ),
     (
         "kinodyn/compiled_loop.py",

@@ -1,20 +1,105 @@
-"""Whether numba's on-disk cache already holds a compiled function (so callers can announce a
-first compilation, which takes seconds of CPU, before it happens)."""
+"""numba's on-disk cache of kinodyn's compiled code: whether a function is in it (so callers can
+announce a first compilation, which takes seconds of CPU), and keeping it honest.
+
+numba checks a cached function against its own source file only: a kernel that inlines a
+function from another module (the compiled loop inlines the arm's chain and the controllers'
+mirrors; the IK kernels the chain and the damped pseudo-inverse) would keep running the old
+code of that module after it changed — after an upgrade, or an edit. :func:`refresh` treats
+kinodyn's compiled modules as one unit: when any of their sources differ from the ones the
+cache was written for, every cached kinodyn function is dropped, and recompiled on first use.
+"""
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import os
 from pathlib import Path
 
 import numba as nb
 
+PACKAGE = Path(__file__).resolve().parent
 
-def is_cached(module_file: str, function: str) -> bool:
-    """Whether numba's cache holds ``function`` of the module at ``module_file`` (in the
-    module's ``__pycache__`` or ``NUMBA_CACHE_DIR``)."""
-    here = Path(module_file).resolve()
-    folders = [here.parent / "__pycache__"]
-    cache_dir = getattr(nb.config, "CACHE_DIR", "")  # NUMBA_CACHE_DIR, if set
+#: The modules holding kinodyn's cached compiled functions (and what those inline).
+COMPILED_MODULES = (
+    "ccall.py", "compiled_loop.py", "ik_kernels.py", "kinematic_chain.py", "linalg.py",
+    "rotations.py", "controllers/impedance.py", "controllers/joint_space.py",
+    "controllers/osc.py", "controllers/pose_impedance.py", "controllers/resolved_rate.py",
+    "controllers/terms.py", "plants/bullet_api.py", "plants/mujoco_api.py",
+)  # fmt: skip
+
+_STAMP = "kinodyn-compiled-sources.sha256"
+
+
+def _cache_folders() -> list[Path]:
+    """Where numba may keep kinodyn's cache files: the package's ``__pycache__`` folders,
+    ``NUMBA_CACHE_DIR`` and numba's per-user cache (for a package folder it cannot write)."""
+    folders = [PACKAGE]
+    cache_dir = getattr(nb.config, "CACHE_DIR", "")
     if cache_dir:
         folders.append(Path(cache_dir))
-    pattern = f"{here.stem}.{function}-*.nbi"
-    return any(any(f.rglob(pattern)) for f in folders if f.is_dir())
+    try:
+        from numba.misc.appdirs import AppDirs
+
+        folders.append(Path(AppDirs(appname="numba", appauthor=False).user_cache_dir))
+    except Exception:  # an older or newer numba without it
+        pass
+    return [f for f in folders if f.is_dir()]
+
+
+def _cache_files(pattern: str) -> list[Path]:
+    """kinodyn's cache files matching ``pattern`` (a glob of file names)."""
+    found = []
+    for folder in _cache_folders():
+        for path in folder.rglob(pattern):
+            if folder == PACKAGE or "kinodyn" in path.parts:
+                found.append(path)
+    return found
+
+
+def sources_digest(package: Path | None = None) -> str:
+    """SHA-256 of the sources of :data:`COMPILED_MODULES` (in ``package``, kinodyn's own by
+    default)."""
+    package = PACKAGE if package is None else package
+    digest = hashlib.sha256()
+    for name in COMPILED_MODULES:
+        path = package / name
+        digest.update(name.encode() + b"\0")
+        digest.update(path.read_bytes() if path.is_file() else b"(missing)")
+    return digest.hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def refresh() -> bool:
+    """Drop kinodyn's cached compiled functions if their sources changed since the cache was
+    written (see the module docstring); once per process. Returns whether it dropped any."""
+    digest = sources_digest()
+    stamp = PACKAGE / "__pycache__" / _STAMP
+    try:
+        if stamp.read_text() == digest:
+            return False
+    except OSError:
+        pass
+    dropped = False
+    for path in _cache_files("*.nb[ic]"):
+        if path.name.split(".")[0] + ".py" in {Path(m).name for m in COMPILED_MODULES}:
+            try:
+                path.unlink()
+                dropped = True
+            except OSError:  # another process's, or read-only: numba then recompiles anyway
+                pass
+    try:
+        stamp.parent.mkdir(exist_ok=True)
+        tmp = stamp.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(digest)
+        tmp.replace(stamp)
+    except OSError:  # a read-only install: nothing was cached there either
+        pass
+    return dropped
+
+
+def is_cached(module_file: str, function: str) -> bool:
+    """Whether numba's cache holds ``function`` of the module at ``module_file`` (after
+    :func:`refresh`)."""
+    refresh()
+    return bool(_cache_files(f"{Path(module_file).stem}.{function}-*.nbi"))

@@ -14,8 +14,11 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from .compile_cache import refresh
 from .errors import BackendError
 from .robot import RobotModel
+
+refresh()  # before any cached kernel of this module is first called (compile_cache)
 
 
 @dataclass(frozen=True)

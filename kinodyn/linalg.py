@@ -9,6 +9,10 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from .compile_cache import refresh
+
+refresh()  # before any cached kernel of this module is first called (compile_cache)
+
 
 def damped_pinv(J: np.ndarray, damping: float) -> np.ndarray:
     """J† = Jᵀ(JJᵀ + λI)⁻¹, the Tikhonov-regularised pseudo-inverse.

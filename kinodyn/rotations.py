@@ -12,7 +12,10 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from .compile_cache import refresh
 from .errors import InvalidInputError
+
+refresh()  # before any cached kernel of this module is first called (compile_cache)
 
 #: How far from 1 a quaternion's norm may be in an input file before it is refused (it is
 #: normalised otherwise; 1e-3 leaves room for 4-digit values written by hand).

@@ -45,3 +45,37 @@ def test_compiled_dynamics_equal_pinocchios(robot, rng):
         pin.forwardKinematics(model, data, q, dq, np.zeros(robot.nq))
         a = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
         np.testing.assert_allclose(bias, np.concatenate([a.linear, a.angular]), atol=1e-11)
+
+
+def test_a_changed_compiled_source_drops_every_cached_kernel(tmp_path, monkeypatch):
+    """numba checks a cached kernel against its own file only; kinodyn drops all its cached
+    kernels when any compiled module's source changed (a kernel inlines the others)."""
+    import shutil
+
+    from kinodyn import compile_cache
+
+    package = tmp_path / "kinodyn"
+    for name in compile_cache.COMPILED_MODULES:
+        (package / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(compile_cache.PACKAGE / name, package / name)
+    monkeypatch.setattr(compile_cache, "PACKAGE", package)
+    monkeypatch.setattr(compile_cache, "_cache_folders", lambda: [package])
+    cached = [package / "__pycache__" / "compiled_loop._loop-200.py311.nbi",
+              package / "controllers" / "__pycache__" / "impedance.compiled_torque-1.py311.1.nbc"]  # fmt: skip
+    unrelated = package / "__pycache__" / "plots.something-3.py311.nbi"
+
+    def cache_files():
+        for path in [*cached, unrelated]:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text("x")
+
+    refresh = compile_cache.refresh.__wrapped__
+    cache_files()
+    assert refresh() and not any(p.exists() for p in cached)  # no stamp yet: dropped
+    assert unrelated.exists()  # not a compiled module's
+    cache_files()
+    assert not refresh() and all(p.exists() for p in cached)  # same sources: kept
+    chain = package / "kinematic_chain.py"
+    chain.write_text(chain.read_text() + "\n# an edit\n")
+    assert refresh() and not any(p.exists() for p in cached)  # a dependency changed: dropped
+    assert compile_cache.is_cached(str(package / "compiled_loop.py"), "_loop") is False

@@ -126,9 +126,13 @@ def thin_for_drawing(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarr
     per = -(-n // buckets)  # samples per bucket (the last bucket padded with its last value)
     blocks = np.concatenate([y, np.full(buckets * per - n, y[-1])]).reshape(buckets, per)
     base = np.arange(buckets) * per
-    idx = np.concatenate([[0], base + blocks.argmin(axis=1), base + blocks.argmax(axis=1), [n - 1]])
-    idx = np.unique(np.minimum(idx, n - 1))  # sorted: time order; padding points to the last
-    return t[idx], y[idx]
+    pair = np.sort(np.stack([blocks.argmin(axis=1), blocks.argmax(axis=1)], axis=1), axis=1)
+    idx = np.concatenate([[0], (base[:, None] + pair).ravel(), [n - 1]])
+    idx = np.minimum(idx, n - 1)  # padding points to the last sample
+    # already in time order (each bucket's two samples sorted, buckets consecutive): drop the
+    # repeats (a bucket whose lowest and highest sample coincide, the padding)
+    keep = np.concatenate([[True], idx[1:] != idx[:-1]])
+    return t[idx[keep]], y[idx[keep]]
 
 
 def _line(ax: Any, t: np.ndarray, y: np.ndarray, *args: Any, **style: Any) -> Any:

@@ -34,6 +34,19 @@ from .execution import execute, terminate_as_interrupt, terminated
 EXIT_USAGE = 2
 
 
+def _announce_compiled_loop() -> None:
+    """Say on the terminal that the compiled loop will be compiled, if it is not cached."""
+    from .compiled_loop import loop_cached
+
+    if not loop_cached():
+        print(
+            "note: compiling the closed loop (first use after an install: ~6 s of CPU, "
+            "cached for the next runs) ...",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -361,15 +374,7 @@ def _run(args: argparse.Namespace) -> int:
                 flush=True,
             )
         if args.compiled:
-            from .compiled_loop import loop_cached
-
-            if not loop_cached():
-                print(
-                    "note: compiling the closed loop (first use after an install: ~6 s of CPU, "
-                    "cached for the next runs) ...",
-                    file=sys.stderr,
-                    flush=True,
-                )
+            _announce_compiled_loop()
     seen: dict[str, str] = {}
     for cfg in configs:
         if cfg.name in seen:
@@ -519,6 +524,8 @@ def _sweep(args: argparse.Namespace) -> int:
         if not args.experiment:
             raise KinodynError("kinodyn sweep: name an experiment, or give --file SWEEP.toml")
         spec = SweepSpec((args.experiment,), **{k: v for k, v in cli.items() if v is not None})
+    if spec.compiled and not args.quiet:
+        _announce_compiled_loop()
     result = run_sweep(spec, Path(args.out), quiet=args.quiet, robot=args.robot)
     print(
         f"sweep: {result['points']} points ({result['ran']} run, {result['skipped']} resumed, "

@@ -265,3 +265,20 @@ def test_the_png_writer_round_trips_pixels_and_refuses_what_is_not_an_image(tmp_
     ours = np.asarray(Image.open(draw(tmp_path / "ours.png")).convert("RGBA"))
     theirs = np.asarray(Image.open(draw(None)).convert("RGBA"))
     np.testing.assert_array_equal(ours, theirs)
+
+
+def test_the_compiled_loops_first_compilation_is_announced(tmp_path, capsys, monkeypatch):
+    """``--compiled`` on run and sweep says when the loop will be compiled, and only then."""
+    import kinodyn.compiled_loop as compiled_loop
+
+    short = ["--set", "trajectory.segment_duration=0.1", "--set", "trajectory.hold=0.0"]
+    run = ["run", "impedance", "--no-figures", "--compiled", *short]
+    sweep = ["sweep", "impedance", "--grid", "controller.damping=[5.0]", "--compiled", *short]
+    for cached in (False, True):
+        monkeypatch.setattr(compiled_loop, "loop_cached", lambda cached=cached: cached)
+        for args in (run, sweep):
+            assert main([*args, "--out", str(tmp_path / f"{cached}-{args[0]}")]) == 0
+            said = "compiling the closed loop" in capsys.readouterr().err
+            assert said is not cached, (args[0], cached)
+    monkeypatch.undo()
+    assert compiled_loop.loop_cached() is True  # it ran here, so numba's cache holds it

@@ -61,8 +61,7 @@ def run_closed_loop(
         compiled: run the whole loop compiled (:mod:`kinodyn.compiled_loop`): several times
             faster, numbers equal to the Python loop's to rounding (not bit for bit). For the
             built-in controllers on a PyBullet or MuJoCo plant (realistic or not), without
-            ``on_tick``;
-            ``external_force`` is then evaluated for every tick before the run.
+            ``on_tick``; ``external_force`` is then evaluated for every tick before the run.
 
     Returns:
         The trace; ``trace.meta["complete"]`` is False if the state became non-finite.

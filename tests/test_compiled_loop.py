@@ -231,7 +231,7 @@ def test_runs_the_compiled_loop_cannot_take_are_refused_with_the_reason(robot, p
     )
     plant.set_external_force([0.0, 0.0, 1.0])
     try:
-        assert "external force" in why_not_compiled(plant, ImpedanceController(robot))
+        assert "set_external_force" in why_not_compiled(plant, ImpedanceController(robot))
     finally:
         plant.set_external_force(None)
     with pytest.raises(SimulationError, match="Python every tick"):

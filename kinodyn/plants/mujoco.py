@@ -235,7 +235,10 @@ class MuJoCoPlant:
         if self._closed:
             return "the plant is closed"
         if self._force is not None:
-            return "an external force is applied (the compiled loop applies none)"
+            return (
+                "a force set with set_external_force is applied (the compiled loop takes "
+                "forces as a schedule: run_closed_loop's external_force)"
+            )
         from .mujoco_api import MuJoCoAccess, addresses
 
         found = addresses()

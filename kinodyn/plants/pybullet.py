@@ -481,6 +481,8 @@ class PyBulletPlant:
             self._p.calculateInverseDynamics(self.body, self._full(q), full_dq, full_ddq)
         )[self._arm_in_movable]
         residual = tau - tau_applied
+        if force_W is not None and not force_W.any():
+            force_W = None  # no force in this step: Jᵀ·0 changes nothing
         pushed = self._force if force_W is None else (self._ee_link, force_W)
         if pushed is not None:
             link, force = pushed
@@ -501,7 +503,10 @@ class PyBulletPlant:
         if self._p is None:
             return "the plant is closed"
         if self._force is not None:
-            return "an external force is applied (the compiled loop applies none)"
+            return (
+                "a force set with set_external_force is applied (the compiled loop takes "
+                "forces as a schedule: run_closed_loop's external_force)"
+            )
         from .bullet_api import EngineAccess, client_handle
 
         access = client_handle(self._p._client, self.body)

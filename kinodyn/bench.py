@@ -406,7 +406,13 @@ def _bench_rtb(
 
 def bench_control(quick: bool = False) -> dict[str, Any]:
     """Control ticks: controller alone and the whole closed-loop tick, vs a bare PyBullet step."""
-    from .controllers import ImpedanceController, JointSpaceController, ResolvedRateController
+    from .controllers import (
+        ImpedanceController,
+        JointSpaceController,
+        OperationalSpaceController,
+        PoseImpedanceController,
+        ResolvedRateController,
+    )
     from .controllers.base import ArmState
     from .ik import IKSolver
     from .plan import Plan
@@ -428,6 +434,8 @@ def bench_control(quick: bool = False) -> dict[str, Any]:
         ("joint-space", JointSpaceController(robot), "joint"),
         ("resolved-rate", ResolvedRateController(robot), "cartesian"),
         ("impedance", ImpedanceController(robot), "cartesian"),
+        ("pose-impedance", PoseImpedanceController(robot), "cartesian"),
+        ("osc", OperationalSpaceController(robot), "cartesian"),
     ):
         plan = Plan.build(
             robot,

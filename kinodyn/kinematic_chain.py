@@ -311,7 +311,6 @@ def rnea(q, dq, ddq, dynamics, g_W, out):  # type: ignore[no-untyped-def]
     zeros leave G out): the recursive Newton-Euler algorithm on the serial chain, world axes,
     from ``dynamics`` (:attr:`KinematicChain.dynamics`). ``tests/test_kinematic_chain.py``
     compares it with Pinocchio's."""
-    masses, coms, inertias = dynamics[3], dynamics[4], dynamics[5]
     n = q.shape[0]
     z = np.empty((n, 3))
     o = np.empty((n, 3))
@@ -320,6 +319,52 @@ def rnea(q, dq, ddq, dynamics, g_W, out):  # type: ignore[no-untyped-def]
     dw = np.empty((n, 3))
     a = np.empty((n, 3))
     _motion(q, dq, ddq, dynamics, g_W, z, o, Rs, w, dw, a)
+    _forces(dynamics, z, o, Rs, w, dw, a, out)
+
+
+@nb.njit(cache=True, fastmath=False)
+def rnea_and_tip_bias(q, dq, dynamics, g_W, out, bias):  # type: ignore[no-untyped-def]
+    """:func:`rnea` at q̈ = 0 (C(q, q̇)q̇ + G(q) for gravity ``g_W``) into ``out``, and the tip's
+    J̇q̇ (:func:`tip_bias_acceleration`) into ``bias`` (6,), from one outward pass: with the
+    base accelerating at −g_W every origin's acceleration is shifted by −g_W, added back here."""
+    n = q.shape[0]
+    z = np.empty((n, 3))
+    o = np.empty((n, 3))
+    Rs = np.empty((n, 3, 3))
+    w = np.empty((n, 3))
+    dw = np.empty((n, 3))
+    a = np.empty((n, 3))
+    _motion(q, dq, np.zeros(n), dynamics, g_W, z, o, Rs, w, dw, a)
+    _forces(dynamics, z, o, Rs, w, dw, a, out)
+    _tip_acceleration(dynamics[2], Rs[n - 1], w[n - 1], dw[n - 1], a[n - 1], bias)
+    for r in range(3):
+        bias[r] += g_W[r]
+
+
+@nb.njit(cache=True, fastmath=False)
+def _tip_acceleration(tip, R, w, dw, a, out):  # type: ignore[no-untyped-def]
+    """The classical acceleration of the tip frame's origin (linear, then angular) from the
+    last body's orientation R, angular velocity w and acceleration dw and its origin's
+    acceleration a, into ``out`` (6,)."""
+    r_t = np.empty(3)
+    for r in range(3):
+        r_t[r] = R[r, 0] * tip[0, 3] + R[r, 1] * tip[1, 3] + R[r, 2] * tip[2, 3]
+    t1 = np.empty(3)
+    t2 = np.empty(3)
+    t3 = np.empty(3)
+    _cross(dw, r_t, t1)
+    _cross(w, r_t, t2)
+    _cross(w, t2, t3)
+    for r in range(3):
+        out[r] = a[r] + t1[r] + t3[r]
+        out[3 + r] = dw[r]
+
+
+@nb.njit(cache=True, fastmath=False)
+def _forces(dynamics, z, o, Rs, w, dw, a, out):  # type: ignore[no-untyped-def]
+    """The inward pass of :func:`rnea`: each joint's torque from the bodies' motion."""
+    masses, coms, inertias = dynamics[3], dynamics[4], dynamics[5]
+    n = z.shape[0]
     f_next = np.zeros(3)
     n_next = np.zeros(3)
     o_next = np.zeros(3)
@@ -451,7 +496,6 @@ def tip_bias_acceleration(q, dq, dynamics, out):  # type: ignore[no-untyped-def]
     """Write J̇q̇ of the tip frame, (p̈, ω̇) at q̈ = 0 [m/s², rad/s²], world axes, (6,): the
     classical acceleration of the tip's origin (Pinocchio's
     ``getFrameClassicalAcceleration``, LOCAL_WORLD_ALIGNED)."""
-    tip = dynamics[2]
     n = q.shape[0]
     z = np.empty((n, 3))
     o = np.empty((n, 3))
@@ -460,16 +504,4 @@ def tip_bias_acceleration(q, dq, dynamics, out):  # type: ignore[no-untyped-def]
     dw = np.empty((n, 3))
     a = np.empty((n, 3))
     _motion(q, dq, np.zeros(n), dynamics, np.zeros(3), z, o, Rs, w, dw, a)
-    R = Rs[n - 1]
-    r_t = np.empty(3)
-    for r in range(3):
-        r_t[r] = R[r, 0] * tip[0, 3] + R[r, 1] * tip[1, 3] + R[r, 2] * tip[2, 3]
-    t1 = np.empty(3)
-    t2 = np.empty(3)
-    t3 = np.empty(3)
-    _cross(dw[n - 1], r_t, t1)
-    _cross(w[n - 1], r_t, t2)
-    _cross(w[n - 1], t2, t3)
-    for r in range(3):
-        out[r] = a[n - 1, r] + t1[r] + t3[r]
-        out[3 + r] = dw[n - 1, r]
+    _tip_acceleration(dynamics[2], Rs[n - 1], w[n - 1], dw[n - 1], a[n - 1], out)

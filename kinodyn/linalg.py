@@ -95,3 +95,35 @@ def damped_gram(J: np.ndarray, m: int, lam: float, A: np.ndarray) -> None:
             A[r, c] = s
             A[c, r] = s
         A[r, r] += lam
+
+
+@nb.njit(cache=True)
+def cholesky_into(A: np.ndarray, L: np.ndarray) -> None:
+    """The lower Cholesky factor L of a symmetric positive definite A (n, n), into ``L``
+    (only its lower triangle is written)."""
+    n = A.shape[0]
+    for i in range(n):
+        for j in range(i + 1):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            if i == j:
+                L[i, i] = np.sqrt(max(s, 1e-300))
+            else:
+                L[i, j] = s / L[j, j]
+
+
+@nb.njit(cache=True)
+def cholesky_solve_into(L: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """Solve (L Lᵀ) x = b for the factor L of :func:`cholesky_into`, into ``out`` (n,)."""
+    n = L.shape[0]
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * out[k]
+        out[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = out[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]

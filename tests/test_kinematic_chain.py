@@ -29,7 +29,7 @@ def test_compiled_dynamics_equal_pinocchios(robot, rng):
     """RNEA, G, M and the tip's J̇q̇ of the compiled chain (the compiled loop's dynamics)."""
     import pinocchio as pin
 
-    from kinodyn.kinematic_chain import mass_matrix, tip_bias_acceleration
+    from kinodyn.kinematic_chain import mass_matrix, rnea_and_tip_bias, tip_bias_acceleration
 
     chain = KinematicChain.from_model(robot)
     model, data, fid = robot.model, robot.model.createData(), robot.frame_id()
@@ -45,6 +45,10 @@ def test_compiled_dynamics_equal_pinocchios(robot, rng):
         pin.forwardKinematics(model, data, q, dq, np.zeros(robot.nq))
         a = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
         np.testing.assert_allclose(bias, np.concatenate([a.linear, a.angular]), atol=1e-11)
+        h, bias_too = np.empty(robot.nq), np.empty(6)  # both from one pass, with gravity
+        rnea_and_tip_bias(q, dq, chain.dynamics, chain.gravity, h, bias_too)
+        np.testing.assert_allclose(h, pin.nonLinearEffects(model, data, q, dq), atol=1e-11)
+        np.testing.assert_allclose(bias_too, bias, atol=1e-11)
 
 
 def test_a_changed_compiled_source_drops_every_cached_kernel(tmp_path, monkeypatch):

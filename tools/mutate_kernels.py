@@ -102,9 +102,15 @@ MUTATIONS = [
     ),
     (
         "kinodyn/kinematic_chain.py",
-        "out[r] = a[n - 1, r] + t1[r] + t3[r]",
-        "out[r] = a[n - 1, r] + t1[r]",
+        "out[r] = a[r] + t1[r] + t3[r]",
+        "out[r] = a[r] + t1[r]",
         "J̇q̇: centripetal term dropped",
+    ),
+    (
+        "kinodyn/kinematic_chain.py",
+        "bias[r] += g_W[r]",
+        "bias[r] -= g_W[r]",
+        "one-pass J̇q̇: gravity shift sign",
     ),
     (
         "kinodyn/kinematic_chain.py",

@@ -21,12 +21,12 @@ import pinocchio as pin
 
 from .._validation import check_array, check_gain, check_scalar
 from ..errors import ConfigError, InvalidInputError
-from ..kinematic_chain import mass_matrix, tip_bias_acceleration
+from ..kinematic_chain import mass_matrix, rnea_and_tip_bias
+from ..linalg import cholesky_into, cholesky_solve_into
 from ..robot import RobotModel
 from .base import ArmState, Reference, gains_kwargs
 from .impedance import Gain3
 from .terms import (
-    add_coriolis_gravity_into,
     coriolis_gravity_torque,
     critical_damping,
     orientation_error,
@@ -200,8 +200,17 @@ def compiled_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # 
     p_d, dp_d, ddp_d, R_d, w_d, dw_d = plan[3], plan[4], plan[5], plan[6], plan[7], plan[8]
     M = np.empty((n, n))
     mass_matrix(q, dynamics, M)
-    M_inv = np.linalg.inv(M)
+    LM = np.zeros((n, n))
+    cholesky_into(M, LM)
     Jm = np.ascontiguousarray(J[:m])
+    X = np.empty((n, m))  # M⁻¹ Jᵀ, a column per task row
+    col = np.empty(n)
+    for r in range(m):
+        cholesky_solve_into(LM, Jm[r], col)
+        X[:, r] = col
+    A = Jm @ X  # J M⁻¹ Jᵀ = Λ⁻¹, (m, m)
+    LA = np.zeros((m, m))
+    cholesky_into(A, LA)
     e = np.zeros(6)  # desired − actual
     de = np.zeros(6)
     ff = np.zeros(6)
@@ -220,16 +229,17 @@ def compiled_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # 
         if dw_d.shape[0] > i and np.all(np.isfinite(dw_d[i])):
             for r in range(3):
                 ff[3 + r] = dw_d[i, r]
-    bias = np.empty(6)
-    tip_bias_acceleration(q, dq, dynamics, bias)
+    bias = np.empty(6)  # J̇q̇, and h = C q̇ (+ G) from the same pass
+    h = np.empty(n)
+    rnea_and_tip_bias(q, dq, dynamics, dynamics[6] if gravity else np.zeros(3), h, bias)
     a = np.empty(m)  # a − J̇q̇
     for r in range(m):
         s = ff[r]
         for c in range(m):
             s += gains[3 + 6 * r + c] * e[c] + gains[39 + 6 * r + c] * de[c]
         a[r] = s - bias[r]
-    Lam = np.linalg.inv(Jm @ M_inv @ Jm.T)
-    F = Lam @ a
+    F = np.empty(m)  # Λ (a − J̇q̇)
+    cholesky_solve_into(LA, a, F)
     for k in range(n):
         t = 0.0
         for r in range(m):
@@ -240,11 +250,13 @@ def compiled_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # 
         for k in range(n):
             ddq0[k] = kn * (gains[76 + k] - q[k]) - dn * dq[k]
         tau0 = M @ ddq0
-        J_bar = M_inv @ Jm.T @ Lam  # (n, m)
-        y = J_bar.T @ tau0
+        # J̄ᵀ τ₀ with J̄ = M⁻¹ Jᵀ Λ: Λ (Xᵀ τ₀)
+        y = np.empty(m)
+        cholesky_solve_into(LA, X.T @ tau0, y)
         for k in range(n):
             s = 0.0
             for r in range(m):
                 s += Jm[r, k] * y[r]
             tau[k] += tau0[k] - s
-    add_coriolis_gravity_into(q, dq, G, dynamics, True, gravity, tau)
+    for k in range(n):
+        tau[k] += h[k]

@@ -80,9 +80,7 @@ def _compiled_tick_times(
         if bad:
             raise RuntimeError(f"the benchmark run became non-finite at tick {done}")
     cpu = (time.process_time() - cpu0) / (len(times) * block) * 1e6
-    m = len(times) * block
-    plant.advanced_by(run.q_true[:m], run.dq_true[:m], *(trace.arrays[k][:m] for k in
-                      ("tau_cmd", "tau_motor", "tau_applied")))  # fmt: skip
+    plant.advanced_by(run.steps(len(times) * block))
     return float(np.median(times) * 1e6), cpu
 
 

@@ -46,6 +46,7 @@ from .controllers.osc import compiled_torque as osc_torque
 from .controllers.pose_impedance import compiled_torque as pose_impedance_torque
 from .controllers.resolved_rate import compiled_torque as resolved_rate_torque
 from .kinematic_chain import KinematicChain, fk_jacobian, gravity_torque, mass_matrix, rnea
+from .plants.base import StepsTaken
 from .plants.bullet_api import (
     APPLY_FORCE,
     CONTROL_INIT,
@@ -85,12 +86,15 @@ def _unwrapped(controller: Any) -> tuple[Any, float]:
     return controller, 0.0
 
 
-def why_not_compiled(plant: Any, controller: Any) -> str | None:
-    """Why the compiled loop cannot run ``controller`` on ``plant`` (``None``: it can)."""
+def why_not_compiled(plant: Any, controller: Any, on_tick: Any = None) -> str | None:
+    """Why the compiled loop cannot run ``controller`` on ``plant`` (``None``: it can); with
+    an ``on_tick`` hook (a video, the live view) it never can."""
+    if on_tick is not None:
+        return "the run calls Python every tick (on_tick: a video or the live view)"
     controller, _ = _unwrapped(controller)
     compiled = getattr(controller, "compiled", None)
     mirror = compiled() if callable(compiled) else None
-    if mirror is None or mirror[0] not in _kernels():
+    if mirror is None or mirror[0] not in KERNELS:
         return f"{type(controller).__name__} with these settings has no compiled torque"
     access = getattr(plant, "compiled_engine", None)
     engine = access() if callable(access) else f"{type(plant).__name__} offers no engine access"
@@ -103,22 +107,20 @@ def why_not_compiled(plant: Any, controller: Any) -> str | None:
     return None
 
 
-def _kernels() -> tuple[Kernel, ...]:
-    """The compiled mirrors the loop dispatches to, by index (see :func:`_torque`)."""
-    from .controllers import impedance, joint_space, osc, pose_impedance, resolved_rate
-
-    return (
-        joint_space.compiled_torque,
-        resolved_rate.compiled_torque,
-        impedance.compiled_torque,
-        pose_impedance.compiled_torque,
-        osc.compiled_torque,
-    )
+#: The compiled mirrors the loop dispatches to, by index (see :func:`_torque`): the built-in
+#: controllers' ``compiled_torque`` functions.
+KERNELS: tuple[Kernel, ...] = (
+    joint_space_torque,
+    resolved_rate_torque,
+    impedance_torque,
+    pose_impedance_torque,
+    osc_torque,
+)
 
 
 @nb.njit(cache=True, fastmath=False)
 def _torque(kind, gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # type: ignore[no-untyped-def]
-    """Dispatch to the compiled mirror number ``kind`` of :func:`_kernels` (a static table, so
+    """Dispatch to the compiled mirror number ``kind`` of :data:`KERNELS` (a static table, so
     that the loop compiles once and is cached on disk)."""
     if kind == 0:
         joint_space_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau)
@@ -358,7 +360,8 @@ class CompiledRun:
     """One run of the compiled loop: its inputs bound once, stepped chunk by chunk.
 
     Args:
-        plant: a plant whose ``compiled_engine()`` gives engine access.
+        plant: a plant whose ``compiled_engine()`` gives a
+            :class:`~kinodyn.plants.base.LoopAccess`.
         controller: a controller whose ``compiled()`` gives (kernel, gains).
         plan: the references.
         arrays: the trace's arrays to fill (``q``, ``dq``, ``x``, ``dx``, ``w``, ``tau_*``).
@@ -392,6 +395,7 @@ class CompiledRun:
         self.q_true, self.dq_true = np.empty((n_ticks, nq)), np.empty((n_ticks, nq))
         a = arrays
         e = engine
+        self._arrays, self._forces = arrays, forces_W
         acting = e.last_acting if e.last_acting is not None else np.zeros(nq)
         signals = (int(e.delay_ticks), float(e.noise_q), float(e.noise_dq),
                    float(e.max_command_step), acting)  # fmt: skip
@@ -400,32 +404,33 @@ class CompiledRun:
         def rows(x: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
             return np.empty((0, *shape)) if x is None else np.ascontiguousarray(x, np.float64)
 
-        from .plants.mujoco_api import MuJoCoAccess
+        from .plants.mujoco_api import MuJoCoEngine
 
         bullet = (np.zeros(10, np.int64), 0, 0, np.zeros(0, np.int32), np.zeros(0, np.int32),
                   np.zeros(16), 0)  # fmt: skip
         mj = (np.zeros(3, np.int64), 0, 0, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0),
               np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64), 0)  # fmt: skip
-        if isinstance(e, MuJoCoAccess):
+        h = e.engine  # the engine's handles; the other engine's slot keeps its typed dummy
+        if isinstance(h, MuJoCoEngine):
             kind_of_engine = 1
-            mj = (e.addresses, int(e.model), int(e.data), e.qpos, e.qvel, e.qfrc_applied,
-                  e.qfrc_constraint, e.xpos, e.qadr, e.dadr, int(e.ee_body))  # fmt: skip
+            mj = (h.addresses, int(h.model), int(h.data), h.qpos, h.qvel, h.qfrc_applied,
+                  h.qfrc_constraint, h.xpos, h.qadr, h.dadr, int(h.ee_body))  # fmt: skip
         else:
             kind_of_engine = 0
             bullet = (
-                e.api.addresses,
-                int(e.handle),
-                int(e.body),
-                np.ascontiguousarray(e.joints, dtype=np.int32),
-                np.ascontiguousarray(e.dofs, dtype=np.int32),
+                h.api.addresses,
+                int(h.handle),
+                int(h.body),
+                np.ascontiguousarray(h.joints, dtype=np.int32),
+                np.ascontiguousarray(h.dofs, dtype=np.int32),
                 np.zeros(16),  # struct b3JointSensorState (9 doubles), with room
-                int(e.ee_link),
+                int(h.ee_link),
             )
         self._args = (
             kind_of_engine,
             bullet,
             mj,
-            _kernels().index(kernel),
+            KERNELS.index(kernel),
             np.ascontiguousarray(gains, dtype=np.float64),
             rate_step,
             np.zeros(plant.nq),  # the last command, kept between calls (torque-rate limit)
@@ -434,8 +439,8 @@ class CompiledRun:
             self._qm,
             self._dqm,
             chain.dynamics,
-            np.ascontiguousarray(engine.effort_limit, dtype=np.float64),
-            np.ascontiguousarray(engine.joint_damping, dtype=np.float64),
+            np.ascontiguousarray(e.effort_limit, dtype=np.float64),
+            np.ascontiguousarray(e.joint_damping, dtype=np.float64),
             (
                 np.ascontiguousarray(e.armature, dtype=np.float64),
                 np.ascontiguousarray(e.friction, dtype=np.float64),
@@ -475,7 +480,10 @@ class CompiledRun:
         done, status = _loop(*self._args, start, stop)  # type: ignore[call-arg]
         return int(done), bool(status)
 
-    @property
-    def state(self) -> tuple[np.ndarray, np.ndarray]:
-        """The engine's (q, q̇) after the last step [rad, rad/s] (copies)."""
-        return self._q.copy(), self._dq.copy()
+    def steps(self, done: int) -> StepsTaken:
+        """The first ``done`` ticks as the plant's ``advanced_by`` takes them."""
+        a, f = self._arrays, self._forces
+        return StepsTaken(
+            self.q_true[:done], self.dq_true[:done], a["tau_cmd"][:done], a["tau_motor"][:done],
+            a["tau_applied"][:done], None if f is None else f[:done],
+        )  # fmt: skip

@@ -270,12 +270,30 @@ def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
 
 
 @nb.njit(cache=True, fastmath=False)
-def _motion(q, dq, ddq, dynamics, g_W, z, o, Rs, w, dw, a):  # type: ignore[no-untyped-def]
-    """The outward pass, world axes: joint i's axis z[i], origin o[i], orientation Rs[i],
-    angular velocity w[i] and acceleration dw[i] of its body, and the (classical) linear
-    acceleration a[i] of its origin, with the base accelerating at −g_W (gravity's effect)."""
+def _rotated_inertia(R: np.ndarray, I_B: np.ndarray, out: np.ndarray) -> None:
+    """out = R I_B Rᵀ: an inertia [kg·m²] given in a body's axes, in world axes (3, 3)."""
+    for r in range(3):
+        for k in range(3):
+            s = 0.0
+            for u in range(3):
+                s += R[r, u] * (I_B[u, 0] * R[k, 0] + I_B[u, 1] * R[k, 1] + I_B[u, 2] * R[k, 2])
+            out[r, k] = s
+
+
+@nb.njit(cache=True, fastmath=False)
+def _motion(q, dq, ddq, dynamics, g_W):  # type: ignore[no-untyped-def]
+    """The outward pass, world axes: (z, o, Rs, w, dw, a), each (n, 3) ((n, 3, 3) for Rs):
+    joint i's axis z[i], origin o[i], orientation Rs[i], angular velocity w[i] and acceleration
+    dw[i] of its body, and the (classical) linear acceleration a[i] of its origin, with the
+    base accelerating at −g_W (gravity's effect)."""
     placements, axes = dynamics[0], dynamics[1]
     n = q.shape[0]
+    z = np.empty((n, 3))
+    o = np.empty((n, 3))
+    Rs = np.empty((n, 3, 3))
+    w = np.empty((n, 3))
+    dw = np.empty((n, 3))
+    a = np.empty((n, 3))
     R = np.eye(3)
     p = np.zeros(3)
     Rn = np.empty((3, 3))
@@ -303,6 +321,7 @@ def _motion(q, dq, ddq, dynamics, g_W, z, o, Rs, w, dw, a):  # type: ignore[no-u
             w[i, r] = w_prev[r] + z[i, r] * dq[i]
             dw[i, r] = dw_prev[r] + z[i, r] * ddq[i] + t1[r] * dq[i]
             w_prev[r], dw_prev[r], a_prev[r], o_prev[r] = w[i, r], dw[i, r], a[i, r], o[i, r]
+    return z, o, Rs, w, dw, a
 
 
 @nb.njit(cache=True, fastmath=False)
@@ -311,14 +330,7 @@ def rnea(q, dq, ddq, dynamics, g_W, out):  # type: ignore[no-untyped-def]
     zeros leave G out): the recursive Newton-Euler algorithm on the serial chain, world axes,
     from ``dynamics`` (:attr:`KinematicChain.dynamics`). ``tests/test_kinematic_chain.py``
     compares it with Pinocchio's."""
-    n = q.shape[0]
-    z = np.empty((n, 3))
-    o = np.empty((n, 3))
-    Rs = np.empty((n, 3, 3))
-    w = np.empty((n, 3))
-    dw = np.empty((n, 3))
-    a = np.empty((n, 3))
-    _motion(q, dq, ddq, dynamics, g_W, z, o, Rs, w, dw, a)
+    z, o, Rs, w, dw, a = _motion(q, dq, ddq, dynamics, g_W)
     _forces(dynamics, z, o, Rs, w, dw, a, out)
 
 
@@ -328,13 +340,7 @@ def rnea_and_tip_bias(q, dq, dynamics, g_W, out, bias):  # type: ignore[no-untyp
     J̇q̇ (:func:`tip_bias_acceleration`) into ``bias`` (6,), from one outward pass: with the
     base accelerating at −g_W every origin's acceleration is shifted by −g_W, added back here."""
     n = q.shape[0]
-    z = np.empty((n, 3))
-    o = np.empty((n, 3))
-    Rs = np.empty((n, 3, 3))
-    w = np.empty((n, 3))
-    dw = np.empty((n, 3))
-    a = np.empty((n, 3))
-    _motion(q, dq, np.zeros(n), dynamics, g_W, z, o, Rs, w, dw, a)
+    z, o, Rs, w, dw, a = _motion(q, dq, np.zeros(n), dynamics, g_W)
     _forces(dynamics, z, o, Rs, w, dw, a, out)
     _tip_acceleration(dynamics[2], Rs[n - 1], w[n - 1], dw[n - 1], a[n - 1], bias)
     for r in range(3):
@@ -386,13 +392,7 @@ def _forces(dynamics, z, o, Rs, w, dw, a, out):  # type: ignore[no-untyped-def]
         for r in range(3):
             ac[r] += a[i, r] + t1[r]
             F[r] = masses[i] * ac[r]
-        Ib = inertias[i]  # I_W = R I Rᵀ
-        for r in range(3):
-            for k in range(3):
-                s = 0.0
-                for u in range(3):
-                    s += R[r, u] * (Ib[u, 0] * R[k, 0] + Ib[u, 1] * R[k, 1] + Ib[u, 2] * R[k, 2])
-                IW[r, k] = s
+        _rotated_inertia(R, inertias[i], IW)  # I_W = R I Rᵀ
         for r in range(3):
             Iw[r] = IW[r, 0] * w[i, 0] + IW[r, 1] * w[i, 1] + IW[r, 2] * w[i, 2]
             Ia[r] = IW[r, 0] * dw[i, 0] + IW[r, 1] * dw[i, 1] + IW[r, 2] * dw[i, 2]
@@ -437,14 +437,9 @@ def mass_matrix(q, dynamics, out):  # type: ignore[no-untyped-def]
     IW = np.empty((n, 3, 3))  # each body's inertia about its centre, world axes
     for i in range(n):
         _advance(i, q[i], placements, axes, R, p, z, o, Rn)
-        Ib = inertias[i]
         for r in range(3):
             c[i, r] = p[r] + R[r, 0] * coms[i, 0] + R[r, 1] * coms[i, 1] + R[r, 2] * coms[i, 2]
-            for k in range(3):
-                s = 0.0
-                for u in range(3):
-                    s += R[r, u] * (Ib[u, 0] * R[k, 0] + Ib[u, 1] * R[k, 1] + Ib[u, 2] * R[k, 2])
-                IW[i, r, k] = s
+        _rotated_inertia(R, inertias[i], IW[i])
     m = 0.0
     mc = np.zeros(3)  # Σ m_k c_k
     IO = np.zeros((3, 3))  # Σ (I_k + m_k (|c_k|² 1 − c_k c_kᵀ)): about the world origin
@@ -497,11 +492,5 @@ def tip_bias_acceleration(q, dq, dynamics, out):  # type: ignore[no-untyped-def]
     classical acceleration of the tip's origin (Pinocchio's
     ``getFrameClassicalAcceleration``, LOCAL_WORLD_ALIGNED)."""
     n = q.shape[0]
-    z = np.empty((n, 3))
-    o = np.empty((n, 3))
-    Rs = np.empty((n, 3, 3))
-    w = np.empty((n, 3))
-    dw = np.empty((n, 3))
-    a = np.empty((n, 3))
-    _motion(q, dq, np.zeros(n), dynamics, np.zeros(3), z, o, Rs, w, dw, a)
+    _, _, Rs, w, dw, a = _motion(q, dq, np.zeros(n), dynamics, np.zeros(3))
     _tip_acceleration(dynamics[2], Rs[n - 1], w[n - 1], dw[n - 1], a[n - 1], out)

@@ -43,28 +43,11 @@ def nullspace_projector(J: np.ndarray, J_pinv: np.ndarray) -> np.ndarray:
 
 @nb.njit(cache=True)
 def cholesky_solve(A: np.ndarray, b: np.ndarray, m: int, out: np.ndarray) -> None:
-    """Solve A x = b for symmetric positive definite A (m <= 6) in place of ``out``."""
-    L = np.zeros((6, 6))
-    for i in range(m):
-        for j in range(i + 1):
-            s = A[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            if i == j:
-                L[i, i] = np.sqrt(max(s, 1e-300))
-            else:
-                L[i, j] = s / L[j, j]
-    y = np.zeros(6)
-    for i in range(m):
-        s = b[i]
-        for k in range(i):
-            s -= L[i, k] * y[k]
-        y[i] = s / L[i, i]
-    for i in range(m - 1, -1, -1):
-        s = y[i]
-        for k in range(i + 1, m):
-            s -= L[k, i] * out[k]
-        out[i] = s / L[i, i]
+    """Solve A x = b for the symmetric positive definite leading (m, m) block of A, into the
+    first m entries of ``out`` (:func:`cholesky_into` and :func:`cholesky_solve_into`)."""
+    L = np.zeros((m, m))
+    cholesky_into(A[:m, :m], L)
+    cholesky_solve_into(L, b[:m], out[:m])
 
 
 @nb.njit(cache=True)

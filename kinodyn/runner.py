@@ -81,9 +81,7 @@ def run_closed_loop(
     if compiled:
         from .compiled_loop import why_not_compiled
 
-        why = why_not_compiled(plant, controller)
-        if why is None and on_tick is not None:
-            why = "the run calls Python every tick (on_tick)"
+        why = why_not_compiled(plant, controller, on_tick)
         if why is not None:
             raise SimulationError(f"{label}: the compiled loop cannot take this run: {why}")
     trace = Trace.allocate(n_ticks, robot.nq, meta)
@@ -178,10 +176,7 @@ def _run_compiled(
                     break
     except (Exception, KeyboardInterrupt) as exc:
         failure = exc
-    _, lim = plant.advanced_by(
-        run.q_true[:done], run.dq_true[:done], a["tau_cmd"][:done], a["tau_motor"][:done],
-        a["tau_applied"][:done], None if forces is None else forces[:done],
-    )  # fmt: skip
+    _, lim = plant.advanced_by(run.steps(done))
     if lim is not None:  # else the loop recorded them
         a["tau_limit"][:done] = lim
     a["quat"][:done] = matrix_to_quaternion(R_arr[:done])

@@ -83,3 +83,19 @@ def test_a_changed_compiled_source_drops_every_cached_kernel(tmp_path, monkeypat
     chain.write_text(chain.read_text() + "\n# an edit\n")
     assert refresh() and not any(p.exists() for p in cached)  # a dependency changed: dropped
     assert compile_cache.is_cached(str(package / "compiled_loop.py"), "_loop") is False
+
+
+def test_every_module_with_compiled_code_is_in_the_cache_unit():
+    """A module that compiles with numba (or that compiled code reads constants from) and is
+    missing from COMPILED_MODULES would keep stale cached code after it changed."""
+    from kinodyn import compile_cache
+
+    package = compile_cache.PACKAGE
+    compiled = {
+        str(path.relative_to(package))
+        for path in package.rglob("*.py")
+        if any(mark in path.read_text() for mark in ("nb.njit(", "numba.njit(", "intrinsic("))
+    }
+    assert compiled <= set(compile_cache.COMPILED_MODULES), compiled - set(
+        compile_cache.COMPILED_MODULES
+    )

@@ -119,9 +119,7 @@ def loop_choice(
         return False, {"loop": "python"}
     from ..compiled_loop import why_not_compiled
 
-    why = why_not_compiled(plant, controller)
-    if why is None and on_tick is not None:
-        why = "a video or the live view needs Python every tick"
+    why = why_not_compiled(plant, controller, on_tick)
     if why is None:
         return True, {"loop": "compiled", "loop_note": ""}
     return False, {"loop": "python", "loop_note": f"the Python loop: {why}"}

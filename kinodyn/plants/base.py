@@ -15,6 +15,10 @@ and, so that every experiment can check its model against it before running,
 engine computes at ``q``). :func:`check_plant_matches_model` compares those with the model and
 refuses a silently different simulation with the numbers.
 
+A plant the compiled loop (:mod:`kinodyn.compiled_loop`) can step also has
+``compiled_engine() -> LoopAccess | str`` (what the loop needs, or why it cannot) and
+``advanced_by(StepsTaken) -> (PlantState, τ_limit or None)`` (the loop stepped its engine).
+
 The runner (:mod:`kinodyn.runner`) talks to plants only through this protocol.
 """
 
@@ -70,6 +74,61 @@ class PlantProbe(NamedTuple):
     p_WE: np.ndarray
     gravity: np.ndarray
     mass_matrix: np.ndarray
+
+
+class LoopAccess(NamedTuple):
+    """What the compiled loop needs from a plant (``plant.compiled_engine()``).
+
+    Attributes:
+        engine: the engine's handles (``plants.bullet_api.BulletEngine`` or
+            ``plants.mujoco_api.MuJoCoEngine``).
+        effort_limit: τ_max [N·m], (nq,): the motors saturate there.
+        joint_damping: b [N·m·s/rad], (nq,): τ_applied = τ_motor − b·q̇.
+        time_step: [s].
+        q, dq: the engine's state now [rad, rad/s], (nq,) each.
+        gravity_W: the engine's gravity [m/s²], world axes, (3,).
+        armature: a [kg·m²] the torque path corrects for, (nq,), or shape (0,) for none.
+        friction: Gaz et al.'s φ1, φ2, φ3 as rows, (3, nq), or shape (0, nq) for none.
+        delay_ticks, noise_q, noise_dq, max_command_step, rng, last_acting: the signal path of
+            a :class:`~kinodyn.plants.franka.FrankaPlant` around the engine (delay [ticks],
+            noise standard deviations [rad, rad/s], the largest change of the acting command
+            per tick [N·m], the noise generator, and the buffer where the loop keeps the last
+            acting command); none by default.
+    """
+
+    engine: Any
+    effort_limit: np.ndarray
+    joint_damping: np.ndarray
+    time_step: float
+    q: np.ndarray
+    dq: np.ndarray
+    gravity_W: np.ndarray
+    armature: np.ndarray
+    friction: np.ndarray
+    delay_ticks: int = 0
+    noise_q: float = 0.0
+    noise_dq: float = 0.0
+    max_command_step: float = 0.0
+    rng: np.random.Generator | None = None
+    last_acting: np.ndarray | None = None
+
+
+class StepsTaken(NamedTuple):
+    """The steps a compiled loop took on a plant's engine (``plant.advanced_by``).
+
+    Attributes:
+        q, dq: the engine's true state each step started from [rad, rad/s], (steps, nq).
+        tau_cmd, tau_motor, tau_applied: the torques of each step [N·m], (steps, nq).
+        forces_W: the force on the end-effector frame in each step [N], world axes,
+            (steps, 3), or ``None`` for none.
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
+    tau_cmd: np.ndarray
+    tau_motor: np.ndarray
+    tau_applied: np.ndarray
+    forces_W: np.ndarray | None = None
 
 
 @runtime_checkable

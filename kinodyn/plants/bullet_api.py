@@ -80,8 +80,8 @@ LINK_FRAME_POSITION = 14
 WORLD_FRAME = 2
 
 
-class EngineAccess(NamedTuple):
-    """What a compiled loop needs to step a PyBullet plant (``PyBulletPlant.compiled_engine``).
+class BulletEngine(NamedTuple):
+    """A PyBullet plant's handles for the compiled loop (``LoopAccess.engine``).
 
     Attributes:
         api: the typed C functions.
@@ -89,19 +89,7 @@ class EngineAccess(NamedTuple):
         body: the arm's body id.
         joints: PyBullet joint indices of the arm joints, base to tip, (nq,).
         dofs: their degree-of-freedom indices (``getJointInfo``'s u index), (nq,).
-        effort_limit: τ_max [N·m], (nq,): the motors saturate there.
-        joint_damping: b [N·m·s/rad], (nq,): τ_applied = τ_motor − b·q̇.
-        time_step: [s].
-        q, dq: the engine's state now [rad, rad/s], (nq,) each.
-        gravity_W: the engine's gravity [m/s²], world axes, (3,).
-        armature: a [kg·m²], (nq,), or shape (0,) without armature.
-        friction: Gaz et al.'s φ1, φ2, φ3 as rows, (3, nq), or shape (0, nq) without friction.
-        ee_link: the PyBullet link index external forces push (at its frame origin).
-        delay_ticks, noise_q, noise_dq, max_command_step, rng, last_acting: the signal path of
-            a :class:`~kinodyn.plants.franka.FrankaPlant` around the engine (delay [ticks],
-            noise standard deviations [rad, rad/s], the largest change of the acting command
-            per tick [N·m], the noise generator, and the buffer where the loop keeps the last
-            acting command); none by default.
+        ee_link: the link external forces push (at its frame origin).
     """
 
     api: Api
@@ -109,21 +97,7 @@ class EngineAccess(NamedTuple):
     body: int
     joints: tuple[int, ...]
     dofs: tuple[int, ...]
-    effort_limit: np.ndarray
-    joint_damping: np.ndarray
-    time_step: float
-    q: np.ndarray
-    dq: np.ndarray
-    gravity_W: np.ndarray
-    armature: np.ndarray
-    friction: np.ndarray
     ee_link: int
-    delay_ticks: int = 0
-    noise_q: float = 0.0
-    noise_dq: float = 0.0
-    max_command_step: float = 0.0
-    rng: np.random.Generator | None = None
-    last_acting: np.ndarray | None = None
 
 
 def _elf_symbols(path: str, names: tuple[str, ...]) -> dict[str, int]:

@@ -34,7 +34,7 @@ import numpy as np
 
 from .._validation import check_array, check_positive_int, check_scalar, is_finite_vector
 from ..errors import InvalidInputError
-from .base import PlantProbe, PlantState, StepResult
+from .base import LoopAccess, PlantProbe, PlantState, StepResult, StepsTaken
 
 #: Gaz et al. (IEEE RA-L 2019) friction coefficients of the Panda's joints 1-7: φ1 [N·m],
 #: φ2 [s/rad], φ3 [rad/s] (their code repository, ``franka_model.h``).
@@ -73,6 +73,15 @@ class JointModel:
             for key in ("phi1", "phi2", "phi3"):
                 check_array(f"friction.{key}", self.friction[key], (nq,))
         return self
+
+    def loop_arrays(self, nq: int) -> tuple[np.ndarray, np.ndarray]:
+        """(armature (nq,) or (0,), friction φ1, φ2, φ3 as rows (3, nq) or (0, nq)): this
+        model as the compiled loop takes it (``LoopAccess``)."""
+        armature = np.zeros(0) if self.armature is None else np.asarray(self.armature, float)
+        friction = np.zeros((0, nq))
+        if self.friction is not None:
+            friction = np.array([self.friction[k] for k in ("phi1", "phi2", "phi3")], float)
+        return armature, friction
 
     def joint_friction(self, dq: np.ndarray) -> np.ndarray:
         """τ_f(q̇) [N·m] (zeros without friction)."""
@@ -116,7 +125,7 @@ class FrankaPlant:
         self._rng = np.random.default_rng(self.seed)
         self._queue: deque[np.ndarray] = deque()
         self._last: np.ndarray | None = None
-        self._acting = np.zeros(self.nq)
+        self._acting = np.zeros(self.nq)  # the compiled loop's last acting command
 
     # the Plant protocol
     def reset(self, q: object, dq: object | None = None) -> PlantState:
@@ -157,43 +166,34 @@ class FrankaPlant:
         self.inner.set_external_force(force_W)
 
     # compiled loops (kinodyn.compiled_loop)
-    def compiled_engine(self) -> Any:
-        """The inner plant's engine access with this signal path, or why there is none."""
+    def compiled_engine(self) -> LoopAccess | str:
+        """The inner plant's :class:`~kinodyn.plants.base.LoopAccess` with this signal path, or
+        why there is none."""
         access = getattr(self.inner, "compiled_engine", None)
         if not callable(access):
             return f"{type(self.inner).__name__} offers no engine access"
         engine = access()
         if isinstance(engine, str):
             return engine
-        self._acting = np.zeros(self.nq)  # the loop keeps the last acting command here
-        return engine._replace(
+        return engine._replace(  # type: ignore[no-any-return]
             delay_ticks=self.delay_ticks,
             noise_q=self.noise_q,
             noise_dq=self.noise_dq,
             max_command_step=self.max_torque_rate * self.time_step,
             rng=self._rng,
-            last_acting=self._acting,
+            last_acting=self._acting,  # the loop keeps the last acting command here
         )
 
-    def advanced_by(
-        self,
-        q: np.ndarray,
-        dq: np.ndarray,
-        tau_cmd: np.ndarray,
-        tau_motor: np.ndarray,
-        tau_applied: np.ndarray,
-        forces_W: np.ndarray | None = None,
-    ) -> tuple[PlantState, np.ndarray]:
+    def advanced_by(self, steps: StepsTaken) -> tuple[PlantState, np.ndarray | None]:
         """Account for the steps a compiled loop took (see ``PyBulletPlant.advanced_by``; q, q̇
         are the engine's true states): the queue holds the last commands, the rate limit
         continues from the last acting command, and the noise generator has moved on."""
-        steps = len(q)
-        if steps:
+        if len(steps.q):
             if self.delay_ticks:
-                history = [tau_cmd[0]] * self.delay_ticks + list(tau_cmd)
+                history = [steps.tau_cmd[0]] * self.delay_ticks + list(steps.tau_cmd)
                 self._queue = deque(c.copy() for c in history[-self.delay_ticks :])
             self._last = self._acting.copy()
-        return self.inner.advanced_by(q, dq, tau_cmd, tau_motor, tau_applied, forces_W)  # type: ignore[no-any-return]
+        return self.inner.advanced_by(steps)  # type: ignore[no-any-return]
 
     def probe(self, q: object) -> PlantProbe:
         return self.inner.probe(q)  # the engine's rigid bodies: the URDF the model reads

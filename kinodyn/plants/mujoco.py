@@ -36,7 +36,14 @@ import numpy as np
 from .._validation import check_array, check_scalar
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
 from ..robot import resolve_urdf
-from .base import PlantProbe, PlantState, StepResult, joint_damping_property
+from .base import (
+    LoopAccess,
+    PlantProbe,
+    PlantState,
+    StepResult,
+    StepsTaken,
+    joint_damping_property,
+)
 from .torque import motor_and_joint_torques
 
 
@@ -229,9 +236,9 @@ class MuJoCoPlant:
         self._force = None if force_W is None else check_array("force_W", force_W, (3,))
 
     # ------------------------------------------------------------------ compiled loops
-    def compiled_engine(self) -> Any:
-        """Engine access for :mod:`kinodyn.compiled_loop` (a
-        :class:`~kinodyn.plants.mujoco_api.MuJoCoAccess`), or why there is none (a string)."""
+    def compiled_engine(self) -> LoopAccess | str:
+        """What :mod:`kinodyn.compiled_loop` needs to step this plant (its ``engine`` a
+        :class:`~kinodyn.plants.mujoco_api.MuJoCoEngine`), or why it cannot."""
         if self._closed:
             return "the plant is closed"
         if self._force is not None:
@@ -239,47 +246,33 @@ class MuJoCoPlant:
                 "a force set with set_external_force is applied (the compiled loop takes "
                 "forces as a schedule: run_closed_loop's external_force)"
             )
-        from .mujoco_api import MuJoCoAccess, addresses
+        from .mujoco_api import MuJoCoEngine, addresses
 
         found = addresses()
         if isinstance(found, str):
             return found
-        joints = self.joints
-        friction = np.zeros((0, self.nq))
-        if joints is not None and joints.friction is not None:
-            friction = np.array([joints.friction[k] for k in ("phi1", "phi2", "phi3")], float)
         d, state = self.data, self.state()
-        return MuJoCoAccess(
-            found,
-            self.model._address,
-            d._address,
-            d.qpos,
-            d.qvel,
-            d.qfrc_applied,
-            d.qfrc_constraint,
-            d.xpos,
-            self._qadr.astype(np.int64),
-            self._dadr.astype(np.int64),
+        engine = MuJoCoEngine(
+            found, self.model._address, d._address, d.qpos, d.qvel, d.qfrc_applied,
+            d.qfrc_constraint, d.xpos, self._qadr.astype(np.int64), self._dadr.astype(np.int64),
             int(self._ee_body),
+        )  # fmt: skip
+        friction = np.zeros((0, self.nq))
+        if self.joints is not None:  # its armature is MuJoCo's own dof_armature
+            friction = self.joints.loop_arrays(self.nq)[1]
+        return LoopAccess(
+            engine,
             np.array(self.effort_limit),
             self._b.copy(),
             self.time_step,
             state.q,
             state.dq,
             np.array([0.0, 0.0, self.gravity_z]),
-            np.zeros(0),  # armature: MuJoCo's own dof_armature
+            np.zeros(0),
             friction,
         )
 
-    def advanced_by(
-        self,
-        q: np.ndarray,
-        dq: np.ndarray,
-        tau_cmd: np.ndarray,
-        tau_motor: np.ndarray,
-        tau_applied: np.ndarray,
-        forces_W: np.ndarray | None = None,
-    ) -> tuple[PlantState, None]:
+    def advanced_by(self, steps: StepsTaken) -> tuple[PlantState, None]:
         """After a compiled loop stepped this plant's data: the state it is in, and ``None``
         for the stop torques (the loop read MuJoCo's ``qfrc_constraint`` every step)."""
         self._check_open()

@@ -20,8 +20,8 @@ import numpy as np
 MJ_STEP, MJ_KINEMATICS, MJ_APPLY_FT = range(3)
 
 
-class MuJoCoAccess(NamedTuple):
-    """What a compiled loop needs to step a MuJoCo plant (``MuJoCoPlant.compiled_engine``).
+class MuJoCoEngine(NamedTuple):
+    """A MuJoCo plant's handles for the compiled loop (``LoopAccess.engine``).
 
     Attributes:
         addresses: ``mj_step``, ``mj_kinematics``, ``mj_applyFT``, (3,) int64.
@@ -29,9 +29,6 @@ class MuJoCoAccess(NamedTuple):
         qpos, qvel, qfrc_applied, qfrc_constraint, xpos: views of the plant's ``mjData``.
         qadr, dadr: the arm joints' addresses in qpos and in the dof vectors, (nq,).
         ee_body: the end-effector body (external forces act at its origin).
-        effort_limit, joint_damping, time_step, q, dq, gravity_W, armature, friction, and the
-            signal path: as :class:`~kinodyn.plants.bullet_api.EngineAccess` (armature is
-            empty: MuJoCo models it itself).
     """
 
     addresses: np.ndarray
@@ -45,20 +42,6 @@ class MuJoCoAccess(NamedTuple):
     qadr: np.ndarray
     dadr: np.ndarray
     ee_body: int
-    effort_limit: np.ndarray
-    joint_damping: np.ndarray
-    time_step: float
-    q: np.ndarray
-    dq: np.ndarray
-    gravity_W: np.ndarray
-    armature: np.ndarray
-    friction: np.ndarray
-    delay_ticks: int = 0
-    noise_q: float = 0.0
-    noise_dq: float = 0.0
-    max_command_step: float = 0.0
-    rng: np.random.Generator | None = None
-    last_acting: np.ndarray | None = None
 
 
 @functools.lru_cache(maxsize=1)

@@ -38,7 +38,14 @@ import numpy as np
 from .._validation import check_array, check_positive_int, check_scalar, is_finite_vector
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
 from ..robot import find_share_dir, resolve_urdf
-from .base import PlantProbe, PlantState, StepResult, joint_damping_property
+from .base import (
+    LoopAccess,
+    PlantProbe,
+    PlantState,
+    StepResult,
+    StepsTaken,
+    joint_damping_property,
+)
 from .torque import armature_engine_torque, motor_and_joint_torques
 
 #: Folder of the URDFs this project owns (floor, goal marker).
@@ -493,9 +500,9 @@ class PyBulletPlant:
         return np.where(at, residual, 0.0)
 
     # ------------------------------------------------------------------ compiled loops
-    def compiled_engine(self) -> Any:
-        """Engine access for :mod:`kinodyn.compiled_loop` (a
-        :class:`~kinodyn.plants.bullet_api.EngineAccess`), or why there is none (a string).
+    def compiled_engine(self) -> LoopAccess | str:
+        """What :mod:`kinodyn.compiled_loop` needs to step this plant (its ``engine`` a
+        :class:`~kinodyn.plants.bullet_api.BulletEngine`), or why it cannot.
 
         A loop that uses it steps this plant's engine directly and must then call
         :meth:`advanced_by`.
@@ -507,27 +514,22 @@ class PyBulletPlant:
                 "a force set with set_external_force is applied (the compiled loop takes "
                 "forces as a schedule: run_closed_loop's external_force)"
             )
-        from .bullet_api import EngineAccess, client_handle
+        from .bullet_api import BulletEngine, client_handle
 
         access = client_handle(self._p._client, self.body)
         if isinstance(access, str):
             return access
         api, handle = access
         dofs = tuple(int(self._p.getJointInfo(self.body, j)[4]) for j in self._arm)
-        joints = self.joints
-        armature = np.zeros(0)
-        if joints is not None and joints.armature is not None:
-            armature = np.asarray(joints.armature, dtype=float)
-        friction = np.zeros((0, self.nq))
-        if joints is not None and joints.friction is not None:
-            friction = np.array([joints.friction[k] for k in ("phi1", "phi2", "phi3")], float)
+        engine = BulletEngine(api, handle, self.body, tuple(self._arm), dofs, self._ee_link)
+        armature, friction = (
+            self.joints.loop_arrays(self.nq)
+            if self.joints is not None
+            else (np.zeros(0), np.zeros((0, self.nq)))
+        )
         state = self.state()
-        return EngineAccess(
-            api,
-            handle,
-            self.body,
-            tuple(self._arm),
-            dofs,
+        return LoopAccess(
+            engine,
             self.effort_limit.copy(),
             self._b.copy(),
             self.time_step,
@@ -536,37 +538,27 @@ class PyBulletPlant:
             np.array([0.0, 0.0, self.gravity_z]),
             armature,
             friction,
-            self._ee_link,
         )
 
-    def advanced_by(
-        self,
-        q: np.ndarray,
-        dq: np.ndarray,
-        tau_cmd: np.ndarray,
-        tau_motor: np.ndarray,
-        tau_applied: np.ndarray,
-        forces_W: np.ndarray | None = None,
-    ) -> tuple[PlantState, np.ndarray]:
-        """Account for the steps a compiled loop took on this plant's engine, from the states
-        (q, q̇) it stepped from [rad, rad/s] and the torques it applied [N·m], each (steps, nq),
-        and the force on the end-effector frame in each step [N], (steps, 3) (``None``: none):
-        time moves on, cached reads are dropped, the last torques are kept in ``last_tau_*``.
+    def advanced_by(self, steps: StepsTaken) -> tuple[PlantState, np.ndarray]:
+        """Account for the steps a compiled loop took on this plant's engine: time moves on,
+        cached reads are dropped, the last torques are kept in ``last_tau_*``.
 
         Returns the state the engine is now in and τ_limit [N·m] of each step, (steps, nq), as
         :meth:`step` would have measured it (see the module docstring)."""
         self._check_open()
-        steps = len(q)
-        for _ in range(steps):  # as the Python loop adds it, tick by tick
+        q, dq, forces_W = steps.q, steps.dq, steps.forces_W
+        n_steps = len(q)
+        for _ in range(n_steps):  # as the Python loop adds it, tick by tick
             self._t += self.time_step
         self._fresh, self._q, self._dq = None, None, None
         state = self.state()
-        tau_limit = np.zeros((steps, self.nq))
-        if steps == 0:
+        tau_limit = np.zeros((n_steps, self.nq))
+        if n_steps == 0:
             return state, tau_limit
-        self.last_tau_cmd = tau_cmd[-1].copy()
-        self.last_tau_motor = tau_motor[-1].copy()
-        self.last_tau_applied = tau_applied[-1].copy()
+        self.last_tau_cmd = steps.tau_cmd[-1].copy()
+        self.last_tau_motor = steps.tau_motor[-1].copy()
+        self.last_tau_applied = steps.tau_applied[-1].copy()
         q_after = np.vstack([q[1:], state.q[None]])
         dq_after = np.vstack([dq[1:], state.dq[None]])
         self._limit_thresholds()
@@ -580,7 +572,9 @@ class PyBulletPlant:
             at = at_after[k] if was_at is None else at_after[k] | was_at
             if at.any():
                 f = None if forces_W is None else forces_W[k]
-                tau_limit[k] = self._stop_torque(q[k], dq[k], dq_after[k], tau_applied[k], at, f)
+                tau_limit[k] = self._stop_torque(
+                    q[k], dq[k], dq_after[k], steps.tau_applied[k], at, f
+                )
         self._was_at = at_after[-1]
         return state, tau_limit
 

@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .errors import KinodynError, RunStoppedError
+from .errors import KinodynError, OutputError, RunStoppedError
 from .execution import execute, terminate_as_interrupt, terminated
 
 EXIT_USAGE = 2
@@ -258,6 +258,9 @@ def _dispatch(args: argparse.Namespace) -> int:
     except RunStoppedError as exc:
         print(f"kinodyn: {exc}", file=sys.stderr)
         return _interrupted_status() if exc.interrupted else 1
+    except OutputError as exc:  # the runs ran and their data are stored
+        print(f"kinodyn: error: {exc}", file=sys.stderr)
+        return 1
     except KinodynError as exc:
         print(f"kinodyn: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -64,3 +64,8 @@ class RunStoppedError(KinodynError, RuntimeError):
     def __init__(self, message: str, *, interrupted: bool, folder: str) -> None:
         super().__init__(message)
         self.interrupted, self.folder = interrupted, folder
+
+
+class OutputError(KinodynError, RuntimeError):
+    """A run's figures or pages could not be drawn; its data (config, trace, metrics) are
+    stored, and ``kinodyn plot`` / ``kinodyn replay`` draw them again from the folder."""

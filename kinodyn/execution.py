@@ -10,13 +10,14 @@ an existing cluster; the numbers are the same (same configs, same seeds).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from .errors import BackendError, KinodynError, RunStoppedError
+from .errors import BackendError, KinodynError, OutputError, RunStoppedError
 
 
 def execute(
@@ -26,18 +27,119 @@ def execute(
     the RunStoppedError, seconds) as each finishes. Other errors propagate."""
     from .experiments import run_experiment
 
-    if jobs <= 1 or len(configs) == 1:
+    if jobs > 1 and len(configs) > 1:
+        yield from _execute_parallel(configs, out, opts, jobs, quiet)
+        return
+    drawer = _Drawer(out) if opts.figures and len(configs) > 1 else None
+    run_opts = dataclasses.replace(opts, figures=False) if drawer is not None else opts
+    try:
         for cfg in configs:
             t0 = time.perf_counter()
             if not quiet:
                 print(f"running {cfg.name} ...", file=sys.stderr, flush=True)
             try:
-                outcome: Any = run_experiment(cfg, out, opts)
+                outcome: Any = run_experiment(cfg, out, run_opts)
             except RunStoppedError as exc:
                 outcome = exc
+            if drawer is not None:
+                drawer.submit(cfg.name)
             yield cfg, outcome, time.perf_counter() - t0
-        return
-    yield from _execute_parallel(configs, out, opts, jobs, quiet)
+        if drawer is not None:
+            drawer.finish()
+    finally:
+        if drawer is not None:
+            drawer.close()
+
+
+class _Drawer:
+    """One spawned process drawing each finished run's figures and pages from its folder
+    (:func:`~kinodyn.experiments.draw_outputs`) while this process simulates the next run: a
+    serial ``kinodyn run`` keeps the second core busy with what its runs show, and a run's
+    figures are the same pixels as when the run draws them itself.
+
+    A run folder is written with its data first and gets its figures (swapped in whole) a
+    moment later; when the command stops early (Ctrl-C, an error), the runs still waiting for
+    their figures are named, with the command that draws them.
+    """
+
+    def __init__(self, out: Path) -> None:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.out = out
+        self.pool = ProcessPoolExecutor(
+            1, mp_context=multiprocessing.get_context("spawn"), initializer=_drawer_start
+        )
+        self.pending: dict[str, Any] = {}
+
+    def submit(self, name: str) -> None:
+        """Draw the figures of run folder ``out/name`` (when it was written)."""
+        if (self.out / name / "config.json").is_file():
+            self.pending[name] = self.pool.submit(_draw, str(self.out / name))
+
+    def finish(self) -> None:
+        """Wait for every run's figures.
+
+        Raises:
+            OutputError: a run's figures could not be drawn (its data are kept).
+        """
+        failed = []
+        for name, future in list(self.pending.items()):
+            try:
+                error = future.result()
+            except Exception as exc:  # the drawing process died
+                error = f"the process drawing the figures failed ({type(exc).__name__}: {exc})"
+            del self.pending[name]
+            if error is not None:
+                failed.append(f"{name}: {error}")
+        if failed:
+            raise OutputError(
+                "figures not drawn (the runs' data are stored): "
+                + "; ".join(failed)[:600]
+                + f"; `kinodyn plot {self.out}/NAME` draws them"
+            )
+
+    def close(self) -> None:
+        """Stop: figures being drawn are finished, those not started are dropped and named."""
+        for future in self.pending.values():
+            future.cancel()
+        self.pool.shutdown(wait=True, cancel_futures=True)
+        undrawn = [
+            name
+            for name, f in self.pending.items()
+            if f.cancelled() or f.exception() is not None or f.result() is not None
+        ]
+        if undrawn:
+            folders = " ".join(str(self.out / n) for n in undrawn)
+            print(
+                f"kinodyn: figures not drawn for {', '.join(undrawn)} (their data are stored): "
+                f"kinodyn plot {folders}",
+                file=sys.stderr,
+            )
+
+
+def _drawer_start() -> None:
+    """The drawing process: Ctrl-C is the parent's to handle; load matplotlib before the
+    first run finishes."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from .plots import warm_up
+
+    warm_up()
+
+
+def _draw(run_dir: str) -> str | None:
+    """Draw a run folder's outputs; None, or what went wrong (errors may not pickle)."""
+    from .experiments import draw_outputs
+
+    try:
+        draw_outputs(run_dir)
+    except KinodynError as exc:
+        return str(exc)
+    except Exception as exc:  # a kind's own plot failing: say what, keep drawing the others
+        return f"{type(exc).__name__}: {exc}"
+    return None
 
 
 #: How long [s] the workers get, after Ctrl-C or SIGTERM, to write their partial folders.
@@ -54,7 +156,6 @@ def _execute_parallel(
     (they keep their partial folders, as a serial run does) and are killed if they have not
     within ``_WORKER_GRACE`` seconds; then the interruption propagates.
     """
-    import dataclasses
     import multiprocessing
     import queue
 
@@ -218,7 +319,6 @@ def execute_ray(
         raise BackendError(
             "the Ray backend needs Ray: pip install 'ray>=2.9' (or pip install -e '.[dev]')"
         ) from None
-    import dataclasses
     import os
 
     started_here = not ray.is_initialized()

@@ -28,6 +28,18 @@ def _plt() -> Any:
     return plt
 
 
+def warm_up() -> None:
+    """Load matplotlib and its fonts now rather than at the first figure (a process that will
+    draw, started ahead of its work)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    _plt()
+    fig = Figure(figsize=(1, 1))
+    fig.text(0.5, 0.5, "0")
+    FigureCanvasAgg(fig).draw()
+
+
 #: Figures drawn and saved, kept for the next figure of the same kind and grid (see
 #: :func:`_figure`): ``(kind, rows, cols, figsize, sharex) -> [(figure, axes), ...]``.
 _POOL: dict[tuple[Any, ...], list[tuple[Any, Any]]] = {}

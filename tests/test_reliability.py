@@ -387,3 +387,88 @@ def test_gui_without_a_display_says_so(monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     with pytest.raises(KinodynError, match="needs a display and DISPLAY is not set"):
         PyBulletPlant(mode="gui")
+
+
+def _figure_pixels(run: Path) -> dict[str, np.ndarray]:
+    from PIL import Image
+
+    return {p.name: np.asarray(Image.open(p)) for p in sorted((run / "figures").glob("*.png"))}
+
+
+def test_a_serial_run_draws_figures_aside_the_same_as_a_run_drawing_its_own(tmp_path):
+    """Several experiments: each one's figures and replay page are drawn in a second process
+    while the next one simulates; one experiment draws its own. Both give the same pixels."""
+    aside, alone = tmp_path / "aside", tmp_path / "alone"
+    assert main(["run", "joint-space", "impedance", "--out", str(aside), *SHORT]) == 0
+    assert main(["run", "impedance", "--out", str(alone), *SHORT]) == 0
+    for name in ("joint-space", "impedance"):
+        figures = _figure_pixels(aside / name)
+        assert {"joint_positions.png", "hand_path.png", "torques.png"} <= set(figures)
+        assert (aside / name / "replay.html").stat().st_size > 10_000
+        assert not [p.name for p in (aside / name).iterdir() if p.name.startswith(".")]
+    mine, theirs = _figure_pixels(alone / "impedance"), _figure_pixels(aside / "impedance")
+    assert mine.keys() == theirs.keys()
+    assert all(np.array_equal(mine[k], theirs[k]) for k in mine)
+    page = (alone / "impedance" / "replay.html").read_bytes()
+    assert page == (aside / "impedance" / "replay.html").read_bytes()
+
+
+INKLESS_KIND = """
+from kinodyn.experiments import ExperimentKind
+from kinodyn.rundir import RunFolder
+
+
+def run(cfg, out, opts):
+    with RunFolder(out) as folder:
+        folder.write_json("config.json", cfg.to_dict())
+        folder.write_json("metrics.json", {"complete": True})
+        folder.commit()
+    return {"complete": True}
+
+
+def plot(run_dir, figures_dir):
+    raise RuntimeError("out of ink")
+
+
+KIND = ExperimentKind(name="inkless", tables={}, run=run, plot=plot, headline=lambda m: "ran")
+"""
+
+
+def test_figures_that_fail_aside_keep_the_data_name_the_runs_and_exit_1(
+    tmp_path, monkeypatch, capsys
+):
+    (tmp_path / "inkless_kind.py").write_text(INKLESS_KIND)
+    monkeypatch.syspath_prepend(str(tmp_path))  # the drawing process sees it too
+    configs = []
+    for name in ("first", "second"):
+        (tmp_path / f"{name}.toml").write_text('kind = "inkless_kind:KIND"\n')
+        configs += ["--config", str(tmp_path / f"{name}.toml")]
+    out = tmp_path / "runs"
+    status = main(["run", *configs, "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 1, err
+    assert "figures not drawn" in err and "RuntimeError: out of ink" in err
+    assert "first:" in err and "second:" in err and "kinodyn plot" in err
+    for name in ("first", "second"):  # the data stay, no hidden staging folder is left
+        assert json.loads((out / name / "metrics.json").read_text()) == {"complete": True}
+        assert sorted(p.name for p in (out / name).iterdir()) == ["config.json", "metrics.json"]
+
+
+def test_ctrl_c_in_a_serial_run_keeps_the_figures_drawn_and_names_the_rest(tmp_path):
+    out = tmp_path / "runs"
+    args = ["run", "ik", "impedance", "--out", str(out)]
+    proc, fd = _cli_on_a_terminal(*args, "--set", "trajectory.segment_duration=20.0")
+    _read_until(fd, "running impedance", timeout=120)
+    end = time.monotonic() + 60
+    while not (out / "ik" / "replay.html").is_file() and time.monotonic() < end:
+        time.sleep(0.2)  # the first run's figures, drawn aside while the second simulates
+    t0 = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    err = _finish(proc, fd, timeout=30)
+    assert time.monotonic() - t0 < 15, err[-1500:]
+    assert proc.returncode == 130, err[-1500:]
+    assert len(list((out / "ik" / "figures").glob("*.png"))) >= 2
+    assert json.loads((out / "impedance" / "metrics.json").read_text())["complete"] is False
+    drawn = (out / "impedance" / "figures" / "joint_positions.png").is_file()
+    assert drawn or "figures not drawn for impedance" in err, err[-1500:]
+    assert not [p for p in out.rglob(".*")]  # no staging folder of either process is left

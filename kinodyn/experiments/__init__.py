@@ -18,6 +18,7 @@ __all__ = [
     "ExperimentKind",
     "RunOptions",
     "check_experiment",
+    "draw_outputs",
     "register_kind",
     "replot",
     "run_experiment",
@@ -90,15 +91,19 @@ def replot(run_dir: str | Path) -> list[Path]:
     staging.mkdir()
     try:
         paths = kind.plot(run_dir, staging)
-    except KinodynError:
+    except BaseException as exc:  # nothing half-drawn stays, whatever stopped the drawing
         shutil.rmtree(staging, ignore_errors=True)
-        raise
-    except (ValueError, KeyError, TypeError, IndexError, OSError) as exc:
-        shutil.rmtree(staging, ignore_errors=True)
+        if isinstance(exc, KinodynError) or not isinstance(
+            exc, (ValueError, KeyError, TypeError, IndexError, OSError)
+        ):
+            raise
         raise InvalidInputError(
             f"{run_dir}: cannot re-make the figures, a file is malformed "
             f"({type(exc).__name__}: {str(exc)[:120]})"
         ) from None
+    if not any(staging.iterdir()):  # a kind without figures: no empty folder
+        staging.rmdir()
+        return []
     final = run_dir / "figures"
     old = run_dir / f".figures.old-{os.getpid()}"
     if final.exists():
@@ -106,3 +111,18 @@ def replot(run_dir: str | Path) -> list[Path]:
     os.replace(staging, final)
     shutil.rmtree(old, ignore_errors=True)
     return [final / p.name for p in paths]
+
+
+def draw_outputs(run_dir: str | Path) -> list[Path]:
+    """Everything a run with figures shows, drawn from its folder's stored data alone: the
+    figures (:func:`replot`) and its kind's pages (the replay page) — what ``kinodyn run`` draws
+    in a second process while the next experiment simulates (:mod:`kinodyn.execution`), and
+    the same pixels as a run drawing its own.
+
+    Raises:
+        InvalidInputError: not a run folder, or a file in it is malformed.
+    """
+    run_dir = Path(run_dir)
+    paths = replot(run_dir)
+    kind = KINDS.get(read_run_config(run_dir)["kind"])
+    return paths + list(kind.pages(run_dir))

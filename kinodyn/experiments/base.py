@@ -44,6 +44,10 @@ def _nothing(*args: Any) -> None:
     return None
 
 
+def _no_pages(run_dir: Path) -> list[Path]:
+    return []
+
+
 @dataclass(frozen=True)
 class ExperimentKind:
     """An experiment kind.
@@ -55,6 +59,8 @@ class ExperimentKind:
         run: ``(config, run folder path, RunOptions) -> metrics``; writes the folder.
         plot: ``(run folder, figures folder) -> figure paths``: the figures from the folder
             alone.
+        pages: ``run folder -> paths``: what else a run with figures shows, drawn from the
+            folder alone (the replay page); none by default.
         headline: ``metrics -> one line`` for the terminal.
         report: ``(ReportBuilder, [RunRecord]) -> None``: the kind's report section(s) for its
             runs (see :mod:`kinodyn.report`).
@@ -77,6 +83,7 @@ class ExperimentKind:
     description: str = ""
     order: int = field(default=100, compare=False)  # position of its section in the report
     compared: Mapping[str, str] = field(default_factory=lambda: {"complete": "complete (1 = yes)"})
+    pages: Callable[[Path], list[Path]] = _no_pages
 
 
 def kind_spec(name: str, obj: Any) -> ExperimentKind:

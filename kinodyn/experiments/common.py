@@ -199,3 +199,11 @@ def fmt(value: Any, spec: str, scale: float = 1.0) -> str:
     except (TypeError, ValueError):
         return "n/a"
     return "n/a" if x != x else format(x, spec)
+
+
+def replay_page(run_dir: Path) -> list[Path]:
+    """The run folder's replay page (``replay.html``), drawn from the folder alone: the
+    ``pages`` of the kinds the replay shows."""
+    from ..replay import write_replay
+
+    return [write_replay(run_dir)]

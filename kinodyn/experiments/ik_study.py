@@ -19,7 +19,7 @@ from ..config import COMMON_TABLES, ExperimentConfig
 from ..ik import IKSolver
 from ..rundir import RunFolder
 from .base import ExperimentKind, RunOptions
-from .common import base_meta, fmt, goals_of, ik_targets
+from .common import base_meta, fmt, goals_of, ik_targets, replay_page
 
 VARIANTS = (("plain", False), ("nullspace", True))
 #: Arm colours of the two variants in the figures (Okabe-Ito blue and orange, RGBA).
@@ -59,9 +59,7 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
         folder.write_json("metrics.json", {**metrics, "meta": base_meta(cfg, robot)})
         if opts.figures:
             plot(folder.path)
-            from ..replay import write_replay
-
-            write_replay(folder.path)
+            replay_page(folder.path)
         folder.commit()
     return metrics
 
@@ -309,6 +307,7 @@ KIND = ExperimentKind(
     tables={k: COMMON_TABLES[k] for k in ("robot", "goals", "ik")},
     run=run,
     plot=plot,
+    pages=replay_page,
     headline=headline,
     report=report,
     check=check,

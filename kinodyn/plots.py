@@ -74,15 +74,24 @@ def _figure(
     return fig, axes
 
 
+#: Legends a pooled figure kept from its last use: the next use takes one back when it asks
+#: for the same legend (:func:`_legend`), and the others are removed before it is drawn.
+_KEPT: weakref.WeakSet[Any] = weakref.WeakSet()
+#: legend -> what it was made of (:func:`_legend_key`)
+_LEGEND_KEYS: weakref.WeakKeyDictionary[Any, Any] = weakref.WeakKeyDictionary()
+
+
+def _legends_of(fig: Any) -> list[Any]:
+    return [*fig.legends, *(ax.get_legend() for ax in fig.axes if ax.get_legend() is not None)]
+
+
 def _clear(fig: Any, axes: Any) -> None:
-    """Remove what a figure was drawn with (lines, shading, texts, legends), keep its axes."""
-    for legend in list(fig.legends):
-        legend.remove()
+    """Remove what a figure was drawn with (lines, shading, texts), keep its axes and, for
+    the next use, its legends (see :func:`_legend`)."""
+    _KEPT.update(_legends_of(fig))
     for ax in axes.flat:
         for artist in [*ax.lines, *ax.collections, *ax.patches, *ax.texts, *ax.images]:
             artist.remove()
-        if ax.get_legend() is not None:
-            ax.get_legend().remove()
         ax.relim()
         ax.set_autoscale_on(True)
         ax.set_title("")
@@ -101,12 +110,30 @@ def _save(
     if hasattr(canvas, "buffer_rgba"):  # Agg: draw at ``dpi``, then kinodyn's PNG writer
         from .png import write_png
 
+        for legend in _legends_of(fig):  # kept from the last use and not asked for again
+            if legend in _KEPT:
+                legend.remove()
+                _KEPT.discard(legend)
         before = fig.dpi
         fig.set_dpi(dpi)
+        frozen: list[tuple[Any, Any]] = []
         try:
+            frozen = freeze_ticks(fig)
+            place_axis_labels(fig)
+            left, bottom = _overhang(fig)
+            if left or bottom:  # wide tick labels: widen the margin by what they lack
+                box = fig.subplotpars
+                fig.subplots_adjust(
+                    left=box.left + left / fig.bbox.width,
+                    bottom=box.bottom + bottom / fig.bbox.height,
+                )
+                thaw_ticks(frozen)  # the axes are narrower now: their ticks again
+                frozen = freeze_ticks(fig)
+                place_axis_labels(fig)
             canvas.draw()
             write_png(path, np.asarray(canvas.buffer_rgba()))
         finally:
+            thaw_ticks(frozen)
             fig.set_dpi(before)  # as savefig leaves it: a pooled figure is built at its own dpi
     else:  # a backend without a pixel buffer (a vector one): matplotlib writes it
         fig.savefig(path, dpi=dpi)
@@ -118,6 +145,154 @@ def _save(
         _clear(fig, axes)
         _POOL.setdefault(key, []).append((fig, axes))
     return path
+
+
+#: What a legend entry's look is read from (each artist has some of these).
+_LOOKS = (
+    "get_color", "get_colors", "get_facecolor", "get_edgecolor", "get_linestyle",
+    "get_linestyles", "get_linewidth", "get_linewidths", "get_marker", "get_markersize",
+    "get_markerfacecolor", "get_markeredgecolor", "get_markeredgewidth", "get_alpha",
+    "get_hatch", "get_drawstyle", "get_fill",
+)  # fmt: skip
+
+
+def _legend_key(handles: list[Any], labels: list[str], options: dict[str, Any]) -> str:
+    """What a legend is made of: its labels, each entry's artist type and look, its options."""
+    looks = []
+    for h in handles:
+        look = [type(h).__name__]
+        for getter in _LOOKS:
+            if hasattr(h, getter):
+                value = getattr(h, getter)()
+                look.append(np.asarray(value).tolist() if isinstance(value, np.ndarray) else value)
+        looks.append(look)
+    return repr((labels, looks, sorted(options.items())))
+
+
+def _legend(
+    owner: Any, handles: list[Any] | None = None, labels: list[str] | None = None, **options: Any
+) -> Any:
+    """``owner.legend(handles, labels, **options)`` for a figure or an axes (handles and labels
+    default to the axes' labelled artists), or the same legend a pooled figure kept from its
+    last use: building a legend costs as much as drawing it, and a figure of one kind asks for
+    the same legend every time (the same pixels: tested)."""
+    if handles is None or labels is None:
+        handles, labels = owner.get_legend_handles_labels()
+    key = _legend_key(handles, labels, options)
+    kept = owner.legends if hasattr(owner, "legends") else [owner.get_legend()]
+    for legend in kept:
+        if legend in _KEPT and _LEGEND_KEYS.get(legend) == key:
+            _KEPT.discard(legend)
+            return legend
+    legend = owner.legend(handles, labels, **options)
+    _LEGEND_KEYS[legend] = key
+    return legend
+
+
+#: The locators :func:`freeze_ticks` made (a shared axis is frozen once, through one panel).
+_FROZEN: weakref.WeakSet[Any] = weakref.WeakSet()
+
+
+def freeze_ticks(fig: Any) -> list[tuple[Any, Any]]:
+    """Fix each axis's major tick locations for one draw, chosen once by its own locator at
+    the figure's dpi and layout; returns (axis, locator) to give back (:func:`thaw_ticks`).
+
+    Matplotlib asks an axis's locator for its ticks several times per draw (to draw them, to
+    place the axis label, once per panel of a shared axis); fixed, the figure is the same
+    pixels for a fraction of that (tested). Call it after the layout, at the dpi the figure is
+    drawn at.
+    """
+    from matplotlib.ticker import FixedLocator
+
+    frozen = []
+    for ax in fig.axes:
+        if not ax.axison:
+            continue
+        ax.apply_aspect()  # an equal-aspect axes sets its view limits now, not at the draw
+        for axis in (ax.xaxis, ax.yaxis):
+            locator = axis.get_major_locator()
+            if locator in _FROZEN:  # a shared axis, frozen through another panel
+                continue
+            fixed = FixedLocator(locator())
+            _FROZEN.add(fixed)
+            axis.set_major_locator(fixed)
+            frozen.append((axis, locator))
+    return frozen
+
+
+def thaw_ticks(frozen: list[tuple[Any, Any]]) -> None:
+    """Give the axes frozen by :func:`freeze_ticks` their own locators back."""
+    for axis, locator in frozen:
+        axis.set_major_locator(locator)
+
+
+def place_axis_labels(fig: Any) -> None:
+    """Put each axis label of ``fig`` where matplotlib's automatic placement would (its
+    ``labelpad`` beyond the farthest tick label), measured once here.
+
+    Matplotlib places a label at every draw by laying out the axis's ticks a second time and
+    measuring every tick label again (a tenth of drawing a figure). Here the tick labels are
+    the locator's and formatter's strings, measured with matplotlib's own text layout (cached
+    by string), and the position is fixed for this draw: the same pixels (tested). Call it at
+    the dpi the figure is drawn at, after its layout.
+    """
+    from matplotlib.text import Text
+    from matplotlib.transforms import IdentityTransform, blended_transform_factory
+
+    renderer = fig.canvas.get_renderer()
+    px = fig.dpi / 72.0  # pixels per point
+    for ax in fig.axes:
+        if not ax.axison:
+            continue
+        ax.apply_aspect()  # an equal-aspect axes sets its view limits now, not at the draw
+        for axis, side in ((ax.xaxis, "bottom"), (ax.yaxis, "left")):
+            if not axis.label.get_text() or axis.get_label_position() != side:
+                continue
+            tick = axis.get_major_ticks()[0]
+            depth = 0.0  # the tick labels' extent beyond their anchor [px]
+            if tick.label1.get_visible():
+                locs = axis.get_major_locator()()
+                texts = axis.get_major_formatter().format_ticks(locs)
+                lo, hi = sorted(axis.get_view_interval())
+                tol = 1e-10 * max(hi - lo, 1e-300)  # matplotlib's: ticks at the view's ends
+                probe = Text(fontproperties=tick.label1.get_fontproperties())
+                probe.set_figure(fig)
+                for loc, text in zip(locs, texts):
+                    if lo - tol <= loc <= hi + tol and text:
+                        probe.set_text(text)
+                        box = probe.get_window_extent(renderer)
+                        depth = max(depth, box.height if side == "bottom" else box.width)
+                reach = (tick.get_tick_padding() + tick.get_pad()) * px + depth
+            else:
+                reach = tick.get_tick_padding() * px  # the tick marks only
+            gap = reach + axis.labelpad * px
+            if side == "bottom":
+                axis.set_label_coords(
+                    0.5,
+                    ax.bbox.y0 - gap,
+                    transform=blended_transform_factory(ax.transAxes, IdentityTransform()),
+                )
+            else:
+                axis.set_label_coords(
+                    ax.bbox.x0 - gap,
+                    0.5,
+                    transform=blended_transform_factory(IdentityTransform(), ax.transAxes),
+                )
+
+
+def _overhang(fig: Any, margin: float = 3.0) -> tuple[float, float]:
+    """How far [px] the axis labels at the left and at the bottom reach beyond the figure's
+    edges, ``margin`` included; (0, 0) when they fit."""
+    renderer = fig.canvas.get_renderer()
+    left = bottom = 0.0
+    for ax in fig.axes:
+        if not ax.axison:
+            continue
+        if ax.yaxis.label.get_text() and ax.yaxis.get_label_position() == "left":
+            left = max(left, margin - ax.yaxis.label.get_window_extent(renderer).x0)
+        if ax.xaxis.label.get_text() and ax.xaxis.get_label_position() == "bottom":
+            bottom = max(bottom, margin - ax.xaxis.label.get_window_extent(renderer).y0)
+    return left, bottom
 
 
 #: A time series longer than this is drawn through each of ``MAX_POINTS // 2`` buckets' lowest
@@ -198,6 +373,18 @@ GRID_LAYOUT = {
 }
 
 
+def grid_layout(fig: Any) -> dict[str, float]:
+    """:data:`GRID_LAYOUT` with margins of at least 0.8 in at the left and 0.5 in at the
+    bottom: the tick and axis labels fit on every grid (fractions alone cut them on the
+    shorter and narrower ones)."""
+    width, height = fig.get_size_inches()
+    return {
+        **GRID_LAYOUT,
+        "left": max(GRID_LAYOUT["left"], 0.8 / width),
+        "bottom": max(GRID_LAYOUT["bottom"], 0.5 / height),
+    }
+
+
 def _figure_legend(
     fig: Any, axes: Any, ncol: int, rename: dict[str, str] | None = None, **kwargs: Any
 ) -> None:
@@ -210,7 +397,7 @@ def _figure_legend(
                 if lbl not in labels:
                     handles.append(h)
                     labels.append(lbl)
-    fig.legend(handles, labels, loc="upper right", ncol=ncol, frameon=False, **kwargs)
+    _legend(fig, handles, labels, loc="upper right", ncol=ncol, frameon=False, **kwargs)
 
 
 def _grid(
@@ -248,7 +435,7 @@ def _grid(
     _time_axes(axes, n, cols)
     _figure_legend(fig, axes, ncol=3)
     fig.suptitle(title, x=0.02, ha="left")
-    return _save(fig, path, layout=GRID_LAYOUT)
+    return _save(fig, path, layout=grid_layout(fig))
 
 
 #: Every tracking run's figures, with their captions.
@@ -370,7 +557,7 @@ def hand_path_figure(trace: Trace, path: str | Path) -> Path:
         ax.set_title(title)
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="best", fontsize=8)
+    _legend(axes[0], loc="best", fontsize=8)
     fig.suptitle(
         f"{name}: hand path in the world frame (goals numbered as in the ik study)",
         x=0.02,
@@ -380,7 +567,7 @@ def hand_path_figure(trace: Trace, path: str | Path) -> Path:
         fig,
         path,
         dpi=110,
-        layout={"left": 0.07, "right": 0.98, "bottom": 0.1, "top": 0.86, "wspace": 0.2},
+        layout={"left": 0.085, "right": 0.98, "bottom": 0.1, "top": 0.86, "wspace": 0.2},
     )
 
 
@@ -448,7 +635,7 @@ def push_figure(runs: list[dict[str, Any]], path: str | Path) -> Path:
     ax.set_ylabel("deflection along F [mm]")
     ax.set_title("Hand pushed by an external force (dotted: the predicted deflection of each case)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    _legend(ax, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     return _save(
         fig, path, dpi=110, layout={"left": 0.07, "right": 0.66, "bottom": 0.11, "top": 0.9}
     )
@@ -473,7 +660,7 @@ def _two_panels(
     for ax in axes:
         _mark_switches(ax, switch)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+        _legend(ax, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     axes[1].set_xlabel("time [s]  (dotted: a new goal's segment starts)")
     fig.suptitle(title, x=0.02, ha="left")
     return _save(
@@ -568,7 +755,7 @@ def torque_figure(trace: Trace, effort: np.ndarray | None, path: str | Path) -> 
     _time_axes(axes, n, cols)
     _figure_legend(fig, axes, ncol=4, rename={"joint limit": "effort limit"}, fontsize=8)
     fig.suptitle(f"{name}: joint torques", x=0.02, ha="left")
-    return _save(fig, path, layout=GRID_LAYOUT)
+    return _save(fig, path, layout=grid_layout(fig))
 
 
 # ---------------------------------------------------------------------- sweeps
@@ -641,7 +828,7 @@ def _sweep_line(rows, key, metric, experiments, sampled, out) -> Path:  # type: 
     if sampled:
         title += " (band: 5–95 % of the samples)"
     ax.set_title(title + "  (dotted: no complete point)", fontsize=10)
-    ax.legend(fontsize=8, frameon=False)
+    _legend(ax, fontsize=8, frameon=False)
     safe = re.sub(r"[^A-Za-z0-9_]+", "_", f"{metric}_vs_{key}")
     return _save(
         fig, out / f"{safe}.png", layout={"left": 0.12, "right": 0.97, "bottom": 0.12, "top": 0.9}

@@ -71,9 +71,11 @@ def test_figures_drawn_on_reused_figure_objects_match_new_figures_pixel_for_pixe
     arrays = {k: v.copy() for k, v in a.arrays.items()}
     arrays["q"] = arrays["q"] + 0.4 * np.sin(np.linspace(0, 9, len(a)))[:, None]
     arrays["tau_cmd"] = 30.0 * arrays["tau_cmd"]
-    arrays["tau_limit"][len(a) // 2 :, 3] = 5.0
+    assert np.abs(arrays["tau_limit"]).max() > 0  # the short run rests on a stop at times
+    arrays["tau_limit"][:] = 0.0  # b never does, nor shows limits: its legends are shorter
     meta = {**a.meta, "experiment": "other", "switch_times": [0.0], "goals": a.meta["goals"][:1]}
     meta["goal_numbers"] = [4]
+    del meta["joint_limits"]
     b = type(a)(arrays, {**meta, "complete": False})
 
     def draw(trace, folder):
@@ -248,21 +250,26 @@ def test_the_png_writer_round_trips_pixels_and_refuses_what_is_not_an_image(tmp_
     import matplotlib
 
     matplotlib.use("Agg")
+    import kinodyn.plots as plots
     from kinodyn.plots import _figure, _save
 
-    def draw(path):  # the second on the figure the first returned to the pool
+    def draw(path):
         fig, axes = _figure("png-check", 2, 1, (6.0, 4.0), True)
         for k, ax in enumerate(axes.flat):
             ax.plot(np.linspace(0, 1, 50), np.sin(np.linspace(0, 6 + k, 50)), label="a line")
             ax.set_title(f"panel {k}")
+            ax.set_ylabel(f"θ{k} [rad]")  # placed by kinodyn: where matplotlib puts it
             ax.legend()
-        if path is None:
-            fig.subplots_adjust(left=0.08, right=0.97, bottom=0.1, top=0.9)
+        axes[-1][0].set_xlabel("time [s]")
+        layout = {"left": 0.14, "right": 0.97, "bottom": 0.12, "top": 0.9}
+        if path is None:  # a new figure (the pooled one has kinodyn's label positions)
+            fig.subplots_adjust(**layout)
             fig.savefig(tmp_path / "matplotlib.png", dpi=110)
             return tmp_path / "matplotlib.png"
-        return _save(fig, path)
+        return _save(fig, path, layout=layout)
 
     ours = np.asarray(Image.open(draw(tmp_path / "ours.png")).convert("RGBA"))
+    plots._POOL.clear()
     theirs = np.asarray(Image.open(draw(None)).convert("RGBA"))
     np.testing.assert_array_equal(ours, theirs)
 
@@ -282,3 +289,85 @@ def test_the_compiled_loops_first_compilation_is_announced(tmp_path, capsys, mon
             assert said is not cached, (args[0], cached)
     monkeypatch.undo()
     assert compiled_loop.loop_cached() is True  # it ran here, so numba's cache holds it
+
+
+def test_axis_labels_sit_where_matplotlib_would_put_them(tmp_path):
+    """kinodyn places axis labels once per draw (plots.place_axis_labels) instead of letting
+    matplotlib measure every tick label twice: the pixels equal matplotlib's own placement for
+    wide and narrow tick labels, an equal-aspect panel whose limits change at the draw, a panel
+    with hidden tick labels, and labels on the right and top (left to matplotlib)."""
+    import matplotlib
+    from PIL import Image
+
+    matplotlib.use("Agg")
+    import kinodyn.plots as plots
+    from kinodyn.plots import _figure, _save
+
+    def draw(path):
+        fig, axes = _figure("label-check", 2, 2, (8.0, 6.0), False)
+        (a, b), (c, d) = axes
+        a.plot([0.0, 1.0], [0.30412, 0.31037])  # the y limits widen at the draw
+        a.set_aspect("equal", adjustable="datalim")
+        b.plot([-1200.0, 5.0], [1e-5, 3e-5])  # an offset text, wide labels
+        b.yaxis.set_label_position("right")
+        b.xaxis.set_label_position("top")
+        c.plot([0, 31], [0.75, 0.79])
+        c.tick_params(labelleft=False)
+        d.plot([0, 1], [-87.0, 87.0])
+        for ax in axes.flat:
+            ax.set_xlabel("x [m]")
+            ax.set_ylabel("y [m]")
+        if path is None:  # a new figure (the pooled one has kinodyn's label positions)
+            fig.subplots_adjust(left=0.12, right=0.9, bottom=0.1, top=0.9)
+            fig.savefig(tmp_path / "matplotlib.png", dpi=110)
+            return tmp_path / "matplotlib.png"
+        return _save(fig, path, layout={"left": 0.12, "right": 0.9, "bottom": 0.1, "top": 0.9})
+
+    ours = np.asarray(Image.open(draw(tmp_path / "ours.png")).convert("RGBA"))
+    plots._POOL.clear()
+    theirs = np.asarray(Image.open(draw(None)).convert("RGBA"))
+    np.testing.assert_array_equal(ours, theirs)
+
+
+def test_no_axis_or_tick_label_of_a_run_figure_is_cut_by_the_edge(short_run, monkeypatch):
+    """Every axis label, title and drawn tick label of a tracking run's figures lies inside
+    its figure, also when the tick labels are wide ("−0.0030", "−0.0004"): the margin grows by
+    what they lack."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    import kinodyn.plots as plots
+    from kinodyn.trace import load_trace
+
+    trace = load_trace(short_run / "impedance")
+    arrays = {k: v.copy() for k, v in trace.arrays.items()}
+    wiggle = np.sin(np.linspace(0, 9, len(trace)))
+    arrays["x"][:, :2] = 0.3 + 0.003 * wiggle[:, None]
+    arrays["dq"][:, 6] = 4e-4 * wiggle
+    wide = type(trace)(arrays, trace.meta)
+    draw, cut, seen = FigureCanvasAgg.draw, [], []
+
+    def checked(canvas):
+        draw(canvas)
+        fig, renderer = canvas.figure, canvas.get_renderer()
+        for ax in fig.axes:
+            if not ax.axison:
+                continue
+            texts = [ax.xaxis.label, ax.yaxis.label, ax.title]
+            for axis in (ax.xaxis, ax.yaxis):  # the tick labels drawn: those within the view
+                lo, hi = sorted(axis.get_view_interval())
+                ticks = zip(axis.get_majorticklocs(), axis.get_majorticklabels())
+                texts += [label for loc, label in ticks if lo <= loc <= hi]
+            for text in texts:
+                if text.get_text() and text.get_visible():
+                    box, edge = text.get_window_extent(renderer), fig.bbox
+                    seen.append(text.get_text())
+                    if not (edge.x0 - 0.5 <= box.x0 and box.x1 <= edge.x1 + 0.5) or not (
+                        edge.y0 - 0.5 <= box.y0 and box.y1 <= edge.y1 + 0.5
+                    ):
+                        cut.append((text.get_text(), box.bounds))
+
+    monkeypatch.setattr(FigureCanvasAgg, "draw", checked)
+    plots.tracking_figures(wide, short_run / "wide-figures")
+    plots.tracking_figures(trace, short_run / "plain-figures")
+    assert "y [m]" in seen and "time [s]" in seen and "−0.0004" in seen
+    assert not cut, cut

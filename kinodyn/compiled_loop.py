@@ -116,6 +116,9 @@ KERNELS: tuple[Kernel, ...] = (
     pose_impedance_torque,
     osc_torque,
 )
+#: The kernels that read G(q) (the loop computes it for those only; the operational-space
+#: mirror takes gravity from its own Newton-Euler pass).
+READS_G: frozenset[Kernel] = frozenset(KERNELS) - {osc_torque}
 
 
 @nb.njit(cache=True, fastmath=False)
@@ -230,7 +233,7 @@ def _mujoco_step(mj, tau_engine, f, push, q, dq, tau_limit):  # type: ignore[no-
 @nb.njit(cache=True, fastmath=False)
 def _loop(  # type: ignore[no-untyped-def]
     engine, bullet, mj,
-    kind, gains, rate_step, last,
+    kind, reads_g, gains, rate_step, last,
     q, dq, qm, dqm,
     dynamics,
     effort, b, joint_model, signals, rng,
@@ -263,7 +266,7 @@ def _loop(  # type: ignore[no-untyped-def]
     n = q.shape[0]
     X = np.empty((4, 4))
     J = np.empty((6, n))
-    G = np.empty(n)
+    G = np.full(n, np.nan)  # stays NaN for a kernel that does not read it
     tau = np.empty(n)
     acting = np.empty(n)
     tau_engine = np.empty(n)
@@ -296,7 +299,8 @@ def _loop(  # type: ignore[no-untyped-def]
         out_dx[i] = v
         out_R[i] = R
         out_w[i] = w
-        gravity_torque(qm, placements, axes, masses, coms, g_W, G)
+        if reads_g:
+            gravity_torque(qm, placements, axes, masses, coms, g_W, G)
         _torque(kind, gains, i, qm, dqm, p, R, v, w, J, G, dynamics, plan, tau)
         if rate_step > 0.0:  # TorqueRateLimited: the first tick of a run passes unchanged
             for k in range(n):
@@ -431,6 +435,7 @@ class CompiledRun:
             bullet,
             mj,
             KERNELS.index(kernel),
+            kernel in READS_G,
             np.ascontiguousarray(gains, dtype=np.float64),
             rate_step,
             np.zeros(plant.nq),  # the last command, kept between calls (torque-rate limit)

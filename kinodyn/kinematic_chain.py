@@ -348,6 +348,19 @@ def rnea_and_tip_bias(q, dq, dynamics, g_W, out, bias):  # type: ignore[no-untyp
 
 
 @nb.njit(cache=True, fastmath=False)
+def mass_matrix_rnea_and_tip_bias(q, dq, dynamics, g_W, M, out, bias):  # type: ignore[no-untyped-def]
+    """:func:`mass_matrix` into ``M`` and :func:`rnea_and_tip_bias` into ``out`` and ``bias``,
+    from one outward pass (what the operational-space controller needs each tick)."""
+    n = q.shape[0]
+    z, o, Rs, w, dw, a = _motion(q, dq, np.zeros(n), dynamics, g_W)
+    _composite_inertias(z, o, Rs, dynamics, M)
+    _forces(dynamics, z, o, Rs, w, dw, a, out)
+    _tip_acceleration(dynamics[2], Rs[n - 1], w[n - 1], dw[n - 1], a[n - 1], bias)
+    for r in range(3):
+        bias[r] += g_W[r]
+
+
+@nb.njit(cache=True, fastmath=False)
 def _tip_acceleration(tip, R, w, dw, a, out):  # type: ignore[no-untyped-def]
     """The classical acceleration of the tip frame's origin (linear, then angular) from the
     last body's orientation R, angular velocity w and acceleration dw and its origin's
@@ -368,49 +381,63 @@ def _tip_acceleration(tip, R, w, dw, a, out):  # type: ignore[no-untyped-def]
 
 @nb.njit(cache=True, fastmath=False)
 def _forces(dynamics, z, o, Rs, w, dw, a, out):  # type: ignore[no-untyped-def]
-    """The inward pass of :func:`rnea`: each joint's torque from the bodies' motion."""
+    """The inward pass of :func:`rnea`: each joint's torque from the bodies' motion.
+
+    A body's inertia acts in its own axes: I ω and I ω̇ are R (I_B (Rᵀ ω)) (three small
+    products, not the rotated inertia R I_B Rᵀ); scalars, no temporaries."""
     masses, coms, inertias = dynamics[3], dynamics[4], dynamics[5]
     n = z.shape[0]
-    f_next = np.zeros(3)
-    n_next = np.zeros(3)
-    o_next = np.zeros(3)
-    c = np.empty(3)
-    ac = np.empty(3)
-    t1 = np.empty(3)
-    t2 = np.empty(3)
-    F = np.empty(3)
-    Iw = np.empty(3)
-    Ia = np.empty(3)
-    IW = np.empty((3, 3))
+    f0 = f1 = f2 = 0.0  # force and moment about o[i] of the bodies from i outward
+    n0 = n1 = n2 = 0.0
     for i in range(n - 1, -1, -1):
-        R = Rs[i]
-        for r in range(3):
-            c[r] = R[r, 0] * coms[i, 0] + R[r, 1] * coms[i, 1] + R[r, 2] * coms[i, 2]
-        _cross(dw[i], c, t1)
-        _cross(w[i], c, t2)
-        _cross(w[i], t2, ac)
-        for r in range(3):
-            ac[r] += a[i, r] + t1[r]
-            F[r] = masses[i] * ac[r]
-        _rotated_inertia(R, inertias[i], IW)  # I_W = R I Rᵀ
-        for r in range(3):
-            Iw[r] = IW[r, 0] * w[i, 0] + IW[r, 1] * w[i, 1] + IW[r, 2] * w[i, 2]
-            Ia[r] = IW[r, 0] * dw[i, 0] + IW[r, 1] * dw[i, 1] + IW[r, 2] * dw[i, 2]
-        _cross(w[i], Iw, t1)  # ω × Iω
-        _cross(c, F, t2)  # moment of F about the origin
-        for r in range(3):
-            Ia[r] += t1[r] + t2[r]
+        R, I_B, m = Rs[i], inertias[i], masses[i]
+        wx, wy, wz = w[i, 0], w[i, 1], w[i, 2]
+        ax_, ay_, az_ = dw[i, 0], dw[i, 1], dw[i, 2]
+        # the centre of mass from the origin, world axes
+        cx = R[0, 0] * coms[i, 0] + R[0, 1] * coms[i, 1] + R[0, 2] * coms[i, 2]
+        cy = R[1, 0] * coms[i, 0] + R[1, 1] * coms[i, 1] + R[1, 2] * coms[i, 2]
+        cz = R[2, 0] * coms[i, 0] + R[2, 1] * coms[i, 1] + R[2, 2] * coms[i, 2]
+        # its acceleration a + ω̇ × c + ω × (ω × c), and F = m a_c
+        ux, uy, uz = wy * cz - wz * cy, wz * cx - wx * cz, wx * cy - wy * cx  # ω × c
+        Fx = m * (a[i, 0] + (ay_ * cz - az_ * cy) + (wy * uz - wz * uy))
+        Fy = m * (a[i, 1] + (az_ * cx - ax_ * cz) + (wz * ux - wx * uz))
+        Fz = m * (a[i, 2] + (ax_ * cy - ay_ * cx) + (wx * uy - wy * ux))
+        # I ω and I ω̇ in world axes: R (I_B (Rᵀ ω))
+        bx = R[0, 0] * wx + R[1, 0] * wy + R[2, 0] * wz
+        by = R[0, 1] * wx + R[1, 1] * wy + R[2, 1] * wz
+        bz = R[0, 2] * wx + R[1, 2] * wy + R[2, 2] * wz
+        ex = R[0, 0] * ax_ + R[1, 0] * ay_ + R[2, 0] * az_
+        ey = R[0, 1] * ax_ + R[1, 1] * ay_ + R[2, 1] * az_
+        ez = R[0, 2] * ax_ + R[1, 2] * ay_ + R[2, 2] * az_
+        Ibx = I_B[0, 0] * bx + I_B[0, 1] * by + I_B[0, 2] * bz
+        Iby = I_B[1, 0] * bx + I_B[1, 1] * by + I_B[1, 2] * bz
+        Ibz = I_B[2, 0] * bx + I_B[2, 1] * by + I_B[2, 2] * bz
+        Iex = I_B[0, 0] * ex + I_B[0, 1] * ey + I_B[0, 2] * ez
+        Iey = I_B[1, 0] * ex + I_B[1, 1] * ey + I_B[1, 2] * ez
+        Iez = I_B[2, 0] * ex + I_B[2, 1] * ey + I_B[2, 2] * ez
+        Iwx = R[0, 0] * Ibx + R[0, 1] * Iby + R[0, 2] * Ibz
+        Iwy = R[1, 0] * Ibx + R[1, 1] * Iby + R[1, 2] * Ibz
+        Iwz = R[2, 0] * Ibx + R[2, 1] * Iby + R[2, 2] * Ibz
+        # moment about the origin: I ω̇ + ω × I ω + c × F, plus the outer bodies' moment
+        # moved from o[i+1] to o[i]: (o[i+1] − o[i]) × f
+        Nx = R[0, 0] * Iex + R[0, 1] * Iey + R[0, 2] * Iez + (wy * Iwz - wz * Iwy)
+        Ny = R[1, 0] * Iex + R[1, 1] * Iey + R[1, 2] * Iez + (wz * Iwx - wx * Iwz)
+        Nz = R[2, 0] * Iex + R[2, 1] * Iey + R[2, 2] * Iez + (wx * Iwy - wy * Iwx)
+        Nx += cy * Fz - cz * Fy
+        Ny += cz * Fx - cx * Fz
+        Nz += cx * Fy - cy * Fx
         if i < n - 1:
-            for r in range(3):
-                t1[r] = o_next[r] - o[i, r]
-            _cross(t1, f_next, t2)
-            for r in range(3):
-                Ia[r] += t2[r]
-        for r in range(3):
-            n_next[r] += Ia[r]
-            f_next[r] += F[r]
-            o_next[r] = o[i, r]
-        out[i] = z[i, 0] * n_next[0] + z[i, 1] * n_next[1] + z[i, 2] * n_next[2]
+            dx, dy, dz = o[i + 1, 0] - o[i, 0], o[i + 1, 1] - o[i, 1], o[i + 1, 2] - o[i, 2]
+            Nx += dy * f2 - dz * f1
+            Ny += dz * f0 - dx * f2
+            Nz += dx * f1 - dy * f0
+        n0 += Nx
+        n1 += Ny
+        n2 += Nz
+        f0 += Fx
+        f1 += Fy
+        f2 += Fz
+        out[i] = z[i, 0] * n0 + z[i, 1] * n1 + z[i, 2] * n2
 
 
 @nb.njit(cache=True, fastmath=False)
@@ -420,25 +447,32 @@ def mass_matrix(q, dynamics, out):  # type: ignore[no-untyped-def]
     acceleration of joint j alone (at rest) needs the force f = m z_j × (c − o_j) and the moment
     I z_j + (c − o_j) × f about o_j, and M_ij (i ≤ j) is that wrench's moment about joint i's
     axis. ``tests/test_kinematic_chain.py`` compares it with Pinocchio's CRBA."""
-    placements, axes, masses, coms, inertias = (
-        dynamics[0],
-        dynamics[1],
-        dynamics[3],
-        dynamics[4],
-        dynamics[5],
-    )
+    placements, axes = dynamics[0], dynamics[1]
     n = q.shape[0]
     R = np.eye(3)
     p = np.zeros(3)
     z = np.empty((n, 3))
     o = np.empty((n, 3))
+    Rs = np.empty((n, 3, 3))
     Rn = np.empty((3, 3))
+    for i in range(n):
+        _advance(i, q[i], placements, axes, R, p, z, o, Rn)
+        Rs[i] = R
+    _composite_inertias(z, o, Rs, dynamics, out)
+
+
+@nb.njit(cache=True, fastmath=False)
+def _composite_inertias(z, o, Rs, dynamics, out):  # type: ignore[no-untyped-def]
+    """The inward part of :func:`mass_matrix`, from the joints' world axes z, origins o and
+    orientations Rs (the outward pass of :func:`_motion` or :func:`mass_matrix`)."""
+    masses, coms, inertias = dynamics[3], dynamics[4], dynamics[5]
+    n = z.shape[0]
     c = np.empty((n, 3))  # each body's centre of mass, world
     IW = np.empty((n, 3, 3))  # each body's inertia about its centre, world axes
     for i in range(n):
-        _advance(i, q[i], placements, axes, R, p, z, o, Rn)
+        R = Rs[i]
         for r in range(3):
-            c[i, r] = p[r] + R[r, 0] * coms[i, 0] + R[r, 1] * coms[i, 1] + R[r, 2] * coms[i, 2]
+            c[i, r] = o[i, r] + R[r, 0] * coms[i, 0] + R[r, 1] * coms[i, 1] + R[r, 2] * coms[i, 2]
         _rotated_inertia(R, inertias[i], IW[i])
     m = 0.0
     mc = np.zeros(3)  # Σ m_k c_k

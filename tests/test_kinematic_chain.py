@@ -29,7 +29,12 @@ def test_compiled_dynamics_equal_pinocchios(robot, rng):
     """RNEA, G, M and the tip's J̇q̇ of the compiled chain (the compiled loop's dynamics)."""
     import pinocchio as pin
 
-    from kinodyn.kinematic_chain import mass_matrix, rnea_and_tip_bias, tip_bias_acceleration
+    from kinodyn.kinematic_chain import (
+        mass_matrix,
+        mass_matrix_rnea_and_tip_bias,
+        rnea_and_tip_bias,
+        tip_bias_acceleration,
+    )
 
     chain = KinematicChain.from_model(robot)
     model, data, fid = robot.model, robot.model.createData(), robot.frame_id()
@@ -49,6 +54,11 @@ def test_compiled_dynamics_equal_pinocchios(robot, rng):
         rnea_and_tip_bias(q, dq, chain.dynamics, chain.gravity, h, bias_too)
         np.testing.assert_allclose(h, pin.nonLinearEffects(model, data, q, dq), atol=1e-11)
         np.testing.assert_allclose(bias_too, bias, atol=1e-11)
+        M3, h3, bias3 = np.empty_like(M), np.empty(robot.nq), np.empty(6)  # all three at once
+        mass_matrix_rnea_and_tip_bias(q, dq, chain.dynamics, chain.gravity, M3, h3, bias3)
+        np.testing.assert_array_equal(M3, M)
+        np.testing.assert_array_equal(h3, h)
+        np.testing.assert_array_equal(bias3, bias_too)
 
 
 def test_a_changed_compiled_source_drops_every_cached_kernel(tmp_path, monkeypatch):

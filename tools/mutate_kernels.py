@@ -96,9 +96,33 @@ MUTATIONS = [
     ),
     (
         "kinodyn/kinematic_chain.py",
-        "_cross(w[i], Iw, t1)",
-        "_cross(Iw, w[i], t1)",
+        "+ (wy * Iwz - wz * Iwy)",
+        "+ (wz * Iwy - wy * Iwz)",
         "rnea: gyroscopic term sign",
+    ),
+    (
+        "kinodyn/kinematic_chain.py",
+        "Ny += dz * f0 - dx * f2",
+        "Ny += dz * f0 + dx * f2",
+        "rnea: outer bodies' moment moved to the joint",
+    ),
+    (
+        "kinodyn/kinematic_chain.py",
+        "Iey = I_B[1, 0] * ex + I_B[1, 1] * ey + I_B[1, 2] * ez",
+        "Iey = I_B[1, 0] * ex + I_B[1, 1] * ey + I_B[2, 2] * ez",
+        "rnea: body inertia entry",
+    ),
+    (
+        "kinodyn/compiled_loop.py",
+        "frozenset(KERNELS) - {osc_torque}",
+        "frozenset(KERNELS) - {osc_torque, impedance_torque}",
+        "loop: G not computed for a kernel that reads it",
+    ),
+    (
+        "kinodyn/controllers/osc.py",
+        "t += XT[r, k] * tau0[k]",
+        "t += XT[r, k] * ddq0[k]",
+        "osc: posture projected with q̈₀ instead of M q̈₀",
     ),
     (
         "kinodyn/kinematic_chain.py",

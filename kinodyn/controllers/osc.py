@@ -21,7 +21,7 @@ import pinocchio as pin
 
 from .._validation import check_array, check_gain, check_scalar
 from ..errors import ConfigError, InvalidInputError
-from ..kinematic_chain import mass_matrix, rnea_and_tip_bias
+from ..kinematic_chain import mass_matrix_rnea_and_tip_bias
 from ..linalg import cholesky_into, cholesky_solve_into
 from ..robot import RobotModel
 from .base import ArmState, Reference, gains_kwargs
@@ -199,16 +199,24 @@ def compiled_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # 
     kn, dn, gravity = gains[1], gains[2], gains[75] != 0.0
     p_d, dp_d, ddp_d, R_d, w_d, dw_d = plan[3], plan[4], plan[5], plan[6], plan[7], plan[8]
     M = np.empty((n, n))
-    mass_matrix(q, dynamics, M)
+    bias = np.empty(6)  # J̇q̇, and h = C q̇ (+ G), from M's pass
+    h = np.empty(n)
+    g_W = dynamics[6] if gravity else np.zeros(3)
+    mass_matrix_rnea_and_tip_bias(q, dq, dynamics, g_W, M, h, bias)
     LM = np.zeros((n, n))
     cholesky_into(M, LM)
-    Jm = np.ascontiguousarray(J[:m])
-    X = np.empty((n, m))  # M⁻¹ Jᵀ, a column per task row
-    col = np.empty(n)
+    # X = M⁻¹ Jᵀ, a column per task row (rows of XT), and A = J M⁻¹ Jᵀ = Λ⁻¹ (m, m): small
+    # loops, not BLAS (its call costs more than these 7 × 6 products)
+    XT = np.empty((m, n))
     for r in range(m):
-        cholesky_solve_into(LM, Jm[r], col)
-        X[:, r] = col
-    A = Jm @ X  # J M⁻¹ Jᵀ = Λ⁻¹, (m, m)
+        cholesky_solve_into(LM, J[r], XT[r])
+    A = np.empty((m, m))
+    for r in range(m):
+        for c in range(m):
+            t = 0.0
+            for k in range(n):
+                t += J[r, k] * XT[c, k]
+            A[r, c] = t
     LA = np.zeros((m, m))
     cholesky_into(A, LA)
     e = np.zeros(6)  # desired − actual
@@ -229,9 +237,6 @@ def compiled_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # 
         if dw_d.shape[0] > i and np.all(np.isfinite(dw_d[i])):
             for r in range(3):
                 ff[3 + r] = dw_d[i, r]
-    bias = np.empty(6)  # J̇q̇, and h = C q̇ (+ G) from the same pass
-    h = np.empty(n)
-    rnea_and_tip_bias(q, dq, dynamics, dynamics[6] if gravity else np.zeros(3), h, bias)
     a = np.empty(m)  # a − J̇q̇
     for r in range(m):
         s = ff[r]
@@ -243,20 +248,31 @@ def compiled_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # 
     for k in range(n):
         t = 0.0
         for r in range(m):
-            t += Jm[r, k] * F[r]
+            t += J[r, k] * F[r]
         tau[k] = t
     if kn > 0.0:
         ddq0 = np.empty(n)
         for k in range(n):
             ddq0[k] = kn * (gains[76 + k] - q[k]) - dn * dq[k]
-        tau0 = M @ ddq0
+        tau0 = np.empty(n)  # M q̈₀
+        for r in range(n):
+            t = 0.0
+            for k in range(n):
+                t += M[r, k] * ddq0[k]
+            tau0[r] = t
         # J̄ᵀ τ₀ with J̄ = M⁻¹ Jᵀ Λ: Λ (Xᵀ τ₀)
+        xt = np.empty(m)
+        for r in range(m):
+            t = 0.0
+            for k in range(n):
+                t += XT[r, k] * tau0[k]
+            xt[r] = t
         y = np.empty(m)
-        cholesky_solve_into(LA, X.T @ tau0, y)
+        cholesky_solve_into(LA, xt, y)
         for k in range(n):
             s = 0.0
             for r in range(m):
-                s += Jm[r, k] * y[r]
+                s += J[r, k] * y[r]
             tau[k] += tau0[k] - s
     for k in range(n):
         tau[k] += h[k]

@@ -226,14 +226,18 @@ def thaw_ticks(frozen: list[tuple[Any, Any]]) -> None:
         axis.set_major_locator(locator)
 
 
+#: (text, font, dpi) -> (width, height) [px] of a tick label: matplotlib's extent, kept.
+_EXTENTS: dict[tuple[str, Any, float], tuple[float, float]] = {}
+
+
 def place_axis_labels(fig: Any) -> None:
     """Put each axis label of ``fig`` where matplotlib's automatic placement would (its
     ``labelpad`` beyond the farthest tick label), measured once here.
 
     Matplotlib places a label at every draw by laying out the axis's ticks a second time and
     measuring every tick label again (a tenth of drawing a figure). Here the tick labels are
-    the locator's and formatter's strings, measured with matplotlib's own text layout (cached
-    by string), and the position is fixed for this draw: the same pixels (tested). Call it at
+    the locator's and formatter's strings, measured with matplotlib's own text layout (kept per
+    string and font), and the position is fixed for this draw: the same pixels (tested). Call it at
     the dpi the figure is drawn at, after its layout.
     """
     from matplotlib.text import Text
@@ -241,6 +245,8 @@ def place_axis_labels(fig: Any) -> None:
 
     renderer = fig.canvas.get_renderer()
     px = fig.dpi / 72.0  # pixels per point
+    probe = Text()  # measures a tick label not measured before
+    probe.set_figure(fig)
     for ax in fig.axes:
         if not ax.axison:
             continue
@@ -255,13 +261,17 @@ def place_axis_labels(fig: Any) -> None:
                 texts = axis.get_major_formatter().format_ticks(locs)
                 lo, hi = sorted(axis.get_view_interval())
                 tol = 1e-10 * max(hi - lo, 1e-300)  # matplotlib's: ticks at the view's ends
-                probe = Text(fontproperties=tick.label1.get_fontproperties())
-                probe.set_figure(fig)
+                font = tick.label1.get_fontproperties()
                 for loc, text in zip(locs, texts):
                     if lo - tol <= loc <= hi + tol and text:
-                        probe.set_text(text)
-                        box = probe.get_window_extent(renderer)
-                        depth = max(depth, box.height if side == "bottom" else box.width)
+                        key = (text, font, fig.dpi)
+                        size = _EXTENTS.get(key)
+                        if size is None:
+                            probe.set_fontproperties(font)
+                            probe.set_text(text)
+                            box = probe.get_window_extent(renderer)
+                            size = _EXTENTS[key] = (box.width, box.height)
+                        depth = max(depth, size[1] if side == "bottom" else size[0])
                 reach = (tick.get_tick_padding() + tick.get_pad()) * px + depth
             else:
                 reach = tick.get_tick_padding() * px  # the tick marks only
@@ -340,9 +350,20 @@ def _time_axes(axes: Any, n: int, cols: int) -> None:
 
 def _mark_switches(ax: Any, switch_times: list[float]) -> None:
     """A dotted grey line across the panel at each goal switch after the first (one artist)."""
-    if len(switch_times) > 1:
-        ax.vlines(switch_times[1:], 0.0, 1.0, transform=ax.get_xaxis_transform(),
-                  colors="0.6", linestyles=":", linewidth=0.9)  # fmt: skip
+    if len(switch_times) > 1:  # what ax.vlines draws, without its argument handling
+        from matplotlib.collections import LineCollection
+
+        x = np.asarray(switch_times[1:], dtype=float)
+        lines = LineCollection(
+            np.stack([np.stack([x, np.zeros_like(x)], 1), np.stack([x, np.ones_like(x)], 1)], 1),
+            colors="0.6",
+            linestyles=":",
+            linewidths=0.9,
+            transform=ax.get_xaxis_transform(),
+        )
+        ax.add_collection(lines, autolim=False)
+        ax.update_datalim(np.stack([x, np.zeros_like(x)], 1), updatey=False)  # as vlines
+        ax.autoscale_view(scaley=False)
 
 
 LIMIT = {"color": "0.35", "linestyle": "-.", "linewidth": 1.0, "label": "joint limit"}

@@ -371,3 +371,35 @@ def test_no_axis_or_tick_label_of_a_run_figure_is_cut_by_the_edge(short_run, mon
     plots.tracking_figures(trace, short_run / "plain-figures")
     assert "y [m]" in seen and "time [s]" in seen and "−0.0004" in seen
     assert not cut, cut
+
+
+def test_goal_switch_lines_are_matplotlibs_vlines_also_past_a_stopped_runs_end(
+    short_run, tmp_path, monkeypatch
+):
+    """The dotted switch lines (one collection per panel, built directly) give the pixels and
+    the axis range ax.vlines gives, for a run that stopped before its later switches."""
+    from PIL import Image
+
+    import kinodyn.plots as plots
+    from kinodyn.trace import load_trace
+
+    a = load_trace(short_run / "impedance")
+    n = len(a) // 3
+    stopped = type(a)({k: v[:n].copy() for k, v in a.arrays.items()}, {**a.meta, "complete": False})
+    assert stopped.t[-1] < max(a.meta["switch_times"])  # switches past the end of the data
+
+    def draw(folder):
+        plots._POOL.clear()
+        return {p.name: np.asarray(Image.open(p)) for p in plots.tracking_figures(stopped, folder)}
+
+    ours = draw(tmp_path / "ours")
+
+    def vlines(ax, switch_times):
+        if len(switch_times) > 1:
+            ax.vlines(switch_times[1:], 0.0, 1.0, transform=ax.get_xaxis_transform(),
+                      colors="0.6", linestyles=":", linewidth=0.9)  # fmt: skip
+
+    monkeypatch.setattr(plots, "_mark_switches", vlines)
+    theirs = draw(tmp_path / "theirs")
+    for name in ours:
+        assert np.array_equal(ours[name], theirs[name]), name

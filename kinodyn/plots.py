@@ -355,7 +355,9 @@ def _mark_switches(ax: Any, switch_times: list[float]) -> None:
 
         x = np.asarray(switch_times[1:], dtype=float)
         lines = LineCollection(
-            np.stack([np.stack([x, np.zeros_like(x)], 1), np.stack([x, np.ones_like(x)], 1)], 1),
+            list(
+                np.stack([np.stack([x, np.zeros_like(x)], 1), np.stack([x, np.ones_like(x)], 1)], 1)
+            ),
             colors="0.6",
             linestyles=":",
             linewidths=0.9,

@@ -2,8 +2,8 @@
 without Python between ticks.
 
 :func:`kinodyn.runner.run_closed_loop` with ``compiled=True`` hands the whole run to one
-numba-compiled loop that, every tick, computes the hand's kinematics and G(q) with the arm's
-compiled chain (:mod:`kinodyn.kinematic_chain`, read from the Pinocchio model), calls the
+numba-compiled loop that, every tick, computes the hand's kinematics and (for the controllers
+that read it) G(q) with the arm's compiled chain (:mod:`kinodyn.kinematic_chain`, read from the Pinocchio model), calls the
 controller's compiled mirror of ``torque(state, reference)``, takes the command through the
 plant's torque path (:mod:`kinodyn.plants.torque`; on the realistic Panda also its friction,
 armature, delay, noise and rate limit) and steps the engine through its C API

@@ -101,19 +101,20 @@ def _clear(fig: Any, axes: Any) -> None:
 def _save(
     fig: Any, path: str | Path, dpi: int = 110, layout: dict[str, float] | None = None
 ) -> Path:
-    """Lay out (a fixed layout: ``tight_layout`` costs as much as drawing), write ``path``
-    (creating its folder) and release the figure (to the pool of :func:`_figure`, cleared)."""
+    """Lay out (a fixed layout: ``tight_layout`` costs as much as drawing; its margins grow
+    where wide tick labels would push an axis label off the figure), write ``path`` (creating
+    its folder) and release the figure (to the pool of :func:`_figure`, cleared)."""
     fig.subplots_adjust(**(layout or {"left": 0.08, "right": 0.97, "bottom": 0.1, "top": 0.9}))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     canvas = fig.canvas
+    for legend in _legends_of(fig):  # kept from the last use and not asked for again
+        if legend in _KEPT:
+            legend.remove()
+            _KEPT.discard(legend)
     if hasattr(canvas, "buffer_rgba"):  # Agg: draw at ``dpi``, then kinodyn's PNG writer
         from .png import write_png
 
-        for legend in _legends_of(fig):  # kept from the last use and not asked for again
-            if legend in _KEPT:
-                legend.remove()
-                _KEPT.discard(legend)
         before = fig.dpi
         fig.set_dpi(dpi)
         frozen: list[tuple[Any, Any]] = []
@@ -236,9 +237,9 @@ def place_axis_labels(fig: Any) -> None:
 
     Matplotlib places a label at every draw by laying out the axis's ticks a second time and
     measuring every tick label again (a tenth of drawing a figure). Here the tick labels are
-    the locator's and formatter's strings, measured with matplotlib's own text layout (kept per
-    string and font), and the position is fixed for this draw: the same pixels (tested). Call it at
-    the dpi the figure is drawn at, after its layout.
+    the locator's and formatter's strings, measured with matplotlib's own text layout (kept
+    per string and font), and the position is fixed for this draw: the same pixels (tested).
+    Call it at the dpi the figure is drawn at, after its layout.
     """
     from matplotlib.text import Text
     from matplotlib.transforms import IdentityTransform, blended_transform_factory

@@ -30,7 +30,7 @@ def execute(
     if jobs > 1 and len(configs) > 1:
         yield from _execute_parallel(configs, out, opts, jobs, quiet)
         return
-    drawer = _Drawer(out) if opts.figures and len(configs) > 1 else None
+    drawer = _Drawer(out, quiet) if opts.figures and len(configs) > 1 else None
     run_opts = dataclasses.replace(opts, figures=False) if drawer is not None else opts
     try:
         for cfg in configs:
@@ -62,11 +62,11 @@ class _Drawer:
     their figures are named, with the command that draws them.
     """
 
-    def __init__(self, out: Path) -> None:
+    def __init__(self, out: Path, quiet: bool = True) -> None:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        self.out = out
+        self.out, self.quiet = out, quiet
         self.pool = ProcessPoolExecutor(
             1, mp_context=multiprocessing.get_context("spawn"), initializer=_drawer_start
         )
@@ -84,6 +84,9 @@ class _Drawer:
             OutputError: a run's figures could not be drawn (its data are kept).
         """
         failed = []
+        waiting = [name for name, future in self.pending.items() if not future.done()]
+        if waiting and not self.quiet:
+            print(f"drawing the figures of {', '.join(waiting)} ...", file=sys.stderr, flush=True)
         for name, future in list(self.pending.items()):
             try:
                 error = future.result()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import json
 import sys
 import time
 from collections.abc import Iterator
@@ -25,12 +26,15 @@ def execute(
 ) -> Iterator[tuple[Any, Any, float]]:
     """Run the experiments, one by one or in ``jobs`` local processes; yield (config, metrics or
     the RunStoppedError, seconds) as each finishes. Other errors propagate."""
-    from .experiments import run_experiment
+    from .experiments import KINDS, run_experiment
 
     if jobs > 1 and len(configs) > 1:
         yield from _execute_parallel(configs, out, opts, jobs, quiet)
         return
-    drawer = _Drawer(out, quiet) if opts.figures and len(configs) > 1 else None
+    drawer = None
+    if opts.figures and len(configs) > 1 and all(KINDS.found_anew(c.kind) for c in configs):
+        with contextlib.suppress(OSError):  # no second interpreter: each run draws its own
+            drawer = _Drawer(out, quiet)  # (a kind registered by this process: the same)
     run_opts = dataclasses.replace(opts, figures=False) if drawer is not None else opts
     try:
         for cfg in configs:
@@ -52,30 +56,75 @@ def execute(
 
 
 class _Drawer:
-    """One spawned process drawing each finished run's figures and pages from its folder
+    """A second Python process drawing each finished run's figures and pages from its folder
     (:func:`~kinodyn.experiments.draw_outputs`) while this process simulates the next run: a
     serial ``kinodyn run`` keeps the second core busy with what its runs show, and a run's
     figures are the same pixels as when the run draws them itself.
 
+    The process is a new interpreter running kinodyn's own code (it never imports the calling
+    script, so a script without a ``__main__`` guard is safe), fed one run folder at a time.
     A run folder is written with its data first and gets its figures (swapped in whole) a
     moment later; when the command stops early (Ctrl-C, an error), the runs still waiting for
     their figures are named, with the command that draws them.
     """
 
     def __init__(self, out: Path, quiet: bool = True) -> None:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
+        import os
+        import subprocess
+        import threading
 
         self.out, self.quiet = out, quiet
-        self.pool = ProcessPoolExecutor(
-            1, mp_context=multiprocessing.get_context("spawn"), initializer=_drawer_start
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+        code = "from kinodyn.execution import _drawing_process; _drawing_process()"
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", code],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            env=env,
+            text=True,
+            bufsize=1,
         )
-        self.pending: dict[str, Any] = {}
+        self.lock = threading.Condition()
+        self.queue: list[str] = []  # waiting, not yet sent
+        self.busy: str | None = None  # being drawn
+        self.results: dict[str, str | None] = {}  # name -> None (drawn) or what went wrong
+        self.told: set[str] = set()  # results already reported by finish()
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
 
     def submit(self, name: str) -> None:
         """Draw the figures of run folder ``out/name`` (when it was written)."""
         if (self.out / name / "config.json").is_file():
-            self.pending[name] = self.pool.submit(_draw, str(self.out / name))
+            with self.lock:
+                self.queue.append(name)
+                self._send_next()
+
+    def _send_next(self) -> None:  # with the lock held
+        if self.busy is None and self.queue and self.proc.poll() is None:
+            self.busy = self.queue.pop(0)
+            try:
+                assert self.proc.stdin is not None
+                self.proc.stdin.write(json.dumps(str(self.out / self.busy)) + "\n")
+                self.proc.stdin.flush()
+            except OSError:  # the process has gone; _read says so
+                pass
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            with self.lock:
+                if self.busy is not None:
+                    self.results[self.busy] = json.loads(line)
+                    self.busy = None
+                self._send_next()
+                self.lock.notify_all()
+        code = self.proc.wait()
+        with self.lock:  # ended: what was not drawn stays undrawn
+            gone = f"the process drawing the figures ended (exit status {code})"
+            for name in [self.busy, *self.queue] if self.busy else self.queue:
+                self.results.setdefault(name, gone)
+            self.busy, self.queue = None, []
+            self.lock.notify_all()
 
     def finish(self) -> None:
         """Wait for every run's figures.
@@ -83,18 +132,16 @@ class _Drawer:
         Raises:
             OutputError: a run's figures could not be drawn (its data are kept).
         """
-        failed = []
-        waiting = [name for name, future in self.pending.items() if not future.done()]
-        if waiting and not self.quiet:
-            print(f"drawing the figures of {', '.join(waiting)} ...", file=sys.stderr, flush=True)
-        for name, future in list(self.pending.items()):
-            try:
-                error = future.result()
-            except Exception as exc:  # the drawing process died
-                error = f"the process drawing the figures failed ({type(exc).__name__}: {exc})"
-            del self.pending[name]
-            if error is not None:
-                failed.append(f"{name}: {error}")
+        with self.lock:
+            waiting = [n for n in (self.busy, *self.queue) if n]
+            if waiting and not self.quiet:
+                print(
+                    f"drawing the figures of {', '.join(waiting)} ...", file=sys.stderr, flush=True
+                )
+            while self.busy is not None or self.queue:
+                self.lock.wait(0.5)
+        failed = [f"{name}: {error}" for name, error in self.results.items() if error]
+        self.told.update(self.results)
         if failed:
             raise OutputError(
                 "figures not drawn (the runs' data are stored): "
@@ -102,16 +149,28 @@ class _Drawer:
                 + f"; `kinodyn plot {self.out}/NAME` draws them"
             )
 
-    def close(self) -> None:
-        """Stop: figures being drawn are finished, those not started are dropped and named."""
-        for future in self.pending.values():
-            future.cancel()
-        self.pool.shutdown(wait=True, cancel_futures=True)
-        undrawn = [
-            name
-            for name, f in self.pending.items()
-            if f.cancelled() or f.exception() is not None or f.result() is not None
-        ]
+    def close(self, grace: float = 30.0) -> None:
+        """Stop: the run being drawn is finished (within ``grace`` seconds), those waiting
+        are dropped and named."""
+        import subprocess
+
+        with self.lock:
+            dropped, self.queue = self.queue, []
+            deadline = time.monotonic() + grace
+            while self.busy is not None and time.monotonic() < deadline:
+                self.lock.wait(0.2)
+            if self.busy is not None:
+                dropped.append(self.busy)
+        with contextlib.suppress(OSError):
+            assert self.proc.stdin is not None
+            self.proc.stdin.close()  # the process ends when its input does
+        try:
+            self.proc.wait(5.0)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self.reader.join(5.0)
+        undrawn = dropped + [n for n, error in self.results.items() if error and n not in self.told]
         if undrawn:
             folders = " ".join(str(self.out / n) for n in undrawn)
             print(
@@ -121,28 +180,32 @@ class _Drawer:
             )
 
 
-def _drawer_start() -> None:
-    """The drawing process: Ctrl-C is the parent's to handle; load matplotlib before the
-    first run finishes."""
+def _drawing_process() -> None:
+    """The drawing process of :class:`_Drawer`: reads run folders (JSON strings, a line
+    each) until its input ends and answers each with a line: null (drawn) or what went wrong
+    (errors may not pickle; a kind's own plot failing is said and the next run drawn)."""
+    import os
     import signal
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    # the answers keep the original standard output; anything else printed there (by Python
+    # or by an engine's C code) goes to standard error instead
+    answers = os.fdopen(os.dup(1), "w", buffering=1)
+    os.dup2(2, 1)
+    from .experiments import draw_outputs
     from .plots import warm_up
 
     warm_up()
-
-
-def _draw(run_dir: str) -> str | None:
-    """Draw a run folder's outputs; None, or what went wrong (errors may not pickle)."""
-    from .experiments import draw_outputs
-
-    try:
-        draw_outputs(run_dir)
-    except KinodynError as exc:
-        return str(exc)
-    except Exception as exc:  # a kind's own plot failing: say what, keep drawing the others
-        return f"{type(exc).__name__}: {exc}"
-    return None
+    for line in sys.stdin:
+        error: str | None = None
+        try:
+            draw_outputs(json.loads(line))
+        except KinodynError as exc:
+            error = str(exc)
+        except Exception as exc:
+            error = f"{type(exc).__name__}: {exc}"
+        answers.write(json.dumps(error) + "\n")
+        answers.flush()
 
 
 #: How long [s] the workers get, after Ctrl-C or SIGTERM, to write their partial folders.

@@ -79,11 +79,13 @@ class Registry(Generic[T]):
         self.what, self.group, self._coerce = what, group, coerce
         self._items: dict[str, T] = {}
         self._builtins = builtins
+        self._own: set[str] = set()  # registered by this process's code, not built in
 
     def _ensure_builtins(self) -> None:
         if self._builtins is not None:
             load, self._builtins = self._builtins, None
             load(self)
+            self._own.clear()
 
     def register(self, name: str, obj: Any, *, replace: bool = False) -> T:
         """Register ``obj`` under ``name`` (validated by the registry's ``coerce``).
@@ -96,7 +98,14 @@ class Registry(Generic[T]):
             raise ConfigError(f"a {self.what} named {name!r} is already registered")
         spec = self._coerce(name, obj)
         self._items[name] = spec
+        self._own.add(name)
         return spec
+
+    def found_anew(self, name: str) -> bool:
+        """Whether a new Python process finds the same component under ``name``: a built-in,
+        a ``module:Name`` or an entry point, not one this process's code registered."""
+        self._ensure_builtins()
+        return name not in self._own
 
     def get(self, name: str) -> T:
         """The component called ``name`` (a registered name, ``module:Name``, an entry point).

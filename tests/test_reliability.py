@@ -472,3 +472,72 @@ def test_ctrl_c_in_a_serial_run_keeps_the_figures_drawn_and_names_the_rest(tmp_p
     drawn = (out / "impedance" / "figures" / "joint_positions.png").is_file()
     assert drawn or "figures not drawn for impedance" in err, err[-1500:]
     assert not [p for p in out.rglob(".*")]  # no staging folder of either process is left
+
+
+def test_a_script_without_a_main_guard_runs_several_experiments_with_their_figures(tmp_path):
+    """The figures are drawn by a new interpreter running kinodyn's code: the calling script
+    is not imported again (as a spawned worker would), so it needs no ``__main__`` guard."""
+    out = tmp_path / "runs"
+    script = tmp_path / "study.py"
+    script.write_text(
+        "import sys\n"
+        "from kinodyn.cli import main\n"
+        "print('the script ran')\n"
+        f"code = main(['run', 'ik', 'impedance', '--out', {str(out)!r}, *{SHORT!r}])\n"
+        "sys.exit(code)\n"
+    )
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-1500:]
+    assert done.stdout.count("the script ran") == 1
+    for name in ("ik", "impedance"):
+        assert (
+            list((out / name / "figures").glob("*.png")) and (out / name / "replay.html").is_file()
+        )
+
+
+SCRIBBLE_KIND = """
+from kinodyn.experiments import ExperimentKind
+from kinodyn.rundir import RunFolder
+
+
+def run(cfg, out, opts):
+    with RunFolder(out) as folder:
+        folder.write_json("config.json", cfg.to_dict())
+        folder.write_json("metrics.json", {"complete": True})
+        if opts.figures:
+            plot(folder.path, folder.path / "figures")
+        folder.commit()
+    return {"complete": True}
+
+
+def plot(run_dir, figures_dir):
+    figures_dir.mkdir(parents=True, exist_ok=True)
+    (figures_dir / "scribble.png").write_bytes(b"not really a png")
+    return [figures_dir / "scribble.png"]
+
+
+KIND = ExperimentKind(name="scribble", tables={}, run=run, plot=plot, headline=lambda m: "ok")
+"""
+
+
+def test_a_kind_registered_by_the_calling_process_draws_its_own_figures(tmp_path, monkeypatch):
+    """A new interpreter would not know a kind registered at run time: such runs draw their
+    figures themselves, as before."""
+    import importlib
+
+    from kinodyn.experiments import KINDS, register_kind
+
+    (tmp_path / "scribble_kind.py").write_text(SCRIBBLE_KIND)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    kind = importlib.import_module("scribble_kind").KIND
+    register_kind(kind, replace=True)
+    assert not KINDS.found_anew("scribble") and KINDS.found_anew("tracking")
+    assert KINDS.found_anew("scribble_kind:KIND")
+    configs = []
+    for name in ("first", "second"):
+        (tmp_path / f"{name}.toml").write_text('kind = "scribble"\n')
+        configs += ["--config", str(tmp_path / f"{name}.toml")]
+    out = tmp_path / "runs"
+    assert main(["run", *configs, "--out", str(out), "--quiet"]) == 0
+    for name in ("first", "second"):
+        assert (out / name / "figures" / "scribble.png").read_bytes() == b"not really a png"

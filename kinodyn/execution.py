@@ -55,6 +55,10 @@ def execute(
             drawer.close()
 
 
+#: What the drawing process runs (``python -c``).
+_DRAWING_PROCESS = "from kinodyn.execution import _drawing_process; _drawing_process()"
+
+
 class _Drawer:
     """A second Python process drawing each finished run's figures and pages from its folder
     (:func:`~kinodyn.experiments.draw_outputs`) while this process simulates the next run: a
@@ -75,9 +79,8 @@ class _Drawer:
 
         self.out, self.quiet = out, quiet
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
-        code = "from kinodyn.execution import _drawing_process; _drawing_process()"
         self.proc = subprocess.Popen(
-            [sys.executable, "-c", code],
+            [sys.executable, "-c", _DRAWING_PROCESS],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             env=env,
@@ -89,6 +92,7 @@ class _Drawer:
         self.busy: str | None = None  # being drawn
         self.results: dict[str, str | None] = {}  # name -> None (drawn) or what went wrong
         self.told: set[str] = set()  # results already reported by finish()
+        self.gone: str | None = None  # why the process ended, once it has
         self.reader = threading.Thread(target=self._read, daemon=True)
         self.reader.start()
 
@@ -96,6 +100,9 @@ class _Drawer:
         """Draw the figures of run folder ``out/name`` (when it was written)."""
         if (self.out / name / "config.json").is_file():
             with self.lock:
+                if self.gone is not None:  # the process has ended: nothing more is drawn
+                    self.results[name] = self.gone
+                    return
                 self.queue.append(name)
                 self._send_next()
 
@@ -120,9 +127,9 @@ class _Drawer:
                 self.lock.notify_all()
         code = self.proc.wait()
         with self.lock:  # ended: what was not drawn stays undrawn
-            gone = f"the process drawing the figures ended (exit status {code})"
+            self.gone = f"the process drawing the figures ended (exit status {code})"
             for name in [self.busy, *self.queue] if self.busy else self.queue:
-                self.results.setdefault(name, gone)
+                self.results.setdefault(name, self.gone)
             self.busy, self.queue = None, []
             self.lock.notify_all()
 

@@ -541,3 +541,21 @@ def test_a_kind_registered_by_the_calling_process_draws_its_own_figures(tmp_path
     assert main(["run", *configs, "--out", str(out), "--quiet"]) == 0
     for name in ("first", "second"):
         assert (out / name / "figures" / "scribble.png").read_bytes() == b"not really a png"
+
+
+def test_a_drawing_process_that_dies_or_cannot_start_loses_no_run(tmp_path, monkeypatch, capsys):
+    import kinodyn.execution as execution
+
+    names = ["ik", "impedance"]
+    monkeypatch.setattr(execution, "_DRAWING_PROCESS", "import sys; sys.exit(3)")
+    out = tmp_path / "died"
+    status = main(["run", *names, "--out", str(out), *SHORT])  # ends at once: no wait, exit 1
+    err = capsys.readouterr().err
+    assert status == 1 and "ended (exit status 3)" in err and "kinodyn plot" in err, err
+    for name in names:
+        assert (out / name / "metrics.json").is_file() and not (out / name / "figures").exists()
+    monkeypatch.setattr(execution.sys, "executable", str(tmp_path / "no-python-here"))
+    out = tmp_path / "alone"  # no second interpreter: each run draws its own figures
+    assert main(["run", *names, "--out", str(out), *SHORT]) == 0
+    for name in names:
+        assert list((out / name / "figures").glob("*.png"))

@@ -342,9 +342,7 @@ def rnea_and_tip_bias(q, dq, dynamics, g_W, out, bias):  # type: ignore[no-untyp
     n = q.shape[0]
     z, o, Rs, w, dw, a = _motion(q, dq, np.zeros(n), dynamics, g_W)
     _forces(dynamics, z, o, Rs, w, dw, a, out)
-    _tip_acceleration(dynamics[2], Rs[n - 1], w[n - 1], dw[n - 1], a[n - 1], bias)
-    for r in range(3):
-        bias[r] += g_W[r]
+    _tip_bias_under_gravity(dynamics, g_W, Rs, w, dw, a, bias)
 
 
 @nb.njit(cache=True, fastmath=False)
@@ -353,8 +351,19 @@ def mass_matrix_rnea_and_tip_bias(q, dq, dynamics, g_W, M, out, bias):  # type: 
     from one outward pass (what the operational-space controller needs each tick)."""
     n = q.shape[0]
     z, o, Rs, w, dw, a = _motion(q, dq, np.zeros(n), dynamics, g_W)
-    _composite_inertias(z, o, Rs, dynamics, M)
+    c, IW = np.empty((n, 3)), np.empty((n, 3, 3))
+    for i in range(n):
+        _body_in_world(i, Rs[i], o, dynamics, c, IW)
+    _composite_inertias(z, o, c, IW, dynamics[3], M)
     _forces(dynamics, z, o, Rs, w, dw, a, out)
+    _tip_bias_under_gravity(dynamics, g_W, Rs, w, dw, a, bias)
+
+
+@nb.njit(cache=True, fastmath=False)
+def _tip_bias_under_gravity(dynamics, g_W, Rs, w, dw, a, bias):  # type: ignore[no-untyped-def]
+    """The tip's J̇q̇ into ``bias`` from an outward pass whose base accelerated at −g_W (every
+    origin's acceleration shifted by −g_W, added back here)."""
+    n = Rs.shape[0]
     _tip_acceleration(dynamics[2], Rs[n - 1], w[n - 1], dw[n - 1], a[n - 1], bias)
     for r in range(3):
         bias[r] += g_W[r]
@@ -453,27 +462,30 @@ def mass_matrix(q, dynamics, out):  # type: ignore[no-untyped-def]
     p = np.zeros(3)
     z = np.empty((n, 3))
     o = np.empty((n, 3))
-    Rs = np.empty((n, 3, 3))
     Rn = np.empty((3, 3))
-    for i in range(n):
-        _advance(i, q[i], placements, axes, R, p, z, o, Rn)
-        Rs[i] = R
-    _composite_inertias(z, o, Rs, dynamics, out)
-
-
-@nb.njit(cache=True, fastmath=False)
-def _composite_inertias(z, o, Rs, dynamics, out):  # type: ignore[no-untyped-def]
-    """The inward part of :func:`mass_matrix`, from the joints' world axes z, origins o and
-    orientations Rs (the outward pass of :func:`_motion` or :func:`mass_matrix`)."""
-    masses, coms, inertias = dynamics[3], dynamics[4], dynamics[5]
-    n = z.shape[0]
     c = np.empty((n, 3))  # each body's centre of mass, world
     IW = np.empty((n, 3, 3))  # each body's inertia about its centre, world axes
     for i in range(n):
-        R = Rs[i]
-        for r in range(3):
-            c[i, r] = o[i, r] + R[r, 0] * coms[i, 0] + R[r, 1] * coms[i, 1] + R[r, 2] * coms[i, 2]
-        _rotated_inertia(R, inertias[i], IW[i])
+        _advance(i, q[i], placements, axes, R, p, z, o, Rn)
+        _body_in_world(i, R, o, dynamics, c, IW)
+    _composite_inertias(z, o, c, IW, dynamics[3], out)
+
+
+@nb.njit(cache=True, fastmath=False)
+def _body_in_world(i, R, o, dynamics, c, IW):  # type: ignore[no-untyped-def]
+    """Body i's centre of mass c[i] and inertia about it IW[i], world axes, from its joint
+    frame's orientation R and origin o[i]."""
+    coms, inertias = dynamics[4], dynamics[5]
+    for r in range(3):
+        c[i, r] = o[i, r] + R[r, 0] * coms[i, 0] + R[r, 1] * coms[i, 1] + R[r, 2] * coms[i, 2]
+    _rotated_inertia(R, inertias[i], IW[i])
+
+
+@nb.njit(cache=True, fastmath=False)
+def _composite_inertias(z, o, c, IW, masses, out):  # type: ignore[no-untyped-def]
+    """The inward part of :func:`mass_matrix`, from the joints' world axes z and origins o and
+    the bodies' centres c and inertias IW (:func:`_body_in_world`)."""
+    n = z.shape[0]
     m = 0.0
     mc = np.zeros(3)  # Σ m_k c_k
     IO = np.zeros((3, 3))  # Σ (I_k + m_k (|c_k|² 1 − c_k c_kᵀ)): about the world origin

@@ -29,14 +29,6 @@ import numba as nb
 import numpy as np
 
 from .ccall import (
-    call_i_pi,
-    call_i_pid,
-    call_i_ppip,
-    call_p_p,
-    call_p_pi,
-    call_p_pii,
-    call_p_pp,
-    call_v_piippi,
     call_v_pp,
     call_v_pppppip,
 )
@@ -47,21 +39,7 @@ from .controllers.pose_impedance import compiled_torque as pose_impedance_torque
 from .controllers.resolved_rate import compiled_torque as resolved_rate_torque
 from .kinematic_chain import KinematicChain, fk_jacobian, gravity_torque, mass_matrix, rnea
 from .plants.base import StepsTaken
-from .plants.bullet_api import (
-    APPLY_FORCE,
-    CONTROL_INIT,
-    FORCE_INIT,
-    JOINT_STATE,
-    LINK_FRAME_POSITION,
-    LINK_STATE,
-    SET_TORQUE,
-    STATE_FK,
-    STATE_INIT,
-    STEP_INIT,
-    SUBMIT,
-    TORQUE_MODE,
-    WORLD_FRAME,
-)
+from .plants.bullet_api import engine_tuple, step_engine
 from .plants.mujoco_api import MJ_APPLY_FT, MJ_KINEMATICS, MJ_STEP
 
 #: Ticks per call into the compiled loop: progress and Ctrl-C are seen between calls.
@@ -170,40 +148,6 @@ def _engine_torque(  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True, fastmath=False)
-def _bullet_step(bullet, tau_engine, f, push, q, dq):  # type: ignore[no-untyped-def]
-    """One PyBullet step through its C API: the joint torques ``tau_engine`` [N·m], the force
-    ``f`` [N] on the end-effector link if ``push``, then the state read into (q, dq).
-    ``bullet`` = (addresses, client, body, joints, dofs, sensor buffer, end-effector link)."""
-    fns, h, body, joints, dofs, sensor, ee_link = bullet
-    n = q.shape[0]
-    cmd = call_p_pii(fns[CONTROL_INIT], h, body, TORQUE_MODE)
-    for k in range(n):
-        call_i_pid(fns[SET_TORQUE], cmd, dofs[k], tau_engine[k])
-    call_p_pp(fns[SUBMIT], h, cmd)
-    if push:
-        # where the link is, as the Python plant asks it (getLinkState with forward
-        # kinematics, which also updates the link transforms the force is applied about)
-        link = np.zeros(64)  # struct b3LinkState (33 doubles), with room
-        cmd = call_p_pi(fns[STATE_INIT], h, body)
-        call_i_pi(fns[STATE_FK], cmd, 1)
-        status = call_p_pp(fns[SUBMIT], h, cmd)
-        call_i_ppip(fns[LINK_STATE], h, status, ee_link, link.ctypes.data)
-        where = link[LINK_FRAME_POSITION : LINK_FRAME_POSITION + 3].copy()
-        cmd = call_p_p(fns[FORCE_INIT], h)
-        call_v_piippi(
-            fns[APPLY_FORCE], cmd, body, ee_link, f.ctypes.data, where.ctypes.data, WORLD_FRAME
-        )
-        call_p_pp(fns[SUBMIT], h, cmd)
-    call_p_pp(fns[SUBMIT], h, call_p_p(fns[STEP_INIT], h))
-    status = call_p_pp(fns[SUBMIT], h, call_p_pi(fns[STATE_INIT], h, body))
-    out = sensor.ctypes.data
-    for k in range(n):
-        call_i_ppip(fns[JOINT_STATE], h, status, joints[k], out)
-        q[k] = sensor[0]
-        dq[k] = sensor[1]
-
-
-@nb.njit(cache=True, fastmath=False)
 def _mujoco_step(mj, tau_engine, f, push, q, dq, tau_limit):  # type: ignore[no-untyped-def]
     """One MuJoCo step as :meth:`MuJoCoPlant.step` takes it: ``tau_engine`` [N·m] into
     qfrc_applied, the force ``f`` [N] at the end-effector body's origin if ``push``,
@@ -251,7 +195,7 @@ def _loop(  # type: ignore[no-untyped-def]
     plant's largest command change per tick [N·m], the last command that acted). ``forces``
     (n_ticks, 3) holds the force [N] on the end-effector frame in each tick (world axes, at
     its origin; no rows: none). ``engine`` is 0 for PyBullet (``bullet``, see
-    :func:`_bullet_step`) or 1 for MuJoCo (``mj``, :func:`_mujoco_step`; it writes the stop
+    :func:`~kinodyn.plants.bullet_api.step_engine`) or 1 for MuJoCo (``mj``, :func:`_mujoco_step`; it writes the stop
     torques to ``out_lim``)."""
     placements, axes, tip, masses, coms, g_W = (
         dynamics[0],
@@ -337,7 +281,7 @@ def _loop(  # type: ignore[no-untyped-def]
         )  # fmt: skip
         push = pushed and (f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0)
         if engine == 0:
-            _bullet_step(bullet, tau_engine, f, push, q, dq)
+            step_engine(bullet, tau_engine, f, push, q, dq)
         else:
             _mujoco_step(mj, tau_engine, f, push, q, dq, out_lim[i])
         if noisy:  # as the realistic plant's state(): q's noise, then q̇'s
@@ -421,15 +365,7 @@ class CompiledRun:
                   h.qfrc_constraint, h.xpos, h.qadr, h.dadr, int(h.ee_body))  # fmt: skip
         else:
             kind_of_engine = 0
-            bullet = (
-                h.api.addresses,
-                int(h.handle),
-                int(h.body),
-                np.ascontiguousarray(h.joints, dtype=np.int32),
-                np.ascontiguousarray(h.dofs, dtype=np.int32),
-                np.zeros(16),  # struct b3JointSensorState (9 doubles), with room
-                int(h.ee_link),
-            )
+            bullet = engine_tuple(h)
         self._args = (
             kind_of_engine,
             bullet,

@@ -162,3 +162,51 @@ def test_plant_from_another_urdf_path(robot, tmp_path):
         np.testing.assert_allclose(other.frame_position(), robot.position(PANDA_READY_Q), atol=1e-6)
     with pytest.raises(InvalidInputError, match="arm joints"):
         PyBulletPlant(copy, arm_joints=["panda_joint1", "elbow"])
+
+
+def _drive_into_the_stops(robot, plant, rng, ticks=1200):
+    """Steps with gravity compensation, joint 4 pushed towards a stop and back, joint 6
+    shaken, and an external force on the hand for a while (that step takes pybullet's Python
+    API): every state and step result, in order."""
+    plant.joint_damping = 0.2
+    plant.reset(PANDA_READY_Q)
+    out = []
+    for i in range(ticks):
+        s = plant.state()
+        tau = robot.gravity(s.q) + rng.normal(0.0, 2.0, 7)
+        tau[3] += 40.0 if i < ticks // 2 else -40.0
+        tau[5] += 8.0 * np.sin(0.05 * i)
+        plant.set_external_force([0.0, 15.0, -10.0] if 300 <= i < 340 else None)
+        res = plant.step(tau)
+        out.append((s.t, s.q, s.dq, res.tau_cmd, res.tau_motor, res.tau_applied, res.tau_limit))
+    return out
+
+
+def test_c_api_steps_give_the_python_apis_numbers_bit_for_bit(robot):
+    from kinodyn.plants.pybullet import PyBulletPlant as Plant
+
+    with Plant() as through_c, Plant() as through_python:
+        through_python.C_API_STEPS = False
+        if through_c.stepping != "C API":
+            pytest.skip(through_c.stepping)
+        assert through_python.stepping == "Python API: C_API_STEPS is off"
+        a = _drive_into_the_stops(robot, through_c, np.random.default_rng(7))
+        b = _drive_into_the_stops(robot, through_python, np.random.default_rng(7))
+    stops = 0
+    for tick_a, tick_b in zip(a, b):
+        assert tick_a[0] == tick_b[0]
+        for x, y in zip(tick_a[1:], tick_b[1:]):
+            assert np.array_equal(x, y)
+        stops += bool(np.any(tick_a[-1]))
+    assert len(a) == len(b) == 1200
+    assert stops > 100  # the stops' torque path was taken, on both sides of a stop
+    assert a[-1][1][3] != a[0][1][3]  # and the arm moved
+
+
+def test_a_closed_plant_does_not_step_through_a_stale_handle():
+    p = PyBulletPlant()
+    assert p.stepping in ("C API",) or p.stepping.startswith("Python API")
+    p.close()
+    assert p.stepping == "Python API: the plant is closed"
+    with pytest.raises(Exception, match="closed"):
+        p.step(np.zeros(7))

@@ -10,9 +10,14 @@ anything uses it. A build without that symbol (stripped, another platform) gets 
 reason: callers then keep the Python path.
 
 Compiled code calls the functions through :mod:`kinodyn.ccall` with their addresses
-(:attr:`Api.addresses`, indexed by the constants below).
+(:attr:`Api.addresses`, indexed by the constants below): :func:`step_engine` is one engine step
+as the plant's Python calls make it (``setJointMotorControlArray`` in torque mode,
+``stepSimulation``, ``getJointStates``), the same C calls in the same order, so the same numbers
+bit for bit (tested), without pybullet's argument parsing and tuples.
 
-Everything here is unchecked raw access; :mod:`kinodyn.compiled_loop` is its one user.
+Everything here is unchecked raw access. Its users: :mod:`kinodyn.compiled_loop` (a whole run)
+and :class:`~kinodyn.plants.PyBulletPlant` (each step of the Python loop, see
+:attr:`~kinodyn.plants.PyBulletPlant.C_API_STEPS`).
 """
 
 from __future__ import annotations
@@ -24,9 +29,23 @@ import struct
 import sys
 from typing import Any, NamedTuple
 
+import numba as nb
 import numpy as np
 
+from ..ccall import (
+    call_i_pi,
+    call_i_pid,
+    call_i_ppip,
+    call_p_p,
+    call_p_pi,
+    call_p_pii,
+    call_p_pp,
+    call_v_piippi,
+)
+from ..compile_cache import refresh
 from .pybullet import pybullet
+
+refresh()  # before any cached function of this module is first called (compile_cache)
 
 _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 
@@ -162,3 +181,66 @@ def client_handle(client_id: int, body: int) -> tuple[Api, int] | str:
     if api.num_joints(handle, body) != expected:
         return "pybullet's getPhysicsClient returned a handle that does not see the plant's arm"
     return api, int(handle)
+
+
+def engine_tuple(engine: BulletEngine) -> tuple[Any, ...]:
+    """The ``bullet`` argument of :func:`step_engine` for a plant's
+    :class:`BulletEngine`: (function addresses, client handle, body, joint indices (int32),
+    their dof indices (int32), a sensor buffer, the end-effector link)."""
+    return (
+        engine.api.addresses,
+        int(engine.handle),
+        int(engine.body),
+        np.ascontiguousarray(engine.joints, dtype=np.int32),
+        np.ascontiguousarray(engine.dofs, dtype=np.int32),
+        np.zeros(16),  # struct b3JointSensorState (9 doubles), with room
+        int(engine.ee_link),
+    )
+
+
+@nb.njit(cache=True, fastmath=False)
+def step_engine(bullet, tau_engine, f, push, q, dq):  # type: ignore[no-untyped-def]
+    """One PyBullet step through its C API: the joint torques ``tau_engine`` [N·m], (n,), the
+    force ``f`` [N] (world axes, (3,)) on the end-effector link if ``push``, then the joint
+    state read into ``q`` [rad] and ``dq`` [rad/s], (n,) each.
+
+    ``bullet`` = (addresses, client, body, joints, dofs, sensor buffer, end-effector link): see
+    :func:`engine_tuple`."""
+    fns, h, body, joints, dofs, sensor, ee_link = bullet
+    n = q.shape[0]
+    cmd = call_p_pii(fns[CONTROL_INIT], h, body, TORQUE_MODE)
+    for k in range(n):
+        call_i_pid(fns[SET_TORQUE], cmd, dofs[k], tau_engine[k])
+    call_p_pp(fns[SUBMIT], h, cmd)
+    if push:
+        # where the link is, as the Python plant asks it (getLinkState with forward
+        # kinematics, which also updates the link transforms the force is applied about)
+        link = np.zeros(64)  # struct b3LinkState (33 doubles), with room
+        cmd = call_p_pi(fns[STATE_INIT], h, body)
+        call_i_pi(fns[STATE_FK], cmd, 1)
+        status = call_p_pp(fns[SUBMIT], h, cmd)
+        call_i_ppip(fns[LINK_STATE], h, status, ee_link, link.ctypes.data)
+        where = link[LINK_FRAME_POSITION : LINK_FRAME_POSITION + 3].copy()
+        cmd = call_p_p(fns[FORCE_INIT], h)
+        call_v_piippi(
+            fns[APPLY_FORCE], cmd, body, ee_link, f.ctypes.data, where.ctypes.data, WORLD_FRAME
+        )
+        call_p_pp(fns[SUBMIT], h, cmd)
+    call_p_pp(fns[SUBMIT], h, call_p_p(fns[STEP_INIT], h))
+    status = call_p_pp(fns[SUBMIT], h, call_p_pi(fns[STATE_INIT], h, body))
+    out = sensor.ctypes.data
+    for k in range(n):
+        call_i_ppip(fns[JOINT_STATE], h, status, joints[k], out)
+        q[k] = sensor[0]
+        dq[k] = sensor[1]
+
+
+@nb.njit(cache=True, fastmath=False)
+def step_and_find_stops(bullet, tau_engine, q, dq, lower, upper):  # type: ignore[no-untyped-def]
+    """:func:`step_engine` without an external force, then whether any joint ends the step at
+    or beyond ``lower`` or ``upper`` [rad], (n,) each (the plant's stop thresholds)."""
+    step_engine(bullet, tau_engine, np.zeros(3), False, q, dq)
+    for k in range(q.shape[0]):
+        if q[k] <= lower[k] or q[k] >= upper[k]:
+            return True
+    return False

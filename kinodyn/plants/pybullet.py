@@ -294,10 +294,15 @@ class PyBulletPlant:
         self._q: np.ndarray | None = None  # the position of the last state read
         self._lo_tol: np.ndarray | None = None
         self._hi_tol: np.ndarray = np.zeros(0)
-        self._was_at: np.ndarray | None = None  # which joints ended the last step at a limit
+        #: which joints ended the last step at a limit; None when none did
+        self._was_at: np.ndarray | None = None
         self._zeros = np.zeros(len(arm_joints))
         self._zeros.setflags(write=False)
         self._fresh: PlantState | None = None  # the state read at the end of the last step
+        #: the engine tuple of bullet_api.step_engine once set up; a str: why steps keep
+        #: pybullet's Python API; None: not asked yet (see C_API_STEPS)
+        self._c_engine: tuple[Any, ...] | str | None = None
+        self._c_step: Any = None
         self._ee_link = self.link_index(self.ee_frame)
         self.joints = joint_model.check(self.nq) if joint_model is not None else None
         self._rigid: Any = None  # the Pinocchio model of the armature correction
@@ -326,6 +331,42 @@ class PyBulletPlant:
                 )
             except pybullet.error as exc:
                 raise BackendError(f"PyBullet could not load {self.urdf_path}: {exc}") from exc
+
+    #: Step through PyBullet's C API from compiled code (:func:`~kinodyn.plants.bullet_api.step_engine`)
+    #: where the bridge to it works (Linux builds with pybullet's symbol table): the same engine
+    #: calls as ``setJointMotorControlArray``, ``stepSimulation`` and ``getJointStates``, so the
+    #: same numbers bit for bit (tested), without their Python argument handling — about a
+    #: tenth of a Python-loop tick. ``False`` (on the class or a plant): always the Python API.
+    #: A step with an external force set takes the Python API either way.
+    C_API_STEPS = True
+
+    @property
+    def stepping(self) -> str:
+        """How :meth:`step` reaches the engine: ``"C API"``, or ``"Python API"`` and why."""
+        engine = self._c_engine_access()
+        return "C API" if not isinstance(engine, str) else f"Python API: {engine}"
+
+    def _c_engine_access(self) -> tuple[Any, ...] | str:
+        if not self.C_API_STEPS:
+            return "C_API_STEPS is off"
+        if self._c_engine is None:
+            from .bullet_api import engine_tuple, step_and_find_stops
+
+            engine = self._bullet_engine()
+            self._c_engine = engine if isinstance(engine, str) else engine_tuple(engine)
+            self._c_step = step_and_find_stops
+        return self._c_engine
+
+    def _bullet_engine(self) -> Any:
+        """This plant's :class:`~kinodyn.plants.bullet_api.BulletEngine`, or why there is none."""
+        from .bullet_api import BulletEngine, client_handle
+
+        access = client_handle(self._p._client, self.body)
+        if isinstance(access, str):
+            return access
+        api, handle = access
+        dofs = tuple(int(self._p.getJointInfo(self.body, j)[4]) for j in self._arm)
+        return BulletEngine(api, handle, self.body, tuple(self._arm), dofs, self._ee_link)
 
     # ------------------------------------------------------------------ configuration
     joint_damping = joint_damping_property()
@@ -367,7 +408,8 @@ class PyBulletPlant:
         self._was_at = None
         state = self.state()
         if self._lo_tol is not None:
-            self._was_at = (state.q <= self._lo_tol) | (state.q >= self._hi_tol)
+            at = (state.q <= self._lo_tol) | (state.q >= self._hi_tol)
+            self._was_at = at if at.any() else None
         return state
 
     def _check_open(self) -> None:
@@ -412,18 +454,30 @@ class PyBulletPlant:
         tau_engine = tau_applied
         if self._rigid is not None:
             tau_engine = self._with_armature(q_before, dq, tau_applied)
-        self._set_torques(forces=tau_engine.tolist())
-        if self._force is not None:
-            p = self._p
-            link, force = self._force
-            pos = p.getLinkState(self.body, link, computeForwardKinematics=True)[4]
-            p.applyExternalForce(self.body, link, force.tolist(), pos, pybullet.WORLD_FRAME)
-        self._step_simulation()
-        self._t += self.time_step
-        self._fresh = None
-        after = self.state()  # one read per tick: the caller's next state() returns it
-        self._fresh = after
-        tau_limit = self._limit_torque(q_before, dq, after, tau_applied)
+        engine = self._c_engine_access() if self._force is None else "a force is set"
+        if not isinstance(engine, str):  # the same engine calls, from compiled code
+            self._limit_thresholds()
+            q, dq_after = np.empty(self.nq), np.empty(self.nq)
+            at_stop = bool(
+                self._c_step(engine, tau_engine, q, dq_after, self._lo_tol, self._hi_tol)
+            )
+            self._t += self.time_step
+            self._q, self._dq = q, dq_after
+            after = PlantState(self._t, q, dq_after)
+        else:
+            self._set_torques(forces=tau_engine.tolist())
+            if self._force is not None:
+                p = self._p
+                link, force = self._force
+                pos = p.getLinkState(self.body, link, computeForwardKinematics=True)[4]
+                p.applyExternalForce(self.body, link, force.tolist(), pos, pybullet.WORLD_FRAME)
+            self._step_simulation()
+            self._t += self.time_step
+            self._fresh = None
+            after = self.state()
+            at_stop = None
+        self._fresh = after  # one read per tick: the caller's next state() returns it
+        tau_limit = self._limit_torque(q_before, dq, after, tau_applied, at_stop)
         self.last_tau_cmd, self.last_tau_motor, self.last_tau_applied = (
             tau_cmd,
             tau_motor,
@@ -453,19 +507,29 @@ class PyBulletPlant:
             self._hi_tol = np.where(self._limited, upper - self.LIMIT_TOLERANCE, np.inf)
 
     def _limit_torque(
-        self, q: np.ndarray, dq: np.ndarray, after: PlantState, tau_applied: np.ndarray
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        after: PlantState,
+        tau_applied: np.ndarray,
+        at_stop: bool | None = None,
     ) -> np.ndarray:
-        """τ_limit [N·m] of the step from (q, dq) to ``after`` (see the module docstring)."""
+        """τ_limit [N·m] of the step from (q, dq) to ``after`` (see the module docstring);
+        ``at_stop``: whether any joint ends the step at a stop, when the step found out."""
         self._limit_thresholds()
         lo, hi = self._lo_tol, self._hi_tol
-        at_after = (after.q <= lo) | (after.q >= hi)
-        was_at = self._was_at
-        self._was_at = at_after
-        if not (at_after.any() or (was_at is not None and was_at.any())):
-            return self._zeros
-        at = at_after if was_at is None else at_after | was_at
-        if not at.any():
-            return np.zeros(self.nq)
+        was_at = self._was_at  # None: no joint was at a stop
+        if at_stop is False:
+            self._was_at = None
+            if was_at is None:
+                return self._zeros
+            at = was_at
+        else:
+            at_after = (after.q <= lo) | (after.q >= hi)
+            self._was_at = at_after if at_after.any() else None
+            if self._was_at is None and was_at is None:
+                return self._zeros
+            at = at_after if was_at is None else at_after | was_at
         return self._stop_torque(q, dq, after.dq, tau_applied, at)
 
     def _stop_torque(
@@ -514,14 +578,9 @@ class PyBulletPlant:
                 "a force set with set_external_force is applied (the compiled loop takes "
                 "forces as a schedule: run_closed_loop's external_force)"
             )
-        from .bullet_api import BulletEngine, client_handle
-
-        access = client_handle(self._p._client, self.body)
-        if isinstance(access, str):
-            return access
-        api, handle = access
-        dofs = tuple(int(self._p.getJointInfo(self.body, j)[4]) for j in self._arm)
-        engine = BulletEngine(api, handle, self.body, tuple(self._arm), dofs, self._ee_link)
+        engine = self._bullet_engine()
+        if isinstance(engine, str):
+            return engine
         armature, friction = (
             self.joints.loop_arrays(self.nq)
             if self.joints is not None
@@ -575,7 +634,7 @@ class PyBulletPlant:
                 tau_limit[k] = self._stop_torque(
                     q[k], dq[k], dq_after[k], steps.tau_applied[k], at, f
                 )
-        self._was_at = at_after[-1]
+        self._was_at = at_after[-1] if at_after[-1].any() else None
         return state, tau_limit
 
     def set_external_force(self, force_W: object | None, frame: str | None = None) -> None:
@@ -752,6 +811,7 @@ class PyBulletPlant:
             with contextlib.suppress(Exception):
                 view[0].disconnect()
         self._view = None
+        self._c_engine = "the plant is closed"
         if getattr(self, "_p", None) is not None:
             with contextlib.suppress(Exception):
                 self._p.disconnect()

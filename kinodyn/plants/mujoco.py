@@ -33,7 +33,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._validation import check_array, check_scalar
+from .._validation import check_array, check_scalar, is_finite_vector
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
 from ..robot import resolve_urdf
 from .base import (
@@ -157,6 +157,10 @@ class MuJoCoPlant:
             )
         self._qadr = np.array([model.jnt_qposadr[j] for j in jids])
         self._dadr = np.array([model.jnt_dofadr[j] for j in jids])
+        # the arm's entries of qpos and qvel as slices where they are consecutive (an arm's
+        # joints usually are): a slice reads and writes without numpy's fancy indexing
+        self._q_at: Any = _as_slice(self._qadr)
+        self._dq_at: Any = _as_slice(self._dadr)
         if joint_limits == "off":
             model.jnt_limited[:] = 0
         lower = np.array([model.jnt_range[j][0] for j in jids])
@@ -203,19 +207,23 @@ class MuJoCoPlant:
         """The measured state (t, q, q̇)."""
         self._check_open()
         d = self.data
-        return PlantState(float(d.time), d.qpos[self._qadr].copy(), d.qvel[self._dadr].copy())
+        return PlantState(float(d.time), d.qpos[self._q_at].copy(), d.qvel[self._dq_at].copy())
 
     def step(self, tau: object, dq: np.ndarray | None = None) -> StepResult:
         """Apply the commanded torque ``tau`` [N·m] for one time step (see PyBulletPlant.step)."""
         self._check_open()
-        tau_cmd = check_array("tau", tau, (self.nq,))
+        tau_cmd: np.ndarray = (
+            tau  # type: ignore[assignment]
+            if is_finite_vector(tau, self.nq)
+            else check_array("tau", tau, (self.nq,))
+        )
         model, d = self.model, self.data
-        dq = d.qvel[self._dadr].copy() if dq is None else dq
+        dq = d.qvel[self._dq_at].copy() if dq is None else dq
         tau_motor, tau_applied = motor_and_joint_torques(
             tau_cmd, self.effort_limit, self._neg_limit, self._b, dq, self.joints
         )
         d.qfrc_applied[:] = 0.0
-        d.qfrc_applied[self._dadr] = tau_applied
+        d.qfrc_applied[self._dq_at] = tau_applied
         if self._force is not None:
             self._mj.mj_kinematics(model, d)
             point = d.xpos[self._ee_body].copy()
@@ -223,7 +231,7 @@ class MuJoCoPlant:
                 model, d, self._force, np.zeros(3), point, self._ee_body, d.qfrc_applied
             )
         self._mj.mj_step(model, d)
-        tau_limit = d.qfrc_constraint[self._dadr].copy()
+        tau_limit = d.qfrc_constraint[self._dq_at].copy()
         return StepResult(tau_cmd, tau_motor, tau_applied, tau_limit)
 
     def set_external_force(self, force_W: object | None, frame: str | None = None) -> None:
@@ -332,3 +340,10 @@ def _effort_limits(urdf: Path, names: Sequence[str]) -> np.ndarray:
         if limit is not None:
             effort[joint.get("name")] = float(limit.get("effort", "inf"))
     return np.array([effort.get(n, np.inf) for n in names])
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` (ascending consecutive integers) as the equal slice, else unchanged."""
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index

@@ -176,14 +176,25 @@ def _drive_into_the_stops(robot, plant, rng, ticks=1200):
         tau = robot.gravity(s.q) + rng.normal(0.0, 2.0, 7)
         tau[3] += 40.0 if i < ticks // 2 else -40.0
         tau[5] += 8.0 * np.sin(0.05 * i)
+        if 100 <= i < 160:
+            tau[6] += 30.0  # beyond its 12 N·m: saturated
         plant.set_external_force([0.0, 15.0, -10.0] if 300 <= i < 340 else None)
         res = plant.step(tau)
         out.append((s.t, s.q, s.dq, res.tau_cmd, res.tau_motor, res.tau_applied, res.tau_limit))
     return out
 
 
-def test_c_api_steps_give_the_python_apis_numbers_bit_for_bit(robot):
-    from kinodyn.plants.pybullet import PyBulletPlant as Plant
+@pytest.mark.parametrize("joints", ["rigid", "armature and friction"])
+def test_c_api_steps_give_the_python_apis_numbers_bit_for_bit(robot, joints):
+    """Both compiled paths: the torque path in the same call (rigid joints), or in numpy
+    with the engine step compiled (a joint model: Gaz et al.'s friction, armature)."""
+    from kinodyn.plants.franka import GAZ_2019_FRICTION, MENAGERIE_ARMATURE, JointModel
+    from kinodyn.plants.pybullet import PyBulletPlant
+
+    def Plant():
+        if joints == "rigid":
+            return PyBulletPlant()
+        return PyBulletPlant(joint_model=JointModel(MENAGERIE_ARMATURE, GAZ_2019_FRICTION))
 
     with Plant() as through_c, Plant() as through_python:
         through_python.C_API_STEPS = False
@@ -200,6 +211,7 @@ def test_c_api_steps_give_the_python_apis_numbers_bit_for_bit(robot):
         stops += bool(np.any(tick_a[-1]))
     assert len(a) == len(b) == 1200
     assert stops > 100  # the stops' torque path was taken, on both sides of a stop
+    assert sum(t[4][6] == 12.0 for t in a) == 60  # and the saturation
     assert a[-1][1][3] != a[0][1][3]  # and the arm moved
 
 

@@ -170,7 +170,7 @@ def bench_model(quick: bool = False) -> dict[str, Any]:
         ),
         "gravity": _median_us(lambda: p.calculateInverseDynamics(body, full, zero, zero), calls),
         "mass_matrix": _median_us(lambda: p.calculateMassMatrix(body, full), calls),
-        "bare_step": _median_us(p.stepSimulation, calls),
+        "bare_step": _bare_step_at_rest(plant, q, calls),
     }
     peer = out["peer_pybullet"]
     out["ratios"] = {
@@ -509,6 +509,20 @@ def _bench_compiled(plant: Any, ctrl: Any, plan: Any, step: Callable[[], Any]) -
             np.median(np.array(cpus) / np.array(step_cpus))
         ),
     }
+
+
+def _bare_step_at_rest(plant: Any, q: np.ndarray, calls: int) -> float:
+    """The median bare ``stepSimulation`` [µs] of ``plant``'s arm at rest at ``q``, as the
+    plant step is timed (held by gravity compensation there): here without gravity, so that
+    the arm neither falls nor lands on its stops, which would make the steps dearer."""
+    p = plant.client
+    plant.reset(q)
+    p.setGravity(0.0, 0.0, 0.0)
+    try:
+        return _median_us(p.stepSimulation, calls)
+    finally:
+        p.setGravity(0.0, 0.0, plant.gravity_z)
+        plant.reset(q)
 
 
 def _plant_step_us(robot: RobotModel) -> float:

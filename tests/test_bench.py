@@ -14,13 +14,27 @@ def test_bench_model_reports_model_and_peer_figures():
     # each ratio is the quotient of the two figures measured in the same run
     assert ratios["gravity_vs_pybullet"] == pytest.approx(out["gravity"] / peer["gravity"])
     assert ratios["plant_step_vs_bare_step"] == pytest.approx(out["plant_step"] / peer["bare_step"])
-    assert out["plant_step"] > peer["bare_step"]  # the plant step contains a bare step
     assert set(out["ratios"]) == {
         "fk_jacobian_vs_pybullet_jacobian",
         "gravity_vs_pybullet",
         "mass_matrix_vs_pybullet",
         "plant_step_vs_bare_step",
     }
+
+
+def test_the_bare_step_is_timed_at_rest_and_gravity_comes_back():
+    """bench model times the bare step where the plant step is timed: the arm at rest at q
+    (no fall onto the stops); the plant is left at q, under gravity again."""
+    import numpy as np
+
+    from kinodyn.plants.pybullet import PyBulletPlant
+    from kinodyn.robot import PANDA_READY_Q
+
+    with PyBulletPlant() as plant:
+        assert bench._bare_step_at_rest(plant, PANDA_READY_Q, 200) > 0.0
+        assert np.array_equal(plant.state().q, PANDA_READY_Q)
+        plant.step(np.zeros(7))
+        assert np.abs(plant.state().dq).max() > 1e-3  # unheld, it falls again
 
 
 def test_bench_ik_solves_and_compares_with_pybullet():

@@ -195,8 +195,8 @@ def _loop(  # type: ignore[no-untyped-def]
     plant's largest command change per tick [N·m], the last command that acted). ``forces``
     (n_ticks, 3) holds the force [N] on the end-effector frame in each tick (world axes, at
     its origin; no rows: none). ``engine`` is 0 for PyBullet (``bullet``, see
-    :func:`~kinodyn.plants.bullet_api.step_engine`) or 1 for MuJoCo (``mj``, :func:`_mujoco_step`; it writes the stop
-    torques to ``out_lim``)."""
+    :func:`~kinodyn.plants.bullet_api.step_engine`) or 1 for MuJoCo (``mj``,
+    :func:`_mujoco_step`; it writes the stop torques to ``out_lim``)."""
     placements, axes, tip, masses, coms, g_W = (
         dynamics[0],
         dynamics[1],

@@ -186,8 +186,9 @@ def _drive_into_the_stops(robot, plant, rng, ticks=1200):
 
 @pytest.mark.parametrize("joints", ["rigid", "armature and friction"])
 def test_c_api_steps_give_the_python_apis_numbers_bit_for_bit(robot, joints):
-    """Both compiled paths: the torque path in the same call (rigid joints), or in numpy
-    with the engine step compiled (a joint model: Gaz et al.'s friction, armature)."""
+    """The compiled engine step against pybullet's Python calls, on the rigid arm and on one
+    with a joint model (Gaz et al.'s friction, and armature: its correction changes the
+    torque the engine receives)."""
     from kinodyn.plants.franka import GAZ_2019_FRICTION, MENAGERIE_ARMATURE, JointModel
     from kinodyn.plants.pybullet import PyBulletPlant
 
@@ -215,10 +216,14 @@ def test_c_api_steps_give_the_python_apis_numbers_bit_for_bit(robot, joints):
     assert a[-1][1][3] != a[0][1][3]  # and the arm moved
 
 
-def test_a_closed_plant_does_not_step_through_a_stale_handle():
+def test_a_closed_plant_does_not_step_through_a_stale_handle(robot):
+    from kinodyn.errors import BackendError
+
     p = PyBulletPlant()
-    assert p.stepping in ("C API",) or p.stepping.startswith("Python API")
+    p.reset(PANDA_READY_Q)
+    p.step(robot.gravity(PANDA_READY_Q))  # the engine access is set up on the first step
+    assert p.state().t == p.time_step
     p.close()
     assert p.stepping == "Python API: the plant is closed"
-    with pytest.raises(Exception, match="closed"):
+    with pytest.raises(BackendError, match="closed"):
         p.step(np.zeros(7))

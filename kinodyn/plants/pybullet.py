@@ -335,8 +335,9 @@ class PyBulletPlant:
     #: Step through PyBullet's C API from compiled code (:func:`~kinodyn.plants.bullet_api.step_engine`)
     #: where the bridge to it works (Linux builds with pybullet's symbol table): the same engine
     #: calls as ``setJointMotorControlArray``, ``stepSimulation`` and ``getJointStates``, so the
-    #: same numbers bit for bit (tested), without their Python argument handling — about a
-    #: tenth of a Python-loop tick. ``False`` (on the class or a plant): always the Python API.
+    #: same numbers bit for bit (tested), without their Python argument handling (a quarter of
+    #: an impedance tick of the Python loop: docs/benchmarks.md, sixth stop). ``False`` (on the
+    #: class or a plant): always the Python API.
     #: A step with an external force set takes the Python API either way.
     C_API_STEPS = True
 
@@ -454,9 +455,9 @@ class PyBulletPlant:
         tau_engine = tau_applied
         if self._rigid is not None:
             tau_engine = self._with_armature(q_before, dq, tau_applied)
+        self._limit_thresholds()  # for the stop check of either path
         engine = self._c_engine_access() if self._force is None else "a force is set"
         if not isinstance(engine, str):  # the same engine calls, from compiled code
-            self._limit_thresholds()
             q, dq_after = np.empty(self.nq), np.empty(self.nq)
             at_stop = bool(
                 self._c_step(engine, tau_engine, q, dq_after, self._lo_tol, self._hi_tol)
@@ -515,8 +516,8 @@ class PyBulletPlant:
         at_stop: bool | None = None,
     ) -> np.ndarray:
         """τ_limit [N·m] of the step from (q, dq) to ``after`` (see the module docstring);
-        ``at_stop``: whether any joint ends the step at a stop, when the step found out."""
-        self._limit_thresholds()
+        ``at_stop``: whether any joint ends the step at a stop, when the step found out.
+        The thresholds are set (:meth:`_limit_thresholds`)."""
         lo, hi = self._lo_tol, self._hi_tol
         was_at = self._was_at  # None: no joint was at a stop
         if at_stop is False:

@@ -216,6 +216,7 @@ def test_parallel_runs_give_the_same_results_as_sequential(tmp_path):
     from kinodyn.trace import load_trace
 
     short = ["--quiet", "--set", "trajectory.segment_duration=0.4", "--set", "trajectory.hold=0.0"]
+    short += ["--no-figures"]  # the traces are compared; `run all --jobs 2` draws in test_docs
     names = ["joint-space", "impedance"]
     assert main(["run", *names, "--out", str(tmp_path / "seq"), *short]) == 0
     assert main(["run", *names, "--jobs", "2", "--out", str(tmp_path / "par"), *short]) == 0

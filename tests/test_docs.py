@@ -120,6 +120,9 @@ def _short_for(args: list[str]) -> list[str]:
 
 
 _RUN_ALL_DONE: dict[tuple[str, ...], Path] = {}
+#: ``kinodyn bench`` lines that ran (and exited 0) in this session: a benchmark prints and
+#: writes nothing, so the same line on another page (README and benchmarks) need not run twice.
+_BENCH_DONE: set[tuple[str, ...]] = set()
 
 
 @pytest.mark.parametrize("page", PAGES, ids=_ids(PAGES))
@@ -144,6 +147,8 @@ def test_cli_examples_run(page, tmp_path, monkeypatch, capsys):
                 args += _short_for(args)
             if args[0] == "bench":
                 args += ["--quick"]
+                if tuple(args) in _BENCH_DONE:
+                    continue
             if args[:2] == ["run", "all"] and tuple(args) in _RUN_ALL_DONE:
                 # the same `run all` on another page: it ran (and was checked) once already in
                 # this session; reuse its folder rather than simulate everything again
@@ -155,6 +160,8 @@ def test_cli_examples_run(page, tmp_path, monkeypatch, capsys):
             assert code == 0, f"{' '.join(cmd)}: exit {code}\n{capsys.readouterr().err}"
             if args[:2] == ["run", "all"] and args[2:4] == ["--out", "runs"]:
                 _RUN_ALL_DONE[tuple(args)] = tmp_path / "runs"
+            if args[0] == "bench":
+                _BENCH_DONE.add(tuple(args))
         else:
             out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600)
             assert out.returncode == 0, f"{' '.join(cmd)}\n{out.stderr}"

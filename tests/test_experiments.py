@@ -23,13 +23,13 @@ def runs(tmp_path_factory):
     return tmp_path_factory.mktemp("runs")
 
 
-def _run(name, runs, *overrides, out_name=None):
+def _run(name, runs, *overrides, out_name=None, options=QUIET):
     cfg = load_config(find_experiment(name), list(overrides))
     if out_name:
         import dataclasses
 
         cfg = dataclasses.replace(cfg, name=out_name)
-    metrics = run_experiment(cfg, runs, QUIET)
+    metrics = run_experiment(cfg, runs, options)
     return metrics, runs / cfg.name
 
 
@@ -283,8 +283,9 @@ def test_a_run_that_fails_midway_keeps_its_partial_trace(tmp_path, monkeypatch, 
 
 def test_same_config_and_seed_give_a_bit_identical_trace(tmp_path):
     short = ("trajectory.segment_duration=0.5", "trajectory.hold=0.0")
-    _, a = _run("resolved-rate-nullspace", tmp_path / "a", *short)
-    _, b = _run("resolved-rate-nullspace", tmp_path / "b", *short)
+    data_only = RunOptions(progress=False, figures=False)  # the traces are compared
+    _, a = _run("resolved-rate-nullspace", tmp_path / "a", *short, options=data_only)
+    _, b = _run("resolved-rate-nullspace", tmp_path / "b", *short, options=data_only)
     ta, tb = load_trace(a), load_trace(b)
     assert ta.arrays.keys() == tb.arrays.keys()
     for name in ta.arrays:

@@ -78,15 +78,16 @@ def test_mujoco_limits_and_stop_torques(robot):
         assert plant.state().q[0] > robot.limits.upper[0] + 0.05
 
 
-def test_the_study_agrees_on_both_engines(tmp_path, capsys):
+def test_the_study_agrees_on_both_engines(tmp_path, capsys, impedance_study):
     """The impedance study (b = 0.1): RMS within 1 % across engines; `kinodyn compare` says so."""
+    import shutil
+
     from kinodyn.cli import main
 
     a, b = tmp_path / "pybullet", tmp_path / "mujoco"
-    assert main(["run", "impedance", "--out", str(a), "--quiet"]) == 0
-    assert (
-        main(["run", "impedance", "--set", "plant.engine=mujoco", "--out", str(b), "--quiet"]) == 0
-    )
+    shutil.copytree(impedance_study[1], a / "impedance")  # `kinodyn run impedance`, full length
+    mujoco = ["run", "impedance", "--set", "plant.engine=mujoco", "--out", str(b), "--quiet"]
+    assert main([*mujoco, "--no-figures"]) == 0  # its numbers are compared, not its figures
     ma = json.loads((a / "impedance" / "metrics.json").read_text())
     mb = json.loads((b / "impedance" / "metrics.json").read_text())
     assert mb["ee_error_rms_m"] == pytest.approx(ma["ee_error_rms_m"], rel=0.01)

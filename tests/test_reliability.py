@@ -32,11 +32,23 @@ def _snapshot(folder: Path) -> dict[str, bytes]:
     }
 
 
-@pytest.fixture
-def runs(tmp_path):
-    """A runs folder with an earlier ik run, and a precious sibling folder."""
-    out = tmp_path / "runs"
+@pytest.fixture(scope="module")
+def earlier_runs(tmp_path_factory):
+    """A runs folder with an ik run, made once for the module (each test gets its own copy)."""
+    out = tmp_path_factory.mktemp("earlier") / "runs"
     assert main(["run", "ik", "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+@pytest.fixture
+def runs(tmp_path, earlier_runs):
+    """A runs folder with an earlier ik run (a copy of the module's), and a precious sibling
+    folder."""
+    import shutil
+
+    out = tmp_path / "runs"
+    shutil.copytree(earlier_runs, out)
+    assert _snapshot(out) == _snapshot(earlier_runs)  # an exact copy, byte for byte
     (tmp_path / "precious").mkdir()
     (tmp_path / "precious" / "thesis.tex").write_text("years of work")
     return out

@@ -82,16 +82,18 @@ def test_figures_drawn_on_reused_figure_objects_match_new_figures_pixel_for_pixe
         return {p.name: np.asarray(Image.open(p)) for p in plots.tracking_figures(trace, folder)}
 
     plots._POOL.clear()
-    fresh_a = draw(a, tmp_path / "fa")
-    plots._POOL.clear()
     fresh_b = draw(b, tmp_path / "fb")
     plots._POOL.clear()
-    sequence = [("a", a, fresh_a), ("b", b, fresh_b), ("a2", a, fresh_a), ("b2", b, fresh_b)]
-    for label, trace, fresh in sequence:
+    fresh_a = draw(a, tmp_path / "fa")  # and the pool now holds a's figures
+    held = {id(fig) for free in plots._POOL.values() for fig, _ in free}
+    assert held  # figures to reuse (figures of one layout are reused within a set too)
+    assert all(not np.array_equal(fresh_a[n], fresh_b[n]) for n in fresh_a)
+    # b on the figures a was drawn on, then a on those b was drawn on (used twice by then)
+    for label, trace, fresh in [("b", b, fresh_b), ("a", a, fresh_a)]:
         reused = draw(trace, tmp_path / label)
+        assert {id(fig) for free in plots._POOL.values() for fig, _ in free} == held
         for name, pixels in fresh.items():
             assert np.array_equal(reused[name], pixels), f"{name} of run {label} differs"
-    assert all(not np.array_equal(fresh_a[n], fresh_b[n]) for n in fresh_a)
 
 
 def test_the_palette_has_a_distinct_style_for_every_case():
@@ -170,10 +172,11 @@ def test_the_first_compilation_is_announced(tmp_path, capsys, monkeypatch):
 
     real_check = kernels.kernels_cached
     monkeypatch.setattr(kernels, "kernels_cached", lambda: False)
-    assert main(["run", "ik", "--out", str(tmp_path)]) == 0
+    run = ["run", "ik", "--out", str(tmp_path), "--no-figures"]  # what it says is checked
+    assert main(run) == 0
     assert "compiling the IK kernels" in capsys.readouterr().err
     monkeypatch.setattr(kernels, "kernels_cached", lambda: True)
-    assert main(["run", "ik", "--out", str(tmp_path)]) == 0
+    assert main(run) == 0
     assert "compiling" not in capsys.readouterr().err
     assert real_check() is True  # the kernels have run here, so numba's cache holds them
 
@@ -195,7 +198,7 @@ def test_a_set_that_replaces_a_file_value_says_so_and_overrides_get_their_own_fo
 
 def test_run_all_with_a_set_names_the_experiments_it_does_not_apply_to(tmp_path, capsys):
     args = ["run", "impedance", "ik", "--set", "trajectory.hold=0.0", "--set"]
-    args += ["trajectory.segment_duration=0.2", "--out", str(tmp_path)]
+    args += ["trajectory.segment_duration=0.2", "--out", str(tmp_path), "--no-figures"]
     assert main(args) == 0
     assert "--set trajectory.hold=0.0 does not apply to ik" in capsys.readouterr().err
     assert main(["run", "impedance", "ik", "--set", "nope.key=1", "--out", str(tmp_path)]) == 2

@@ -28,16 +28,24 @@ def _plt() -> Any:
     return plt
 
 
+def new_figure(figsize: tuple[float, float]) -> Any:
+    """A matplotlib figure of ``figsize`` [in] whose text is drawn from cached glyphs
+    (:mod:`kinodyn.agg_text`: the same pixels as matplotlib's Agg canvas)."""
+    from .agg_text import new_figure as agg_figure
+
+    return agg_figure(figsize)
+
+
 def warm_up() -> None:
     """Load matplotlib and its fonts now rather than at the first figure (a process that will
-    draw, started ahead of its work)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    draw, started ahead of its work), and check the text caches once."""
+    from .agg_text import why_not_cached
 
     _plt()
-    fig = Figure(figsize=(1, 1))
+    why_not_cached()
+    fig = new_figure((1, 1))
     fig.text(0.5, 0.5, "0")
-    FigureCanvasAgg(fig).draw()
+    fig.canvas.draw()
 
 
 #: Figures drawn and saved, kept for the next figure of the same kind and grid (see
@@ -64,11 +72,7 @@ def _figure(
     if free:
         fig, axes = free.pop()
     else:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=figsize)
-        FigureCanvasAgg(fig)
+        fig = new_figure(figsize)
         axes = fig.subplots(rows, cols, sharex=sharex, squeeze=False)
     _POOLED[fig] = (key, axes)
     return fig, axes
@@ -140,7 +144,8 @@ def _save(
         fig.savefig(path, dpi=dpi)
     pooled = _POOLED.pop(fig, None)
     if pooled is None:
-        _plt().close(fig)
+        if getattr(fig.canvas, "manager", None) is not None:  # a pyplot figure
+            _plt().close(fig)
     else:
         key, axes = pooled
         _clear(fig, axes)
@@ -599,11 +604,11 @@ def image_grid(
     images: list[np.ndarray], titles: list[str], path: str | Path, suptitle: str = ""
 ) -> Path:
     """Tile camera images with titles into one PNG."""
-    plt = _plt()
     n = len(images)
     cols = min(n, 3)
     rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(5.0 * cols, 4.1 * rows), squeeze=False)
+    fig = new_figure((5.0 * cols, 4.1 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
     for k, ax in enumerate(axes.flat):
         ax.axis("off")
         if k < n:
@@ -821,8 +826,8 @@ def _values(rows: list[dict[str, Any]], metric: str) -> np.ndarray:
 
 
 def _sweep_line(rows, key, metric, experiments, sampled, out) -> Path:  # type: ignore[no-untyped-def]
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(8, 5))
+    fig = new_figure((8, 5))
+    ax = fig.subplots()
     for exp, style in zip(experiments, styles(len(experiments))):
         mine = [r for r in rows if str(r.get("experiment", "")) == exp]
         xs = sorted({r[key] for r in mine})
@@ -860,7 +865,6 @@ def _sweep_line(rows, key, metric, experiments, sampled, out) -> Path:  # type: 
 
 
 def _sweep_heatmap(rows, keys, metric, exp, out) -> Path:  # type: ignore[no-untyped-def]
-    plt = _plt()
     kx, ky = keys
     mine = [r for r in rows if str(r.get("experiment", "")) == exp]
     xs = sorted({r[kx] for r in mine})
@@ -872,7 +876,8 @@ def _sweep_heatmap(rows, keys, metric, exp, out) -> Path:  # type: ignore[no-unt
             v = v[np.isfinite(v)]
             if len(v):
                 Z[i, j] = np.median(v)
-    fig, ax = plt.subplots(figsize=(8, 6))
+    fig = new_figure((8, 6))
+    ax = fig.subplots()
     im = ax.imshow(Z, origin="lower", aspect="auto", cmap="viridis")
     fig.colorbar(im, ax=ax, label=metric)
     ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs])
@@ -899,7 +904,6 @@ def _sweep_heatmap(rows, keys, metric, exp, out) -> Path:  # type: ignore[no-unt
 
 
 def _sweep_distributions(rows, grid, metric, experiments, out) -> Path:  # type: ignore[no-untyped-def]
-    plt = _plt()
     keys = (["experiment"] if len(experiments) > 1 else []) + list(grid)
     groups: dict[str, np.ndarray] = {}
     for r in rows:
@@ -908,7 +912,8 @@ def _sweep_distributions(rows, grid, metric, experiments, out) -> Path:  # type:
         groups[label] = np.append(groups[label], _values([r], metric))
     labels = list(groups)
     data = [v[np.isfinite(v)] for v in groups.values()]
-    fig, ax = plt.subplots(figsize=(max(7.5, 1.2 * len(labels) + 2), 5))
+    fig = new_figure((max(7.5, 1.2 * len(labels) + 2), 5))
+    ax = fig.subplots()
     ax.boxplot([d if len(d) else [np.nan] for d in data], whis=(5, 95), showfliers=True)
     rng = np.random.default_rng(0)
     for i, d in enumerate(data, 1):

@@ -96,6 +96,72 @@ def test_figures_drawn_on_reused_figure_objects_match_new_figures_pixel_for_pixe
             assert np.array_equal(reused[name], pixels), f"{name} of run {label} differs"
 
 
+def test_text_from_cached_glyphs_is_matplotlibs_text_pixel_for_pixel(
+    short_run, tmp_path, monkeypatch
+):
+    """kinodyn's figures draw their text from cached layouts and glyph bitmaps
+    (kinodyn.agg_text): a run's figures, a sweep's and the IK images' tiles give the same PNG
+    pixels as matplotlib's own text path, and the caches were used."""
+    from PIL import Image
+
+    import kinodyn.agg_text as agg_text
+    import kinodyn.plots as plots
+    from kinodyn.trace import load_trace
+
+    trace = load_trace(short_run / "impedance")
+    rows = [{"experiment": "impedance", "controller.stiffness": k, "plant.joint_damping": b,
+             "state": "complete", "ee_error_rms_m": 1e-3 * (k / 300 + b)}
+            for k in (300.0, 850.0) for b in (0.0, 0.1)]  # fmt: skip
+    grid = {"controller.stiffness": [300.0, 850.0], "plant.joint_damping": [0.0, 0.1]}
+
+    def draw(folder):
+        plots._POOL.clear()
+        paths = plots.tracking_figures(trace, folder)
+        paths += plots.sweep_figures(rows, grid, False, ["ee_error_rms_m"], folder)
+        one = {"controller.stiffness": grid["controller.stiffness"]}  # a line, distributions
+        paths += plots.sweep_figures(rows, one, True, ["ee_error_rms_m"], folder / "sampled")
+        images = [np.full((60, 80, 3), 40 * k, np.uint8) for k in range(4)]
+        paths.append(
+            plots.image_grid(images, ["a 1", "b −2", "c 3e-3", "d"], folder / "g.png", "t")
+        )
+        return {str(p.relative_to(folder)): np.asarray(Image.open(p)) for p in paths}
+
+    assert agg_text.why_not_cached() is None  # this matplotlib's text path is mirrored
+    agg_text.clear()
+    cached = draw(tmp_path / "cached")
+    assert len(agg_text._GLYPHS) > 100 and len(agg_text._LAYOUTS) > 20
+    again = draw(tmp_path / "again")  # now every glyph comes from the cache
+    monkeypatch.setattr(agg_text, "why_not_cached", lambda: "matplotlib's own text")
+    own = draw(tmp_path / "own")
+    assert len(own) >= 12 and own.keys() == cached.keys() == again.keys()  # all kinds
+    for name, pixels in own.items():
+        assert np.array_equal(cached[name], pixels), name
+        assert np.array_equal(again[name], pixels), name
+
+
+def test_the_text_caches_check_themselves_and_step_aside_when_they_differ(monkeypatch):
+    """A cache that misplaced its glyphs by a pixel fails the self-check, and text is then drawn
+    by matplotlib's own path."""
+    import kinodyn.agg_text as agg_text
+
+    real = agg_text._draw_glyphs
+
+    def one_pixel_off(r, gc, x, y, *args):
+        return real(r, gc, x + 1.0, y, *args)
+
+    assert agg_text._self_check() is None
+    monkeypatch.setattr(agg_text, "_draw_glyphs", one_pixel_off)
+    assert "differs from matplotlib's by pixels" in agg_text._self_check()
+    monkeypatch.setattr(agg_text, "_CHECKED", [])
+    assert agg_text.why_not_cached() is not None
+    calls = []
+    monkeypatch.setattr(agg_text, "_draw_cached", lambda *a: calls.append(a))
+    fig = agg_text.new_figure((2, 1))
+    fig.text(0.1, 0.5, "drawn by matplotlib")
+    fig.canvas.draw()
+    assert calls == []
+
+
 def test_the_palette_has_a_distinct_style_for_every_case():
     from kinodyn.plots import styles
 

@@ -438,9 +438,10 @@ def _run(args: argparse.Namespace) -> int:
             raise ConfigError(f"{cfg.name}: {exc}") from None
     configs = kept
     out = check_output_dir(args.out)  # now made
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     stopped: list[RunStoppedError] = []
-    for cfg, outcome, seconds in execute(configs, out, opts, args.jobs, args.quiet):
+    usage: dict[str, float] = {}
+    for cfg, outcome, seconds in execute(configs, out, opts, args.jobs, args.quiet, usage):
         if isinstance(outcome, RunStoppedError):  # its partial folder is kept; the others run
             if outcome.interrupted or len(configs) == 1:
                 raise outcome
@@ -454,7 +455,7 @@ def _run(args: argparse.Namespace) -> int:
 
         md, html = write_report(out)
         print(f"report: {md} and {html}")
-    print(f"done in {time.perf_counter() - start:.1f} s")
+    print(f"done in {time.perf_counter() - start:.1f} s{_cpu_note(cpu_start, usage)}")
     if stopped:
         folders = ", ".join(e.folder for e in stopped)
         print(
@@ -549,6 +550,19 @@ def _compare(args: argparse.Namespace) -> int:
     else:
         print(markdown(result, f"{args.runs_a} vs {args.runs_b}"))
     return 0
+
+
+def _cpu_note(cpu_start: float, usage: dict[str, float]) -> str:
+    """Where a serial run's CPU went, when its figures were drawn beside it: "" otherwise."""
+    drawing = usage.get("drawing_cpu_s")
+    if drawing is None:
+        return ""
+    total = time.process_time() - cpu_start + drawing
+    share = 100.0 * drawing / total if total > 0 else 0.0
+    return (
+        f"; {total:.1f} s of CPU, {drawing:.1f} s of it ({share:.0f} %) drawing the figures and "
+        "replay pages beside the runs"
+    )
 
 
 def _bench(args: argparse.Namespace) -> int:

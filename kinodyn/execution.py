@@ -22,10 +22,19 @@ from .errors import BackendError, KinodynError, OutputError, RunStoppedError
 
 
 def execute(
-    configs: list[Any], out: Path, opts: Any, jobs: int, quiet: bool
+    configs: list[Any],
+    out: Path,
+    opts: Any,
+    jobs: int,
+    quiet: bool,
+    usage: dict[str, float] | None = None,
 ) -> Iterator[tuple[Any, Any, float]]:
     """Run the experiments, one by one or in ``jobs`` local processes; yield (config, metrics or
-    the RunStoppedError, seconds) as each finishes. Other errors propagate."""
+    the RunStoppedError, seconds) as each finishes. Other errors propagate.
+
+    ``usage``, if given, receives ``"drawing_cpu_s"``: the CPU time [s] of the process that drew
+    the runs' figures and pages beside a serial run (from its start, imports included), once
+    it has drawn them; nothing when there was none (one run, ``jobs`` > 1, no figures)."""
     from .experiments import KINDS, run_experiment
 
     if jobs > 1 and len(configs) > 1:
@@ -50,6 +59,8 @@ def execute(
             yield cfg, outcome, time.perf_counter() - t0
         if drawer is not None:
             drawer.finish()
+            if usage is not None:
+                usage["drawing_cpu_s"] = drawer.cpu_s
     finally:
         if drawer is not None:
             drawer.close()
@@ -93,6 +104,7 @@ class _Drawer:
         self.results: dict[str, str | None] = {}  # name -> None (drawn) or what went wrong
         self.told: set[str] = set()  # results already reported by finish()
         self.gone: str | None = None  # why the process ended, once it has
+        self.cpu_s = 0.0  # the process's CPU time [s] at its last answer
         self.reader = threading.Thread(target=self._read, daemon=True)
         self.reader.start()
 
@@ -121,7 +133,9 @@ class _Drawer:
         for line in self.proc.stdout:
             with self.lock:
                 if self.busy is not None:
-                    self.results[self.busy] = json.loads(line)
+                    answer = json.loads(line)
+                    self.results[self.busy] = answer["error"]
+                    self.cpu_s = float(answer["cpu_s"])
                     self.busy = None
                 self._send_next()
                 self.lock.notify_all()
@@ -189,8 +203,9 @@ class _Drawer:
 
 def _drawing_process() -> None:
     """The drawing process of :class:`_Drawer`: reads run folders (JSON strings, a line
-    each) until its input ends and answers each with a line: null (drawn) or what went wrong
-    (errors may not pickle; a kind's own plot failing is said and the next run drawn)."""
+    each) until its input ends and answers each with a line ``{"error": ..., "cpu_s": ...}``:
+    ``error`` null (drawn) or what went wrong (errors may not pickle; a kind's own plot failing
+    is said and the next run drawn), ``cpu_s`` the process's CPU time so far [s]."""
     import os
     import signal
 
@@ -211,7 +226,7 @@ def _drawing_process() -> None:
             error = str(exc)
         except Exception as exc:
             error = f"{type(exc).__name__}: {exc}"
-        answers.write(json.dumps(error) + "\n")
+        answers.write(json.dumps({"error": error, "cpu_s": time.process_time()}) + "\n")
         answers.flush()
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -407,12 +408,30 @@ def _figure_pixels(run: Path) -> dict[str, np.ndarray]:
     return {p.name: np.asarray(Image.open(p)) for p in sorted((run / "figures").glob("*.png"))}
 
 
-def test_a_serial_run_draws_figures_aside_the_same_as_a_run_drawing_its_own(tmp_path):
+def test_a_serial_run_draws_figures_aside_the_same_as_a_run_drawing_its_own(tmp_path, capsys):
     """Several experiments: each one's figures and replay page are drawn in a second process
-    while the next one simulates; one experiment draws its own. Both give the same pixels."""
+    while the next one simulates, and the last line says what that process cost; one
+    experiment draws its own. Both give the same pixels."""
+    import resource
+
     aside, alone = tmp_path / "aside", tmp_path / "alone"
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
     assert main(["run", "joint-space", "impedance", "--out", str(aside), *SHORT]) == 0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)  # the drawing process, waited for
+    waited = (after.ru_utime + after.ru_stime) - (children.ru_utime + children.ru_stime)
+    done = capsys.readouterr().out.strip().splitlines()[-1]
+    found = re.fullmatch(
+        r"done in [\d.]+ s; ([\d.]+) s of CPU, ([\d.]+) s of it \((\d+) %\) drawing the "
+        r"figures and replay pages beside the runs",
+        done,
+    )
+    assert found, done
+    total, drawing, share = float(found[1]), float(found[2]), int(found[3])
+    # the drawing process's own clock at its last answer: all it spent but its exit
+    assert waited - 1.0 <= drawing <= waited + 0.05, (drawing, waited)
+    assert 0 < drawing < total and abs(share - 100 * drawing / total) <= 1  # rounded values
     assert main(["run", "impedance", "--out", str(alone), *SHORT]) == 0
+    assert "of CPU" not in capsys.readouterr().out  # one run draws its own figures
     for name in ("joint-space", "impedance"):
         figures = _figure_pixels(aside / name)
         assert {"joint_positions.png", "hand_path.png", "torques.png"} <= set(figures)

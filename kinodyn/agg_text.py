@@ -179,11 +179,12 @@ def _self_check() -> str | None:
     agrees. The texts repeat strings and glyphs at other fractions of a pixel, sizes, angles
     and antialiasing, so a cache key that missed one of them would show."""
     from matplotlib.font_manager import FontProperties
+    from matplotlib.ft2font import FT2Font
 
     needed = (
         hasattr(RendererAgg, "_prepare_font")
         and hasattr(RendererAgg, "_draw_text_glyphs_and_boxes")
-        and all(hasattr(_font_class(), name) for name in ("_layout", "_render_glyph"))
+        and all(hasattr(FT2Font, n) for n in ("_layout", "_render_glyph", "_set_transform"))
     )
     if not needed:
         return "this matplotlib's Agg text path is not the one the caches mirror"
@@ -213,16 +214,10 @@ def _self_check() -> str | None:
 
     try:
         own, cached = draw(False), draw(True)
-    except (AttributeError, TypeError, ValueError) as exc:
+    except (AttributeError, ImportError, TypeError, ValueError) as exc:
         clear()
         return f"the caches failed on this matplotlib: {type(exc).__name__}: {exc}"
     if not np.array_equal(own, cached):
         clear()
         return "text from the caches differs from matplotlib's by pixels on this matplotlib"
     return None
-
-
-def _font_class() -> Any:
-    from matplotlib.ft2font import FT2Font
-
-    return FT2Font

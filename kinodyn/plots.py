@@ -143,10 +143,7 @@ def _save(
     else:  # a backend without a pixel buffer (a vector one): matplotlib writes it
         fig.savefig(path, dpi=dpi)
     pooled = _POOLED.pop(fig, None)
-    if pooled is None:
-        if getattr(fig.canvas, "manager", None) is not None:  # a pyplot figure
-            _plt().close(fig)
-    else:
+    if pooled is not None:  # else a figure of its own (no pyplot): dropped
         key, axes = pooled
         _clear(fig, axes)
         _POOL.setdefault(key, []).append((fig, axes))

@@ -119,10 +119,10 @@ def _short_for(args: list[str]) -> list[str]:
     return out
 
 
-_RUN_ALL_DONE: dict[tuple[str, ...], Path] = {}
-#: ``kinodyn bench`` lines that ran (and exited 0) in this session: a benchmark prints and
-#: writes nothing, so the same line on another page (README and benchmarks) need not run twice.
-_BENCH_DONE: set[tuple[str, ...]] = set()
+#: ``kinodyn`` lines that ran (and exited 0) in this session and need not run again on another
+#: page: ``run all`` (-> its runs folder, copied) and ``bench`` lines (-> None: a benchmark
+#: prints and writes nothing).
+_DONE: dict[tuple[str, ...], Path | None] = {}
 
 
 @pytest.mark.parametrize("page", PAGES, ids=_ids(PAGES))
@@ -147,21 +147,21 @@ def test_cli_examples_run(page, tmp_path, monkeypatch, capsys):
                 args += _short_for(args)
             if args[0] == "bench":
                 args += ["--quick"]
-                if tuple(args) in _BENCH_DONE:
-                    continue
-            if args[:2] == ["run", "all"] and tuple(args) in _RUN_ALL_DONE:
-                # the same `run all` on another page: it ran (and was checked) once already in
-                # this session; reuse its folder rather than simulate everything again
+            if tuple(args) in _DONE:
+                # the same line on another page: it ran (and was checked) once already in this
+                # session; reuse a `run all`'s folder rather than simulate everything again
                 import shutil
 
-                shutil.copytree(_RUN_ALL_DONE[tuple(args)], tmp_path / "runs")
+                folder = _DONE[tuple(args)]
+                if folder is not None:
+                    shutil.copytree(folder, tmp_path / "runs")
                 continue
             code = main(args)
             assert code == 0, f"{' '.join(cmd)}: exit {code}\n{capsys.readouterr().err}"
             if args[:2] == ["run", "all"] and args[2:4] == ["--out", "runs"]:
-                _RUN_ALL_DONE[tuple(args)] = tmp_path / "runs"
-            if args[0] == "bench":
-                _BENCH_DONE.add(tuple(args))
+                _DONE[tuple(args)] = tmp_path / "runs"
+            elif args[0] == "bench":
+                _DONE[tuple(args)] = None
         else:
             out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600)
             assert out.returncode == 0, f"{' '.join(cmd)}\n{out.stderr}"

@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+import os
 import sys
 import time
 from collections.abc import Iterator
@@ -263,6 +264,7 @@ def _execute_parallel(
     for w in workers:
         w.start()
     done, running = 0, 0
+    on_worker: dict[int, int] = {}  # worker pid -> the experiment it is running
     try:
         while done < len(configs):
             try:
@@ -276,11 +278,13 @@ def _execute_parallel(
                 continue
             if msg[0] == "started":
                 running += 1
+                on_worker[msg[2]] = msg[1]
                 if not quiet:
                     print(f"running {configs[msg[1]].name} ...", file=sys.stderr, flush=True)
                 continue
             _, i, kind, payload, seconds = msg
             done, running = done + 1, running - 1
+            on_worker = {pid: j for pid, j in on_worker.items() if j != i}
             if not quiet:
                 waiting = len(configs) - done - running
                 print(
@@ -308,6 +312,17 @@ def _execute_parallel(
             if w.is_alive():
                 w.kill()
                 w.join()
+                if w.pid in on_worker:  # killed mid-run: clear what it left half-written
+                    from .rundir import remove_stale
+
+                    name = configs[on_worker[w.pid]].name
+                    if remove_stale(out, name):
+                        print(
+                            f"{name}: its worker was killed after {_WORKER_GRACE:.0f} s, before "
+                            "it had written its partial folder; what it had written is removed",
+                            file=sys.stderr,
+                            flush=True,
+                        )
 
 
 def _worker(tasks: Any, results: Any, out: Path, opts: Any) -> None:
@@ -325,7 +340,7 @@ def _worker(tasks: Any, results: Any, out: Path, opts: Any) -> None:
             if item is None:
                 return
             i, cfg = item
-            results.put(("started", i))
+            results.put(("started", i, os.getpid()))
             t0 = time.perf_counter()
             try:
                 outcome: tuple[str, Any] = ("ok", run_experiment(cfg, out, opts))

@@ -75,16 +75,35 @@ def _pid_alive(pid: int) -> bool:
 
 
 def remove_stale(parent: Path, name: str) -> list[Path]:
-    """Remove ``.<name>.partial-<pid>`` / ``.<name>.old-<pid>`` folders whose process is gone."""
+    """Remove ``.<name>.partial-<pid>`` / ``.<name>.old-<pid>`` folders whose process is gone.
+
+    A process that died inside :meth:`RunFolder.commit`, between moving the earlier run aside
+    and moving its own into place, left no ``<name>`` at all: its commit is finished (its
+    partial folder was complete; that is when commit runs), or, if that is gone, the earlier
+    run is moved back. Either way ``<name>`` is never lost to a crash.
+    """
     removed: list[Path] = []
     pattern = re.compile(rf"\.{re.escape(name)}\.(partial|old)-(\d+)")
     if not parent.is_dir():
         return removed
-    for path in parent.iterdir():
-        m = pattern.fullmatch(path.name)
-        if m and path.is_dir() and not _pid_alive(int(m.group(2))):
-            shutil.rmtree(path, ignore_errors=True)
-            removed.append(path)
+    final = parent / name
+    stale = sorted(  # each pid's old folder first: it decides what <name> becomes
+        (m.group(2), m.group(1) == "partial", path)
+        for path in parent.iterdir()
+        if (m := pattern.fullmatch(path.name)) and path.is_dir()
+    )
+    for pid, partial, path in stale:
+        if _pid_alive(int(pid)) or not path.exists():
+            continue
+        if not partial and not final.exists():  # died mid-commit
+            with _locked(parent):  # as commit does: two processes may be looking
+                done = parent / f".{name}.partial-{pid}"
+                if path.exists() and not final.exists():
+                    os.replace(done if done.is_dir() else path, final)
+            if not path.exists():
+                continue  # the earlier run is back in place (or another process put it)
+        shutil.rmtree(path, ignore_errors=True)
+        removed.append(path)
     return removed
 
 

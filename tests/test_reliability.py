@@ -213,6 +213,88 @@ def test_stale_partial_folders_of_dead_processes_are_removed(tmp_path):
     assert not stale.exists() and mine.exists()
 
 
+def _dead_pid() -> str:
+    return subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True).stdout.strip()  # fmt: skip
+
+
+@pytest.mark.parametrize("moved_in", [False, True])
+def test_a_process_that_died_inside_commit_loses_no_run(tmp_path, moved_in):
+    """Killed between moving the earlier run aside and moving its own in: the next RunFolder
+    of that name finishes the commit (its folder was complete) or, if that is gone, puts the
+    earlier run back. Either way the name is never left empty."""
+    from kinodyn.rundir import RunFolder
+
+    dead = _dead_pid()
+    old = tmp_path / f".ik.old-{dead}"
+    old.mkdir()
+    (old / "who.txt").write_text("the earlier run")
+    if moved_in:  # the new run was complete and waiting to be moved in
+        new = tmp_path / f".ik.partial-{dead}"
+        new.mkdir()
+        (new / "who.txt").write_text("the new run")
+    with RunFolder(tmp_path / "ik"):  # opened and not committed (an ik run that fails)
+        assert (tmp_path / "ik" / "who.txt").read_text() == (
+            "the new run" if moved_in else "the earlier run"
+        )
+    assert [p.name for p in tmp_path.iterdir()] == ["ik"]
+
+
+_SLOW_WRITER = """
+import signal, time
+from dataclasses import dataclass
+from pathlib import Path
+
+from kinodyn.config import COMMON_TABLES
+from kinodyn.errors import ConfigError
+from kinodyn.experiments import ExperimentKind
+from kinodyn.rundir import RunFolder
+
+
+def stuck(cfg, out, opts):  # a partial folder that takes for ever to write (C code, a hang)
+    with RunFolder(out) as folder:
+        folder.write_json("config.json", cfg.to_dict())
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        time.sleep(120)
+
+
+def fails(cfg, out, opts):  # fails once the other worker is writing
+    end = time.monotonic() + 60
+    while not list(out.parent.glob(".stuck.partial-*")) and time.monotonic() < end:
+        time.sleep(0.05)
+    raise ConfigError("failed on purpose")
+
+
+def kind(name, run):
+    return ExperimentKind(name=name, tables={"robot": COMMON_TABLES["robot"]}, run=run,
+                          plot=lambda run_dir, figures: [], headline=lambda m: "",
+                          report=lambda r, runs: None, description=name)
+
+STUCK, FAILS = kind("stuck", stuck), kind("fails", fails)
+"""
+
+
+def test_a_worker_killed_while_writing_leaves_no_half_written_folder(tmp_path, monkeypatch, capsys):
+    """A worker that does not stop within the grace is killed; its staging folder goes too."""
+    from kinodyn import execution
+
+    (tmp_path / "slow_writer.py").write_text(_SLOW_WRITER)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(execution, "_WORKER_GRACE", 1.0)
+    configs = []
+    for name in ("stuck", "fails"):
+        (tmp_path / f"{name}.toml").write_text(f'kind = "slow_writer:{name.upper()}"\n')
+        configs += ["--config", str(tmp_path / f"{name}.toml")]
+    out = tmp_path / "runs"
+    t0 = time.monotonic()
+    status = main(["run", *configs, "--jobs", "2", "--out", str(out), "--no-figures"])
+    assert time.monotonic() - t0 < 60  # the stuck worker did not hold the command
+    err = capsys.readouterr().err
+    assert status == 2 and "failed on purpose" in err, err
+    assert "stuck: its worker was killed after 1 s" in err
+    assert list(out.iterdir()) == []
+
+
 def _commit_many(folder: str, tag: int) -> None:
     from kinodyn.rundir import RunFolder
 

@@ -40,7 +40,7 @@ def _announce_compiled_loop() -> None:
 
     if not loop_cached():
         print(
-            "note: compiling the closed loop (first use after an install: ~6 s of CPU, "
+            "note: compiling the closed loop (first use after an install: ~30 s of CPU, "
             "cached for the next runs) ...",
             file=sys.stderr,
             flush=True,

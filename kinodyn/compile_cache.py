@@ -32,12 +32,13 @@ _STAMP = "kinodyn-compiled-sources.sha256"
 
 
 def _cache_folders() -> list[Path]:
-    """Where numba may keep kinodyn's cache files: the package's ``__pycache__`` folders,
-    ``NUMBA_CACHE_DIR`` and numba's per-user cache (for a package folder it cannot write)."""
-    folders = [PACKAGE]
+    """Where numba keeps kinodyn's cache files: ``NUMBA_CACHE_DIR`` alone when it is set (numba
+    then reads and writes nowhere else), else the package's ``__pycache__`` folders and numba's
+    per-user cache (for a package folder it cannot write)."""
     cache_dir = getattr(nb.config, "CACHE_DIR", "")
     if cache_dir:
-        folders.append(Path(cache_dir))
+        return [Path(cache_dir)] if Path(cache_dir).is_dir() else []
+    folders = [PACKAGE]
     try:
         from numba.misc.appdirs import AppDirs
 
@@ -52,7 +53,8 @@ def _cache_files(pattern: str) -> list[Path]:
     found = []
     for folder in _cache_folders():
         for path in folder.rglob(pattern):
-            if folder == PACKAGE or "kinodyn" in path.parts:
+            parts = path.relative_to(folder).parts  # numba's own folders: kinodyn_<hash>
+            if folder == PACKAGE or any(x.split("_")[0] == "kinodyn" for x in parts[:-1]):
                 found.append(path)
     return found
 

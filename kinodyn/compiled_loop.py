@@ -298,7 +298,7 @@ def _loop(  # type: ignore[no-untyped-def]
 
 def loop_cached() -> bool:
     """Whether numba's on-disk cache holds the compiled loop (else its first run compiles it,
-    ~6 s of CPU)."""
+    ~30 s of CPU)."""
     from .compile_cache import is_cached
 
     return is_cached(__file__, "_loop")

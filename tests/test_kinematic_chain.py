@@ -95,6 +95,33 @@ def test_a_changed_compiled_source_drops_every_cached_kernel(tmp_path, monkeypat
     assert compile_cache.is_cached(str(package / "compiled_loop.py"), "_loop") is False
 
 
+def test_with_numba_cache_dir_set_only_that_folder_counts_as_the_cache(tmp_path, monkeypatch):
+    """numba reads and writes only NUMBA_CACHE_DIR when it is set: a compiled loop cached in
+    the package's own __pycache__ then does not count (its first run is announced)."""
+    import numba as nb
+
+    from kinodyn import compile_cache
+
+    monkeypatch.setattr(compile_cache, "refresh", lambda: False)
+    here = tmp_path / "package"
+    (here / "__pycache__").mkdir(parents=True)
+    (here / "__pycache__" / "compiled_loop._loop-200.py311.nbi").write_text("x")
+    monkeypatch.setattr(compile_cache, "PACKAGE", here)
+    loop = str(here / "compiled_loop.py")
+    monkeypatch.setattr(nb.config, "CACHE_DIR", "")
+    assert compile_cache.is_cached(loop, "_loop") is True
+    own = tmp_path / "own-cache"
+    monkeypatch.setattr(nb.config, "CACHE_DIR", str(own))
+    assert compile_cache.is_cached(loop, "_loop") is False  # not made yet
+    mine = own / "kinodyn_511c6618567559d9aa324c10f1c39e5bea0db78e"  # as numba names it
+    mine.mkdir(parents=True)
+    (own / "other_0a1b" / "x").mkdir(parents=True)  # another package's cache: not ours
+    (own / "other_0a1b" / "x" / "compiled_loop._loop-9.py311.nbi").write_text("x")
+    assert compile_cache.is_cached(loop, "_loop") is False
+    (mine / "compiled_loop._loop-200.py311.nbi").write_text("x")
+    assert compile_cache.is_cached(loop, "_loop") is True
+
+
 def test_every_module_with_compiled_code_is_in_the_cache_unit():
     """A module that compiles with numba (or that compiled code reads constants from) and is
     missing from COMPILED_MODULES would keep stale cached code after it changed."""

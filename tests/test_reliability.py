@@ -511,7 +511,10 @@ def test_a_serial_run_draws_figures_aside_the_same_as_a_run_drawing_its_own(tmp_
     total, drawing, share = float(found[1]), float(found[2]), int(found[3])
     # the drawing process's own clock at its last answer: all it spent but its exit
     assert waited - 1.0 <= drawing <= waited + 0.05, (drawing, waited)
-    assert 0 < drawing < total and abs(share - 100 * drawing / total) <= 1  # rounded values
+    assert 0 < drawing < total
+    # the share is of the unrounded seconds, which the printed ones (to 0.1 s) bracket
+    low, high = 100 * (drawing - 0.05) / (total + 0.05), 100 * (drawing + 0.05) / (total - 0.05)
+    assert low - 0.5 <= share <= high + 0.5, (share, drawing, total)
     assert main(["run", "impedance", "--out", str(alone), *SHORT]) == 0
     assert "of CPU" not in capsys.readouterr().out  # one run draws its own figures
     for name in ("joint-space", "impedance"):

@@ -153,7 +153,7 @@ def test_gui_runs_under_a_virtual_display_and_says_so_without_one(tmp_path, monk
     xvfb = shutil.which("xvfb-run")
     short = ["--set", "trajectory.segment_duration=0.05", "--set", "trajectory.hold=0.0"]
     cmd = [sys.executable, "-m", "kinodyn.cli", "run", "impedance", "--gui", "--gui-speed", "50",
-           "--out", str(tmp_path), "--quiet", *short]  # fmt: skip
+           "--out", str(tmp_path), "--quiet", "--no-figures", *short]  # fmt: skip
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
     monkeypatch.delenv("DISPLAY", raising=False)
     assert main(cmd[3:]) == 2  # no display: one line, before anything loads

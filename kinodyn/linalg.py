@@ -6,12 +6,34 @@ controller's nullspace torque, so the formula lives once.
 
 from __future__ import annotations
 
+import functools
+
 import numba as nb
 import numpy as np
 
 from .compile_cache import refresh
 
 refresh()  # before any cached kernel of this module is first called (compile_cache)
+
+
+@functools.lru_cache(maxsize=16)
+def lower_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The indices of an (n, n) matrix's strict lower triangle (computed once per n)."""
+    return np.tril_indices(n, -1)
+
+
+def symmetric_from_upper(M_upper: np.ndarray) -> np.ndarray:
+    """The symmetric matrix whose upper triangle is ``M_upper``'s (Pinocchio's ``crba`` fills
+    only that one), as a new array.
+
+    Equal bit for bit to ``np.triu(M) + np.triu(M, 1).T`` — each entry is its upper-triangle
+    value plus 0.0, which also turns −0.0 into +0.0 — at a fifth of its cost (two ``triu``
+    calls and a sum of full matrices against one sum and one mirrored copy).
+    """
+    S = M_upper + 0.0
+    lower = lower_indices(S.shape[0])
+    S[lower] = S.T[lower]
+    return S
 
 
 def damped_pinv(J: np.ndarray, damping: float) -> np.ndarray:

@@ -362,8 +362,9 @@ class RobotModel:
     def mass_matrix(self, q: object) -> np.ndarray:
         """M(q): joint-space inertia [kg·m²], shape (nq, nq), symmetric positive definite."""
         q = self.check_q(q)
-        M = pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        from .linalg import symmetric_from_upper  # (numba loads only if M is asked for)
+
+        return symmetric_from_upper(pin.crba(self.model, self.data, q))
 
     def nonlinear_effects(self, q: object, dq: object) -> np.ndarray:
         """C(q, q̇)q̇ + G(q): Coriolis, centrifugal and gravity torques [N·m], shape (nq,)."""

@@ -84,6 +84,26 @@ def test_jacobian_matches_finite_differences(robot, rng):
         np.testing.assert_allclose(J3, J[:3])
 
 
+def test_the_mass_matrix_is_mirrored_from_crbas_upper_triangle_bit_for_bit(robot, rng):
+    """M(q) (RobotModel and OSC) is numpy's triu formula's matrix to the bit, signed zeros
+    included, whatever crba leaves below the diagonal."""
+    import pinocchio as pin
+
+    from kinodyn.controllers import OperationalSpaceController
+    from kinodyn.linalg import symmetric_from_upper
+
+    osc = OperationalSpaceController(robot)
+    for k, q in enumerate(robot.random_configurations(rng, 10)):
+        M = robot.mass_matrix(q)
+        upper = pin.crba(robot.model, robot.data, q).copy()
+        want = np.triu(upper) + np.triu(upper, 1).T
+        assert M.tobytes() == want.tobytes() == osc.mass_matrix(q).tobytes()
+        upper[np.tril_indices(7, -1)] = rng.normal(size=21)  # below the diagonal: not read
+        upper[k % 7, 6] = -0.0  # numpy's formula turns it into +0.0 (x + 0.0)
+        want = np.triu(upper) + np.triu(upper, 1).T
+        assert symmetric_from_upper(upper).tobytes() == want.tobytes()
+
+
 def test_dynamics_terms_are_consistent(robot, rng):
     for q in robot.random_configurations(rng, 20):
         dq = rng.normal(size=7)

@@ -22,7 +22,7 @@ import pinocchio as pin
 from .._validation import check_array, check_gain, check_scalar
 from ..errors import ConfigError, InvalidInputError
 from ..kinematic_chain import mass_matrix_rnea_and_tip_bias
-from ..linalg import cholesky_into, cholesky_solve_into
+from ..linalg import cholesky_into, cholesky_solve_into, symmetric_from_upper
 from ..robot import RobotModel
 from .base import ArmState, Reference, gains_kwargs
 from .impedance import Gain3
@@ -120,7 +120,7 @@ class OperationalSpaceController:
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(θ) [kg·m²], (n, n), symmetric."""
         M = pin.crba(self.robot.model, self._data, q)  # type: ignore[attr-defined]
-        return np.triu(M) + np.triu(M, 1).T
+        return symmetric_from_upper(M)
 
     def task_jacobian(self, state: ArmState) -> np.ndarray:
         """J: the rows of J_WE_W the task uses, (m, n)."""

@@ -13,16 +13,11 @@ force's joint torque Jᵀf, the arm must follow (M + A) q̈ = τ − h + Jᵀf, 
 
 from __future__ import annotations
 
-import functools
 from typing import Any
 
 import numpy as np
 
-
-@functools.lru_cache(maxsize=16)
-def _lower_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """The indices of an (n, n) matrix's strict lower triangle (computed once per n)."""
-    return np.tril_indices(n, -1)
+from ..linalg import lower_indices
 
 
 def motor_and_joint_torques(
@@ -64,7 +59,7 @@ def armature_engine_torque(
         armature: a [kg·m²], (n,).
     """
     n = len(M_upper)
-    lower = _lower_indices(n)
+    lower = lower_indices(n)
     M = M_upper.copy()
     M[lower] = M_upper.T[lower]  # the lower triangle mirrored from the upper one
     M.flat[:: n + 1] += armature

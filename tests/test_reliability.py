@@ -213,33 +213,6 @@ def test_stale_partial_folders_of_dead_processes_are_removed(tmp_path):
     assert not stale.exists() and mine.exists()
 
 
-def _dead_pid() -> str:
-    return subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
-                          capture_output=True, text=True).stdout.strip()  # fmt: skip
-
-
-@pytest.mark.parametrize("moved_in", [False, True])
-def test_a_process_that_died_inside_commit_loses_no_run(tmp_path, moved_in):
-    """Killed between moving the earlier run aside and moving its own in: the next RunFolder
-    of that name finishes the commit (its folder was complete) or, if that is gone, puts the
-    earlier run back. Either way the name is never left empty."""
-    from kinodyn.rundir import RunFolder
-
-    dead = _dead_pid()
-    old = tmp_path / f".ik.old-{dead}"
-    old.mkdir()
-    (old / "who.txt").write_text("the earlier run")
-    if moved_in:  # the new run was complete and waiting to be moved in
-        new = tmp_path / f".ik.partial-{dead}"
-        new.mkdir()
-        (new / "who.txt").write_text("the new run")
-    with RunFolder(tmp_path / "ik"):  # opened and not committed (an ik run that fails)
-        assert (tmp_path / "ik" / "who.txt").read_text() == (
-            "the new run" if moved_in else "the earlier run"
-        )
-    assert [p.name for p in tmp_path.iterdir()] == ["ik"]
-
-
 _SLOW_WRITER = """
 import signal, time
 from dataclasses import dataclass

@@ -243,7 +243,8 @@ def _execute_parallel(
 
     On Ctrl-C or SIGTERM no further experiment starts; the running ones are asked to stop
     (they keep their partial folders, as a serial run does) and are killed if they have not
-    within ``_WORKER_GRACE`` seconds; then the interruption propagates.
+    within ``_WORKER_GRACE`` seconds, what they had half-written removed; then the interruption
+    propagates.
     """
     import multiprocessing
     import queue
@@ -316,7 +317,10 @@ def _execute_parallel(
                     from .rundir import remove_stale
 
                     name = configs[on_worker[w.pid]].name
-                    if remove_stale(out, name):
+                    removed: list[Path] = []
+                    with contextlib.suppress(OSError):  # the interruption goes on regardless
+                        removed = remove_stale(out, name)
+                    if removed:
                         print(
                             f"{name}: its worker was killed after {_WORKER_GRACE:.0f} s, before "
                             "it had written its partial folder; what it had written is removed",

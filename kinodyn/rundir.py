@@ -5,7 +5,8 @@ into place under a lock, so ``runs/<name>/`` is always either the previous compl
 the new one, and two processes committing the same name one after the other both succeed (the
 later one wins). If the run fails before committing, the partial folder is removed and earlier
 results survive; partial folders left by processes that died (SIGKILL, power loss) are removed
-the next time a run of that name starts.
+the next time a run of that name starts, and a process that died between commit's two moves
+has its commit finished then (or the earlier run put back), so the name never stays empty.
 """
 
 from __future__ import annotations

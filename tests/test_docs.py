@@ -107,7 +107,7 @@ def _short_for(args: list[str]) -> list[str]:
         elif not a.startswith("-"):
             names.append(a)
     if names == ["all"]:
-        return [*SHORT, "--jobs", "2"]  # both cores: the study is 13 experiments
+        return SHORT  # serial, as the README runs it (its figures drawn beside the runs)
     import tomllib
 
     datas = [tomllib.loads(find_experiment(n).read_text()) for n in names]

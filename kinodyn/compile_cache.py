@@ -48,14 +48,22 @@ def _cache_folders() -> list[Path]:
     return [f for f in folders if f.is_dir()]
 
 
+def _own_subfolders(root: Path) -> list[Path]:
+    """Where numba keeps this installation's cache files under a cache root (``NUMBA_CACHE_DIR``,
+    the per-user cache): a folder per source folder, named after it and the SHA-1 of its
+    absolute path (``kinodyn_<sha1>``, ``controllers_<sha1>``, ``plants_<sha1>``), as numba's
+    ``get_suitable_cache_subpath`` names them. Another checkout's folders are not ours."""
+    here = Path(os.path.abspath(__file__)).parent  # as numba sees the modules: not resolved
+    sources = sorted({os.path.dirname(here / name) for name in COMPILED_MODULES})
+    return [root / f"{os.path.basename(d)}_{hashlib.sha1(d.encode()).hexdigest()}" for d in sources]
+
+
 def _cache_files(pattern: str) -> list[Path]:
     """kinodyn's cache files matching ``pattern`` (a glob of file names)."""
     found = []
     for folder in _cache_folders():
-        for path in folder.rglob(pattern):
-            parts = path.relative_to(folder).parts  # numba's own folders: kinodyn_<hash>
-            if folder == PACKAGE or any(x.split("_")[0] == "kinodyn" for x in parts[:-1]):
-                found.append(path)
+        for root in [folder] if folder == PACKAGE else _own_subfolders(folder):
+            found += root.rglob(pattern)
     return found
 
 

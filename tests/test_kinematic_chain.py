@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -95,31 +99,32 @@ def test_a_changed_compiled_source_drops_every_cached_kernel(tmp_path, monkeypat
     assert compile_cache.is_cached(str(package / "compiled_loop.py"), "_loop") is False
 
 
-def test_with_numba_cache_dir_set_only_that_folder_counts_as_the_cache(tmp_path, monkeypatch):
-    """numba reads and writes only NUMBA_CACHE_DIR when it is set: a compiled loop cached in
-    the package's own __pycache__ then does not count (its first run is announced)."""
-    import numba as nb
+def test_with_numba_cache_dir_set_kinodyn_finds_its_own_cache_files_there(tmp_path):
+    """With NUMBA_CACHE_DIR numba writes each source folder's files to a folder of its own there
+    (``controllers_<sha1 of the path>`` for the controllers): kinodyn finds them (to announce a
+    first build, and to drop stale ones), and nothing of the package's __pycache__ or of another
+    checkout's folders (in a fresh process, as a user's would be)."""
+    cache = tmp_path / "numba-cache"
+    (cache / "controllers_0123456789abcdef").mkdir(parents=True)  # another checkout's
+    (cache / "controllers_0123456789abcdef" / "terms.orientation_error_into-1.py311.nbi").touch()
+    code = """
+import numpy as np
+from kinodyn import compile_cache
+from kinodyn.compiled_loop import loop_cached
+from kinodyn.controllers.terms import orientation_error_into
 
-    from kinodyn import compile_cache
-
-    monkeypatch.setattr(compile_cache, "refresh", lambda: False)
-    here = tmp_path / "package"
-    (here / "__pycache__").mkdir(parents=True)
-    (here / "__pycache__" / "compiled_loop._loop-200.py311.nbi").write_text("x")
-    monkeypatch.setattr(compile_cache, "PACKAGE", here)
-    loop = str(here / "compiled_loop.py")
-    monkeypatch.setattr(nb.config, "CACHE_DIR", "")
-    assert compile_cache.is_cached(loop, "_loop") is True
-    own = tmp_path / "own-cache"
-    monkeypatch.setattr(nb.config, "CACHE_DIR", str(own))
-    assert compile_cache.is_cached(loop, "_loop") is False  # not made yet
-    mine = own / "kinodyn_511c6618567559d9aa324c10f1c39e5bea0db78e"  # as numba names it
-    mine.mkdir(parents=True)
-    (own / "other_0a1b" / "x").mkdir(parents=True)  # another package's cache: not ours
-    (own / "other_0a1b" / "x" / "compiled_loop._loop-9.py311.nbi").write_text("x")
-    assert compile_cache.is_cached(loop, "_loop") is False
-    (mine / "compiled_loop._loop-200.py311.nbi").write_text("x")
-    assert compile_cache.is_cached(loop, "_loop") is True
+pattern = "terms.orientation_error_into-*.nbi"
+before = len(compile_cache._cache_files(pattern))
+orientation_error_into(np.eye(3), np.eye(3), False, np.empty(3))  # numba compiles and caches it
+after = compile_cache._cache_files(pattern)
+print(before, len(after), after[0].parent.name.split("_")[0], loop_cached())
+"""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    # none before (the package's own cache holds it, but numba does not read that one now),
+    # numba's new file found after; the loop, never built in this cache, is not cached
+    assert out.stdout.split() == ["0", "1", "controllers", "False"]
 
 
 def test_every_module_with_compiled_code_is_in_the_cache_unit():

@@ -60,7 +60,7 @@ def _own_subfolders(root: Path) -> list[Path]:
 
 def _cache_files(pattern: str) -> list[Path]:
     """kinodyn's cache files matching ``pattern`` (a glob of file names)."""
-    found = []
+    found: list[Path] = []
     for folder in _cache_folders():
         for root in [folder] if folder == PACKAGE else _own_subfolders(folder):
             found += root.rglob(pattern)

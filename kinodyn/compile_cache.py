@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numba as nb
 
-PACKAGE = Path(__file__).resolve().parent
+PACKAGE = Path(os.path.abspath(__file__)).parent  # as numba names its cache folders: unresolved
 
 #: The modules holding kinodyn's cached compiled functions (and what those inline).
 COMPILED_MODULES = (
@@ -53,8 +53,7 @@ def _own_subfolders(root: Path) -> list[Path]:
     the per-user cache): a folder per source folder, named after it and the SHA-1 of its
     absolute path (``kinodyn_<sha1>``, ``controllers_<sha1>``, ``plants_<sha1>``), as numba's
     ``get_suitable_cache_subpath`` names them. Another checkout's folders are not ours."""
-    here = Path(os.path.abspath(__file__)).parent  # as numba sees the modules: not resolved
-    sources = sorted({os.path.dirname(here / name) for name in COMPILED_MODULES})
+    sources = sorted({os.path.dirname(PACKAGE / name) for name in COMPILED_MODULES})
     return [root / f"{os.path.basename(d)}_{hashlib.sha1(d.encode()).hexdigest()}" for d in sources]
 
 
@@ -84,7 +83,8 @@ def refresh() -> bool:
     """Drop kinodyn's cached compiled functions if their sources changed since the cache was
     written (see the module docstring); once per process. Returns whether it dropped any."""
     digest = sources_digest()
-    stamp = PACKAGE / "__pycache__" / _STAMP
+    cache_dir = getattr(nb.config, "CACHE_DIR", "")  # the stamp describes the cache numba reads
+    stamp = Path(cache_dir) / _STAMP if cache_dir else PACKAGE / "__pycache__" / _STAMP
     try:
         if stamp.read_text() == digest:
             return False
@@ -99,7 +99,7 @@ def refresh() -> bool:
             except OSError:  # another process's, or read-only: numba then recompiles anyway
                 pass
     try:
-        stamp.parent.mkdir(exist_ok=True)
+        stamp.parent.mkdir(parents=True, exist_ok=True)
         tmp = stamp.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(digest)
         tmp.replace(stamp)

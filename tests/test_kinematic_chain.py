@@ -127,6 +127,44 @@ print(before, len(after), after[0].parent.name.split("_")[0], loop_cached())
     assert out.stdout.split() == ["0", "1", "controllers", "False"]
 
 
+def test_under_numba_cache_dir_a_changed_source_drops_the_kernels_cached_there(
+    tmp_path, monkeypatch
+):
+    """The stamp of the sources lives beside the cache numba reads: NUMBA_CACHE_DIR's cached
+    controller kernels (in ``controllers_<sha1 of the folder>``) go when a source changes."""
+    import hashlib
+    import shutil
+
+    import numba as nb
+
+    from kinodyn import compile_cache
+
+    package = tmp_path / "kinodyn"
+    for name in compile_cache.COMPILED_MODULES:
+        (package / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(compile_cache.PACKAGE / name, package / name)
+    cache = tmp_path / "numba-cache"
+    monkeypatch.setattr(compile_cache, "PACKAGE", package)
+    monkeypatch.setattr(nb.config, "CACHE_DIR", str(cache))
+    folder = package / "controllers"
+    kept = cache / f"controllers_{hashlib.sha1(str(folder).encode()).hexdigest()}"
+    kernel = kept / "impedance.compiled_torque-1.py311.nbi"
+
+    def cache_it():
+        kernel.parent.mkdir(parents=True, exist_ok=True)
+        kernel.write_text("x")
+
+    refresh = compile_cache.refresh.__wrapped__
+    cache_it()
+    assert refresh() and not kernel.exists()  # no stamp yet: dropped
+    assert (cache / compile_cache._STAMP).is_file() and not (package / "__pycache__").exists()
+    cache_it()
+    assert not refresh() and kernel.exists()  # same sources: kept
+    terms = package / "controllers" / "terms.py"
+    terms.write_text(terms.read_text() + "\n# an edit\n")
+    assert refresh() and not kernel.exists()  # a source changed: dropped
+
+
 def test_every_module_with_compiled_code_is_in_the_cache_unit():
     """A module that compiles with numba (or that compiled code reads constants from) and is
     missing from COMPILED_MODULES would keep stale cached code after it changed."""

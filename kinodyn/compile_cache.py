@@ -38,14 +38,33 @@ def _cache_folders() -> list[Path]:
     cache_dir = getattr(nb.config, "CACHE_DIR", "")
     if cache_dir:
         return [Path(cache_dir)] if Path(cache_dir).is_dir() else []
-    folders = [PACKAGE]
+    user = _user_cache_dir()
+    folders = [PACKAGE] if user is None else [PACKAGE, user]
+    return [f for f in folders if f.is_dir()]
+
+
+def _user_cache_dir() -> Path | None:
+    """numba's per-user cache root (where it writes for a package folder it cannot write)."""
     try:
         from numba.misc.appdirs import AppDirs
 
-        folders.append(Path(AppDirs(appname="numba", appauthor=False).user_cache_dir))
+        return Path(AppDirs(appname="numba", appauthor=False).user_cache_dir)
     except Exception:  # an older or newer numba without it
-        pass
-    return [f for f in folders if f.is_dir()]
+        return None
+
+
+def _stamp_path() -> Path:
+    """Where the sources' stamp lives: beside the cache numba uses — ``NUMBA_CACHE_DIR`` when
+    set, else the package's ``__pycache__`` where it can be written, else numba's per-user
+    cache (a read-only install: without a stamp there every process would drop the cache)."""
+    cache_dir = getattr(nb.config, "CACHE_DIR", "")
+    if cache_dir:
+        return Path(cache_dir) / _STAMP
+    in_tree = PACKAGE / "__pycache__"
+    user = _user_cache_dir()
+    if user is None or os.access(in_tree if in_tree.is_dir() else PACKAGE, os.W_OK):
+        return in_tree / _STAMP
+    return user / _STAMP
 
 
 def _own_subfolders(root: Path) -> list[Path]:
@@ -83,8 +102,7 @@ def refresh() -> bool:
     """Drop kinodyn's cached compiled functions if their sources changed since the cache was
     written (see the module docstring); once per process. Returns whether it dropped any."""
     digest = sources_digest()
-    cache_dir = getattr(nb.config, "CACHE_DIR", "")  # the stamp describes the cache numba reads
-    stamp = Path(cache_dir) / _STAMP if cache_dir else PACKAGE / "__pycache__" / _STAMP
+    stamp = _stamp_path()
     try:
         if stamp.read_text() == digest:
             return False

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -163,6 +164,35 @@ def test_under_numba_cache_dir_a_changed_source_drops_the_kernels_cached_there(
     terms = package / "controllers" / "terms.py"
     terms.write_text(terms.read_text() + "\n# an edit\n")
     assert refresh() and not kernel.exists()  # a source changed: dropped
+
+
+def test_a_read_only_install_keeps_its_stamp_in_numbas_user_cache(tmp_path, monkeypatch):
+    """numba caches a package it cannot write in its per-user folder; the stamp goes there too,
+    or every process would find none and drop the cache (a recompilation per run)."""
+    from kinodyn import compile_cache
+
+    package, user = tmp_path / "site-packages" / "kinodyn", tmp_path / "user-cache"
+    package.mkdir(parents=True)
+    user.mkdir()
+    monkeypatch.setattr(compile_cache, "PACKAGE", package)
+    monkeypatch.setattr(compile_cache, "_user_cache_dir", lambda: user)
+    monkeypatch.setattr(compile_cache, "sources_digest", lambda: "the sources")
+    monkeypatch.setattr(compile_cache.nb.config, "CACHE_DIR", "")
+    writable = {package: False}
+    monkeypatch.setattr(
+        compile_cache.os, "access", lambda path, mode: writable.get(Path(path), True)
+    )
+    refresh = compile_cache.refresh.__wrapped__
+    refresh()
+    assert (user / compile_cache._STAMP).read_text() == "the sources"
+    assert not (package / "__pycache__").exists()
+    kernel = user / f"controllers_{'0' * 40}" / "impedance.compiled_torque-1.py311.nbi"
+    monkeypatch.setattr(compile_cache, "_own_subfolders", lambda root: [kernel.parent])
+    kernel.parent.mkdir()
+    kernel.write_text("x")
+    assert not refresh() and kernel.exists()  # the next process keeps the cache
+    writable[package] = True  # a writable install: the stamp in the package, as numba's cache
+    assert compile_cache._stamp_path() == package / "__pycache__" / compile_cache._STAMP
 
 
 def test_every_module_with_compiled_code_is_in_the_cache_unit():

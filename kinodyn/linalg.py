@@ -17,7 +17,7 @@ refresh()  # before any cached kernel of this module is first called (compile_ca
 
 
 @functools.lru_cache(maxsize=16)
-def lower_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
+def _lower_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
     """The indices of an (n, n) matrix's strict lower triangle (computed once per n)."""
     return np.tril_indices(n, -1)
 
@@ -27,11 +27,11 @@ def symmetric_from_upper(M_upper: np.ndarray) -> np.ndarray:
     only that one), as a new array.
 
     Equal bit for bit to ``np.triu(M) + np.triu(M, 1).T`` — each entry is its upper-triangle
-    value plus 0.0, which also turns −0.0 into +0.0 — at a fifth of its cost (two ``triu``
+    value plus 0.0, which also turns −0.0 into +0.0 — at a quarter of its cost (two ``triu``
     calls and a sum of full matrices against one sum and one mirrored copy).
     """
     S = M_upper + 0.0
-    lower = lower_indices(S.shape[0])
+    lower = _lower_indices(S.shape[0])
     S[lower] = S.T[lower]
     return S
 

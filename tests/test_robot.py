@@ -93,13 +93,15 @@ def test_the_mass_matrix_is_mirrored_from_crbas_upper_triangle_bit_for_bit(robot
     from kinodyn.linalg import symmetric_from_upper
 
     osc = OperationalSpaceController(robot)
+    n = robot.nq
     for k, q in enumerate(robot.random_configurations(rng, 10)):
         M = robot.mass_matrix(q)
         upper = pin.crba(robot.model, robot.data, q).copy()
         want = np.triu(upper) + np.triu(upper, 1).T
         assert M.tobytes() == want.tobytes() == osc.mass_matrix(q).tobytes()
-        upper[np.tril_indices(7, -1)] = rng.normal(size=21)  # below the diagonal: not read
-        upper[k % 7, 6] = -0.0  # numpy's formula turns it into +0.0 (x + 0.0)
+        below = np.tril_indices(n, -1)
+        upper[below] = rng.normal(size=len(below[0]))  # below the diagonal: not read
+        upper[k % n, n - 1] = -0.0  # numpy's formula turns it into +0.0 (x + 0.0)
         want = np.triu(upper) + np.triu(upper, 1).T
         assert symmetric_from_upper(upper).tobytes() == want.tobytes()
 

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..linalg import lower_indices
+from ..linalg import symmetric_from_upper
 
 
 def motor_and_joint_torques(
@@ -58,9 +58,6 @@ def armature_engine_torque(
             (Pinocchio's ``crba`` fills that one).
         armature: a [kg·m²], (n,).
     """
-    n = len(M_upper)
-    lower = lower_indices(n)
-    M = M_upper.copy()
-    M[lower] = M_upper.T[lower]  # the lower triangle mirrored from the upper one
-    M.flat[:: n + 1] += armature
+    M = symmetric_from_upper(M_upper)
+    M.flat[:: len(M) + 1] += armature
     return tau - armature * np.linalg.solve(M, rhs)

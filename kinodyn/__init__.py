@@ -10,7 +10,7 @@ from __future__ import annotations
 from importlib import import_module
 from typing import Any
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 # public name -> module that defines it (loaded on first access)
 _EXPORTS = {
@@ -20,32 +20,32 @@ _EXPORTS = {
     "URDFNotFoundError": "errors",
     "ConfigError": "errors",
     "SimulationError": "errors",
-    "RobotModel": "robot",
-    "JointLimits": "robot",
-    "PANDA_READY_Q": "robot",
-    "panda_urdf_path": "robot",
-    "PyBulletPlant": "plant",
-    "PlantState": "plant",
-    "IKSolver": "ik",
-    "IKOptions": "ik",
-    "IKResult": "ik",
-    "IKBatchResult": "ik",
-    "solve_ik": "ik",
-    "quintic": "trajectory",
-    "JointSegment": "trajectory",
-    "CartesianSegment": "trajectory",
-    "GoalSequence": "trajectory",
-    "Reference": "controllers.base",
-    "ArmState": "controllers.base",
-    "Plan": "plan",
-    "JointSpaceController": "controllers.joint_space",
-    "ResolvedRateController": "controllers.resolved_rate",
-    "ImpedanceController": "controllers.impedance",
-    "PoseImpedanceController": "controllers.pose_impedance",
-    "OperationalSpaceController": "controllers.osc",
-    "run_closed_loop": "runner",
-    "Trace": "trace",
-    "load_trace": "trace",
+    "RobotModel": "model.robot",
+    "JointLimits": "model.robot",
+    "PANDA_READY_Q": "model.robot",
+    "panda_urdf_path": "model.robot",
+    "PyBulletPlant": "plants.pybullet",
+    "PlantState": "plants.base",
+    "IKSolver": "ik.solver",
+    "IKOptions": "ik.solver",
+    "IKResult": "ik.solver",
+    "IKBatchResult": "ik.solver",
+    "solve_ik": "ik.solver",
+    "quintic": "model.trajectory",
+    "JointSegment": "model.trajectory",
+    "CartesianSegment": "model.trajectory",
+    "GoalSequence": "model.trajectory",
+    "Reference": "control.base",
+    "ArmState": "control.base",
+    "Plan": "loop.plan",
+    "JointSpaceController": "control.joint_space",
+    "ResolvedRateController": "control.resolved_rate",
+    "ImpedanceController": "control.impedance",
+    "PoseImpedanceController": "control.pose_impedance",
+    "OperationalSpaceController": "control.osc",
+    "run_closed_loop": "loop.runner",
+    "Trace": "loop.trace",
+    "load_trace": "loop.trace",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

@@ -65,46 +65,34 @@ class Registry(Generic[T]):
         group: the entry-point group installed packages register in.
         coerce: ``(name, obj) -> T``: validates what was found and returns its spec; raises
             :class:`~kinodyn.errors.ConfigError` with the reason when it does not qualify.
-        builtins: called once, on first use, to register the built-in components (so that
-            importing the registry imports no component module).
+
+    The built-in components are registered by their package's ``__init__`` (``builtin=True``),
+    so that a registry's module imports no component module.
     """
 
-    def __init__(
-        self,
-        what: str,
-        group: str,
-        coerce: Callable[[str, Any], T],
-        builtins: Callable[[Registry[T]], None] | None = None,
-    ) -> None:
+    def __init__(self, what: str, group: str, coerce: Callable[[str, Any], T]) -> None:
         self.what, self.group, self._coerce = what, group, coerce
         self._items: dict[str, T] = {}
-        self._builtins = builtins
         self._own: set[str] = set()  # registered by this process's code, not built in
 
-    def _ensure_builtins(self) -> None:
-        if self._builtins is not None:
-            load, self._builtins = self._builtins, None
-            load(self)
-            self._own.clear()
-
-    def register(self, name: str, obj: Any, *, replace: bool = False) -> T:
-        """Register ``obj`` under ``name`` (validated by the registry's ``coerce``).
+    def register(self, name: str, obj: Any, *, replace: bool = False, builtin: bool = False) -> T:
+        """Register ``obj`` under ``name`` (validated by the registry's ``coerce``);
+        ``builtin``: one of kinodyn's own, found again by every new process.
 
         Raises:
             ConfigError: the name is taken (unless ``replace``) or ``obj`` does not qualify.
         """
-        self._ensure_builtins()
         if name in self._items and not replace:
             raise ConfigError(f"a {self.what} named {name!r} is already registered")
         spec = self._coerce(name, obj)
         self._items[name] = spec
-        self._own.add(name)
+        if not builtin:
+            self._own.add(name)
         return spec
 
     def found_anew(self, name: str) -> bool:
         """Whether a new Python process finds the same component under ``name``: a built-in,
         a ``module:Name`` or an entry point, not one this process's code registered."""
-        self._ensure_builtins()
         return name not in self._own
 
     def get(self, name: str) -> T:
@@ -113,7 +101,6 @@ class Registry(Generic[T]):
         Raises:
             ConfigError: not found; the message lists the registered names.
         """
-        self._ensure_builtins()
         if not isinstance(name, str):
             raise ConfigError(f"{self.what}: expected a name, received {name!r}")
         if name in self._items:
@@ -141,7 +128,6 @@ class Registry(Generic[T]):
 
     def names(self) -> list[str]:
         """Registered names and installed entry points (not ``module:Name`` look-ups)."""
-        self._ensure_builtins()
         names = [n for n in self._items if ":" not in n]
         names += [ep.name for ep in _entry_points(self.group) if ep.name not in self._items]
         return names

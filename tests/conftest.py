@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kinodyn.robot import RobotModel
+from kinodyn.model.robot import RobotModel
 
 
 @pytest.fixture(scope="session")
@@ -15,7 +15,7 @@ def robot() -> RobotModel:
 
 @pytest.fixture(scope="session")
 def plant():
-    from kinodyn.plant import PyBulletPlant
+    from kinodyn.plants.pybullet import PyBulletPlant
 
     with PyBulletPlant() as p:
         yield p
@@ -32,7 +32,7 @@ def impedance_study(tmp_path_factory):
     (metrics, run folder). Several modules check its numbers."""
     import json
 
-    from kinodyn.cli import main
+    from kinodyn.study.cli import main
 
     out = tmp_path_factory.mktemp("impedance-study")
     assert main(["run", "impedance", "--out", str(out), "--quiet"]) == 0
@@ -109,6 +109,6 @@ def _serial_ik_batches_under_mutation(monkeypatch):
     import os
 
     if "MUTANT_UNDER_TEST" in os.environ:
-        import kinodyn.ik
+        import kinodyn.ik.solver
 
-        monkeypatch.setattr(kinodyn.ik, "PARALLEL_MIN_TARGETS", 1 << 62)
+        monkeypatch.setattr(kinodyn.ik.solver, "PARALLEL_MIN_TARGETS", 1 << 62)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from kinodyn import bench
 from kinodyn.errors import KinodynError
+from kinodyn.study import bench
 
 
 def test_bench_model_reports_model_and_peer_figures():
@@ -27,8 +27,8 @@ def test_the_bare_step_is_timed_at_rest_and_gravity_comes_back():
     (no fall onto the stops); the plant is left at q, under gravity again."""
     import numpy as np
 
+    from kinodyn.model.robot import PANDA_READY_Q
     from kinodyn.plants.pybullet import PyBulletPlant
-    from kinodyn.robot import PANDA_READY_Q
 
     with PyBulletPlant() as plant:
         assert bench._bare_step_at_rest(plant, PANDA_READY_Q, 200) > 0.0
@@ -89,9 +89,9 @@ def test_unknown_benchmark_is_a_kinodyn_error():
 
 
 def test_the_cli_offers_exactly_the_benchmarks_there_are(capsys):
-    """The CLI lists the names itself (importing kinodyn.bench would slow every start): both
+    """The CLI lists the names itself (importing kinodyn.study.bench would slow every start): both
     lists must stay the same."""
-    from kinodyn.cli import main
+    from kinodyn.study.cli import main
 
     with pytest.raises(KinodynError) as known:
         bench.run("nothing")

@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from kinodyn.cli import main
-from kinodyn.config import RUN_ORDER, experiment_names
+from kinodyn.study.cli import main
+from kinodyn.study.config import RUN_ORDER, experiment_names
 
 
 def test_list_shows_every_experiment(capsys):
@@ -95,7 +95,7 @@ def test_goals_from_a_file(tmp_path, capsys):
 
 def test_console_script_runs_as_a_subprocess(tmp_path):
     out = subprocess.run(
-        [sys.executable, "-m", "kinodyn.cli", "run", "nope"], capture_output=True, text=True
+        [sys.executable, "-m", "kinodyn.study.cli", "run", "nope"], capture_output=True, text=True
     )
     assert out.returncode == 2 and out.stderr.count("\n") == 1
 
@@ -142,9 +142,9 @@ def test_video_frames_are_streamed_and_carry_the_overlays(tmp_path):
 
     pytest.importorskip("imageio_ffmpeg")
     from kinodyn import RobotModel
-    from kinodyn.plan import Plan
+    from kinodyn.loop.plan import Plan
     from kinodyn.plants.pybullet import PyBulletPlant
-    from kinodyn.video import VideoRecorder
+    from kinodyn.study.video import VideoRecorder
 
     robot = RobotModel()
     goals = robot.position(robot.q_ready) + np.array([[0.1, 0.1, 0.0], [0.0, -0.1, 0.1]])
@@ -178,7 +178,7 @@ def test_a_users_own_experiment_file(tmp_path, capsys):
         '[controller]\ntype = "impedance"\nstiffness = 1200.0\n'
         f'[robot]\nurdf = "{tmp_path / "panda_copy.urdf"}"\nee_frame = "panda_hand_tcp"\n'
     )
-    from kinodyn.robot import panda_urdf_path
+    from kinodyn.model.robot import panda_urdf_path
 
     (tmp_path / "panda_copy.urdf").write_text(panda_urdf_path().read_text())
     assert main(["run", "--config", str(cfg), "--out", str(tmp_path / "runs"), "--quiet"]) == 0
@@ -213,7 +213,7 @@ def test_version_agrees_with_the_package_metadata():
 
 
 def test_parallel_runs_give_the_same_results_as_sequential(tmp_path):
-    from kinodyn.trace import load_trace
+    from kinodyn.loop.trace import load_trace
 
     short = ["--quiet", "--set", "trajectory.segment_duration=0.4", "--set", "trajectory.hold=0.0"]
     short += ["--no-figures"]  # the traces are compared; `run all --jobs 2` draws in test_docs

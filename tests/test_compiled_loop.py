@@ -6,20 +6,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kinodyn.compiled_loop import why_not_compiled
-from kinodyn.controllers import (
+from kinodyn.control import (
     ImpedanceController,
     JointSpaceController,
     OperationalSpaceController,
     PoseImpedanceController,
     ResolvedRateController,
 )
-from kinodyn.controllers.base import ArmState, Reference, TorqueRateLimited
+from kinodyn.control.base import ArmState, Reference, TorqueRateLimited
 from kinodyn.errors import SimulationError
-from kinodyn.kinematic_chain import KinematicChain
-from kinodyn.plan import Plan
-from kinodyn.rotations import exp_so3
-from kinodyn.runner import run_closed_loop
+from kinodyn.loop.compiled import why_not_compiled
+from kinodyn.loop.plan import Plan
+from kinodyn.loop.runner import run_closed_loop
+from kinodyn.model.chain import KinematicChain
+from kinodyn.model.rotations import exp_so3
 
 MIRRORED = [
     lambda r: JointSpaceController(r, kp=np.linspace(50, 120, r.nq), kd=np.linspace(2, 9, r.nq)),
@@ -245,8 +245,8 @@ def test_runs_the_compiled_loop_cannot_take_are_refused_with_the_reason(robot, p
 def test_the_cli_runs_compiled_and_says_which_loop_ran(tmp_path):
     import json
 
-    from kinodyn.cli import main
-    from kinodyn.trace import load_trace
+    from kinodyn.loop.trace import load_trace
+    from kinodyn.study.cli import main
 
     short = ["--set", "trajectory.segment_duration=0.3", "--set", "trajectory.hold=0.0"]
     for name, flags in (("fast", ["--compiled"]), ("slow", [])):
@@ -261,7 +261,7 @@ def test_the_cli_runs_compiled_and_says_which_loop_ran(tmp_path):
     )
     assert m_fast["ee_error_rms_m"] == pytest.approx(m_slow["ee_error_rms_m"], rel=1e-9)
     # comparing the two folders names the loop; the report says which loop made a run
-    from kinodyn.compare import compare
+    from kinodyn.study.compare import compare
 
     result = compare(tmp_path / "slow", tmp_path / "fast")
     run = result["runs"]["impedance"]
@@ -342,8 +342,8 @@ def test_a_binding_torque_rate_limit_limits_both_loops_alike(robot, plant):
 def test_ctrl_c_between_chunks_keeps_the_completed_ticks(robot, plant, monkeypatch):
     """Ctrl-C reaches Python between the compiled loop's chunks: the run stops there with the
     ticks done, and the plant knows how far it got."""
-    from kinodyn import compiled_loop
-    from kinodyn.runner import RunInterrupted
+    from kinodyn.loop import compiled as compiled_loop
+    from kinodyn.loop.runner import RunInterrupted
 
     calls = []
     real = compiled_loop.CompiledRun.run

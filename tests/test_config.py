@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kinodyn.config import (
+from kinodyn.errors import ConfigError, InvalidInputError
+from kinodyn.study.config import (
     EXPERIMENTS_DIR,
     RUN_ORDER,
     apply_override,
@@ -13,8 +14,7 @@ from kinodyn.config import (
     experiment_names,
     load_config,
 )
-from kinodyn.errors import ConfigError, InvalidInputError
-from kinodyn.goals import load_goals
+from kinodyn.study.goals import load_goals
 
 
 @pytest.mark.parametrize("name", RUN_ORDER)
@@ -134,7 +134,7 @@ def test_goals_from_csv_and_json(tmp_path):
 
 
 def test_a_missing_experiments_folder_is_a_clear_error(tmp_path):
-    from kinodyn.config import find_experiment
+    from kinodyn.study.config import find_experiment
 
     with pytest.raises(ConfigError, match="does not exist.*--config FILE"):
         find_experiment("ik", tmp_path / "nowhere")

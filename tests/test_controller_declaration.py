@@ -9,8 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from kinodyn.controllers import CONTROLLERS
-from kinodyn.controllers.base import (
+from kinodyn.control import CONTROLLERS
+from kinodyn.control.base import (
     ArmState,
     ControllerSpec,
     Reference,

@@ -12,7 +12,7 @@ import re
 import numpy as np
 import pytest
 
-from kinodyn.controllers import CONTROLLERS
+from kinodyn.control import CONTROLLERS
 from kinodyn.errors import InvalidInputError
 
 BUILTINS = ("joint-space", "resolved-rate", "impedance", "pose-impedance", "osc")

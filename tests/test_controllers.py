@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kinodyn.controllers import (
+from kinodyn.control import (
     ArmState,
     ImpedanceController,
     JointSpaceController,
@@ -13,8 +13,8 @@ from kinodyn.controllers import (
     ResolvedRateController,
 )
 from kinodyn.errors import InvalidInputError
-from kinodyn.linalg import damped_pinv, nullspace_projector
-from kinodyn.robots import FRANKA_KD, PANDA_KD
+from kinodyn.model.arms import FRANKA_KD, PANDA_KD
+from kinodyn.model.linalg import damped_pinv, nullspace_projector
 
 
 def _state(robot, q, dq):
@@ -107,7 +107,7 @@ def test_joint_space_law_and_feedforward(robot, rng):
 
 def test_default_joint_damping_is_inside_the_discrete_stability_margin(robot, rng):
     """dt·λ_max(M⁻¹Kd) at 1 kHz: < 1 everywhere for the Panda's shipped Kd, beyond the bound of
-    2 for Franka's own Kd near θ2 = 0 (the claims made in kinodyn/robots.py and the docs)."""
+    2 for Franka's own Kd near θ2 = 0 (the claims made in kinodyn/model/arms.py and the docs)."""
 
     def worst(kd, configurations):
         Kd = np.diag(kd)
@@ -148,7 +148,7 @@ def test_coriolis_and_gravity_terms_are_rnea_pieces(robot, rng, coriolis, gravit
     """C(q, q̇)q̇ = RNEA(q, q̇, 0) − RNEA(q, 0, 0) and G = RNEA(q, 0, 0), each switchable."""
     import pinocchio as pin
 
-    from kinodyn.controllers.terms import coriolis_gravity_torque
+    from kinodyn.control.terms import coriolis_gravity_torque
 
     data = robot.model.createData()
     for q in robot.random_configurations(rng, 3):
@@ -167,7 +167,7 @@ def test_coriolis_and_gravity_terms_are_rnea_pieces(robot, rng, coriolis, gravit
 
 
 def test_posture_and_critical_damping_terms(rng):
-    from kinodyn.controllers.terms import critical_damping, posture_torque
+    from kinodyn.control.terms import critical_damping, posture_torque
 
     q, dq, rest = rng.normal(size=(3, 7))
     np.testing.assert_allclose(posture_torque(q, dq, rest, 3.0, 0.5), 3.0 * (rest - q) - 0.5 * dq)
@@ -184,7 +184,7 @@ def test_posture_and_critical_damping_terms(rng):
 
 
 def _pinv(J, lam):
-    """Jᵀ(JJᵀ + λI)⁻¹ by numpy's solve (independent of kinodyn.linalg's kernel)."""
+    """Jᵀ(JJᵀ + λI)⁻¹ by numpy's solve (independent of kinodyn.model.linalg's kernel)."""
     return J.T @ np.linalg.solve(J @ J.T + lam * np.eye(len(J)), np.eye(len(J)))
 
 
@@ -234,7 +234,7 @@ def test_osc_law_on_random_states(robot, rng, task, k_n, nan_ff):
     of J along q̇ and Λ, J̄ from numpy (independent of the controller's Pinocchio calls)."""
     from scipy.spatial.transform import Rotation
 
-    from kinodyn.controllers import OperationalSpaceController
+    from kinodyn.control import OperationalSpaceController
 
     zeta, rest = 0.8, robot.q_ready + 0.25
     ctrl = OperationalSpaceController(robot, position_gain=(100.0, 120.0, 140.0),
@@ -276,7 +276,7 @@ def test_osc_law_on_random_states(robot, rng, task, k_n, nan_ff):
 def test_pose_impedance_compensation_switches_and_posture_damping(robot, rng, coriolis, gravity):
     """Each compensation on its own adds exactly its RNEA piece; the posture damping is
     2ζ√K_n; given damping blocks replace the 2ζ√K rule in their block only."""
-    from kinodyn.controllers import PoseImpedanceController
+    from kinodyn.control import PoseImpedanceController
 
     kw = {"nullspace_stiffness": 0.0, "damping_ratio": 0.6}
     bare = PoseImpedanceController(robot, coriolis_compensation=False, gravity_compensation=False,
@@ -313,8 +313,8 @@ def test_small_remaining_edges_of_the_controllers(robot, rng):
     and says what a pose task lacks; a damping-only posture term below 1 N·m·s/rad acts."""
     from scipy.spatial.transform import Rotation
 
-    from kinodyn.controllers import OperationalSpaceController
-    from kinodyn.controllers.terms import orientation_error
+    from kinodyn.control import OperationalSpaceController
+    from kinodyn.control.terms import orientation_error
     from kinodyn.errors import ConfigError
 
     R_d = Rotation.from_rotvec([0.1, -0.2, 0.3]).as_matrix()

@@ -96,7 +96,7 @@ def _commands(page: Path) -> list[list[str]]:
 def _short_for(args: list[str]) -> list[str]:
     """SHORT, keeping only the --set items the named experiments read (a single experiment
     refuses keys it does not read)."""
-    from kinodyn.config import find_experiment, override_applies
+    from kinodyn.study.config import find_experiment, override_applies
 
     names, configs, rest = [], [], iter(args[1:])
     for a in rest:
@@ -127,9 +127,9 @@ _DONE: dict[tuple[str, ...], Path | None] = {}
 
 @pytest.mark.parametrize("page", PAGES, ids=_ids(PAGES))
 def test_cli_examples_run(page, tmp_path, monkeypatch, capsys):
-    """``kinodyn`` lines run in-process (the console script is ``kinodyn.cli:main``, tested as a
+    """``kinodyn`` lines run in-process (the console script is ``kinodyn.study.cli:main``, tested as a
     subprocess in test_cli.py); other lines such as ``cat`` run in a shell."""
-    from kinodyn.cli import main
+    from kinodyn.study.cli import main
 
     cmds = _commands(page)
     if not cmds:
@@ -189,7 +189,10 @@ def test_documentation_builds_strictly(built_site):
     pose = (site / "experiments" / "pose-control" / "index.html").read_text()
     assert pose.count('class="arithmatex"') >= 4  # the formulas, typeset by MathJax
     reference = (site / "reference" / "index.html").read_text()
-    for name in ("kinodyn.robot.RobotModel", "kinodyn.controllers.osc.OperationalSpaceController"):
+    for name in (
+        "kinodyn.model.robot.RobotModel",
+        "kinodyn.control.osc.OperationalSpaceController",
+    ):
         assert f'id="{name}"' in reference  # generated from the docstrings
     assert "Parameters:" in reference and "Raises:" in reference
 

@@ -11,9 +11,9 @@ import re
 import numpy as np
 import pytest
 
-from kinodyn.config import find_experiment, load_config
-from kinodyn.experiments import RunOptions, replot, run_experiment
-from kinodyn.trace import load_trace
+from kinodyn.loop.trace import load_trace
+from kinodyn.study.config import find_experiment, load_config
+from kinodyn.study.experiments import RunOptions, replot, run_experiment
 
 QUIET = RunOptions(progress=False)
 
@@ -178,7 +178,7 @@ def test_impedance_at_an_unreachable_goal_settles_at_the_workspace_edge(
     assert m["complete"] and not m["goals"][0]["reached"]
     assert np.all(np.isfinite(trace.q))
     assert np.all(np.abs(trace.tau_motor) <= np.array([87] * 4 + [12] * 3) + 1e-9)
-    from kinodyn.ik import IKSolver
+    from kinodyn.ik.solver import IKSolver
 
     edge = IKSolver(robot).solve(goal).error  # the closest the hand can get
     last = trace.t >= trace.t[-1] - 2.0
@@ -219,7 +219,8 @@ def _md_rows(text: str, header_start: str) -> list[list[str]]:
 def test_report_numbers_are_the_runs_metrics(
     runs, ik_run, rr_runs, impedance_runs, joint_space_ff, push_run
 ):
-    from kinodyn.report import collect_runs, write_report
+    from kinodyn.study.document import collect_runs
+    from kinodyn.study.report import write_report
 
     _run("joint-space", runs)
     md, page = write_report(runs)
@@ -261,7 +262,7 @@ def test_report_numbers_are_the_runs_metrics(
 
 @pytest.mark.parametrize("mode", ["error", "ctrl-c"])
 def test_a_run_that_fails_midway_keeps_its_partial_trace(tmp_path, monkeypatch, capsys, mode):
-    from kinodyn.cli import main
+    from kinodyn.study.cli import main
 
     error = KeyboardInterrupt() if mode == "ctrl-c" else RuntimeError("solver exploded")
     _break_controllers(monkeypatch, 700, error)
@@ -275,7 +276,7 @@ def test_a_run_that_fails_midway_keeps_its_partial_trace(tmp_path, monkeypatch, 
     assert metrics["complete"] is False and metrics["ticks"] == 700
     assert (tmp_path / "impedance" / "figures" / "ee_positions.png").is_file()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
-    from kinodyn.report import write_report
+    from kinodyn.study.report import write_report
 
     md, _ = write_report(tmp_path)  # a report over an incomplete run says so, it does not crash
     assert "| impedance |" in md.read_text() and "| NO |" in md.read_text()
@@ -293,7 +294,7 @@ def test_same_config_and_seed_give_a_bit_identical_trace(tmp_path):
 
 
 def test_one_run_stopping_midway_does_not_stop_the_others(tmp_path, monkeypatch, capsys):
-    from kinodyn.cli import main
+    from kinodyn.study.cli import main
 
     _break_controllers(monkeypatch, 100, RuntimeError("solver exploded"), only="impedance")
     short = ["--set", "trajectory.segment_duration=0.3", "--set", "trajectory.hold=0.0"]
@@ -341,7 +342,7 @@ class _BreaksAfter:
 
 def _break_controllers(monkeypatch, ticks, error, only=None):
     """Make ControllerConfig.build wrap controllers (of type ``only``, or all) in _BreaksAfter."""
-    from kinodyn.config import ControllerConfig
+    from kinodyn.study.config import ControllerConfig
 
     real_build = ControllerConfig.build
 

@@ -9,8 +9,8 @@ import textwrap
 import numpy as np
 import pytest
 
-from kinodyn.cli import main
 from kinodyn.errors import BackendError, ConfigError, InvalidInputError, KinodynError
+from kinodyn.study.cli import main
 
 SHORT = ["--quiet", "--set", "trajectory.segment_duration=0.4", "--set", "trajectory.hold=0.1"]
 
@@ -22,9 +22,9 @@ import json
 
 import numpy as np
 
-from kinodyn.config import COMMON_TABLES
-from kinodyn.experiments import ExperimentKind
-from kinodyn.rundir import RunFolder
+from kinodyn.study.config import COMMON_TABLES
+from kinodyn.study.experiments import ExperimentKind
+from kinodyn.study.rundir import RunFolder
 
 
 @dataclass(frozen=True)
@@ -114,7 +114,7 @@ def test_a_users_controller_named_in_a_toml_is_a_first_class_run(tmp_path, user_
     run = out / "my-ct"
     saved = json.loads((run / "config.json").read_text())
     assert saved["controller"] == {"type": f"{user_module}:ComputedTorque", "kp": 900.0, "kd": 60.0}
-    from kinodyn.trace import load_trace
+    from kinodyn.loop.trace import load_trace
 
     trace = load_trace(run)
     assert trace.meta["space"] == "joint"  # its declared reference picks the plan
@@ -148,7 +148,7 @@ def test_a_users_experiment_kind_runs_and_reports(tmp_path, user_module, capsys)
 def test_a_registered_name_and_bad_declarations(robot, user_module):
     import importlib
 
-    from kinodyn.controllers import CONTROLLERS, register_controller
+    from kinodyn.control import CONTROLLERS, register_controller
 
     mod = importlib.import_module(user_module)
     spec = register_controller("computed-torque-test", mod.ComputedTorque, replace=True)
@@ -168,7 +168,7 @@ def test_a_registered_name_and_bad_declarations(robot, user_module):
 
 
 def test_plan_space_is_checked(robot):
-    from kinodyn.plan import Plan
+    from kinodyn.loop.plan import Plan
 
     with pytest.raises(InvalidInputError, match="space: expected 'joint' or 'cartesian'"):
         Plan.build(robot, robot.q_ready, robot.q_ready[None], [[0.4, 0, 0.4]], space="Joint",
@@ -199,7 +199,7 @@ def test_the_report_describes_what_ran_after_overrides(tmp_path):
 
 
 def _renamed(tmp_path, experiment, name):
-    from kinodyn.config import find_experiment
+    from kinodyn.study.config import find_experiment
 
     text = find_experiment(experiment).read_text().replace('file = "goals.csv"', "")
     path = tmp_path / f"{name}.toml"
@@ -211,9 +211,9 @@ def _renamed(tmp_path, experiment, name):
 # ---------------------------------------------------------------------- other arms
 @pytest.mark.parametrize("preset", ["ur5", "xarm7"])
 def test_shipped_arms_agree_with_their_plants(preset):
-    from kinodyn.config import find_experiment, load_config
-    from kinodyn.experiments.common import make_plant
     from kinodyn.plants import check_plant_matches_model
+    from kinodyn.study.config import find_experiment, load_config
+    from kinodyn.study.experiments.common import make_plant
 
     cfg = load_config(find_experiment("impedance"), robot=preset)
     robot = cfg.build_robot()
@@ -225,9 +225,9 @@ def test_shipped_arms_agree_with_their_plants(preset):
 
 def test_a_plant_that_disagrees_with_the_model_is_refused(monkeypatch):
     """xArm7's link_eef has no <inertial>: without the explicit zero mass PyBullet makes it 1 kg."""
-    from kinodyn.config import find_experiment, load_config
-    from kinodyn.experiments.common import make_plant
     from kinodyn.plants import pybullet as engine
+    from kinodyn.study.config import find_experiment, load_config
+    from kinodyn.study.experiments.common import make_plant
 
     monkeypatch.setattr(engine, "_massless_links_explicit", lambda text: text)
     cfg = load_config(find_experiment("impedance"), robot="xarm7")
@@ -236,7 +236,7 @@ def test_a_plant_that_disagrees_with_the_model_is_refused(monkeypatch):
 
 
 def test_continuous_joints_are_refused_with_a_clear_message():
-    from kinodyn.robot import RobotModel
+    from kinodyn.model.robot import RobotModel
 
     with pytest.raises(KinodynError, match="are continuous .* nq != nv"):
         RobotModel("package://kinova_description/robots/kinova.urdf")
@@ -260,7 +260,7 @@ def test_every_experiment_kind_runs_on_the_ur5(tmp_path, capsys):
     assert main(["report", str(out)]) == 0
     text = (out / "report.md").read_text()
     assert "Robot: `ur5_joint_limited_robot.urdf`, end-effector `tool0`, 6 joints" in text
-    from kinodyn.trace import load_trace
+    from kinodyn.loop.trace import load_trace
 
     assert load_trace(out / "joint-space").q.shape[1] == 6
 

@@ -11,10 +11,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from kinodyn.config import load_config
 from kinodyn.errors import KinodynError
-from kinodyn.goals import load_goals
-from kinodyn.trace import Trace, load_trace
+from kinodyn.loop.trace import Trace, load_trace
+from kinodyn.study.config import load_config
+from kinodyn.study.goals import load_goals
 
 FUZZ = settings(
     max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from kinodyn.errors import FrameNotFoundError, InvalidInputError
-from kinodyn.ik import IKOptions, IKSolver, solve_ik
-from kinodyn.kinematic_chain import KinematicChain
+from kinodyn.ik.solver import IKOptions, IKSolver, solve_ik
+from kinodyn.model.chain import KinematicChain
 
 UNREACHABLE = np.array([[1.2, 0.0, 0.5], [0.0, 0.0, 1.5], [0.0, 0.0, -0.5], [0.6, -0.6, 1.0]])
 
@@ -148,7 +148,7 @@ def test_unknown_frame(robot):
 
 
 def test_solve_ik_reuses_its_solver_and_answers_as_a_new_one(robot):
-    from kinodyn.ik import IKOptions, IKSolver, _cached_solver, solve_ik
+    from kinodyn.ik.solver import IKOptions, IKSolver, _cached_solver, solve_ik
 
     a = solve_ik(robot, [0.5, 0.2, 0.4], nullspace_gain=0.1)
     b = IKSolver(robot, IKOptions(nullspace_gain=0.1)).solve([0.5, 0.2, 0.4])
@@ -169,7 +169,7 @@ def _same_result(a, b):
 def test_one_solve_equals_its_row_of_a_batch_on_every_path(robot):
     """Positions as arrays (the fast path) and as lists, poses, from the ready pose and from a
     given start: solve(target) is the batch's row, field by field and type by type."""
-    from kinodyn.ik import IKSolver
+    from kinodyn.ik.solver import IKSolver
 
     rng = np.random.default_rng(11)
     qs = robot.random_configurations(rng, 6)
@@ -196,7 +196,7 @@ def test_one_solve_equals_its_row_of_a_batch_on_every_path(robot):
 
 def test_solve_ik_answers_as_a_new_solver_whatever_it_keeps(robot):
     from kinodyn.errors import InvalidInputError
-    from kinodyn.ik import IKOptions, IKSolver, solve_ik
+    from kinodyn.ik.solver import IKOptions, IKSolver, solve_ik
 
     target = robot.position(robot.q_ready) + [0.05, -0.1, 0.02]
     option_sets = [{}, {"nullspace_gain": 0.5}, {"seed": 3, "restarts": 4}]
@@ -215,7 +215,7 @@ def test_solve_ik_answers_as_a_new_solver_whatever_it_keeps(robot):
         solve_ik(robot, target, gain=1.0)
 
 
-_M, _R = 100_000, 100_000  # kinodyn.ik.MAX_ITERATIONS, MAX_RESTARTS as documented
+_M, _R = 100_000, 100_000  # kinodyn.ik.solver.MAX_ITERATIONS, MAX_RESTARTS as documented
 OPTION_BOUNDS = [
     # option, accepted (edges), refused, message of the first refused
     ("alpha", [1.0, 1e-9], [0.0, 1.0 + 1e-9, float("nan")], r"^alpha: expected > 0\.0, received 0\.0$"),
@@ -237,7 +237,7 @@ OPTION_BOUNDS = [
 @pytest.mark.parametrize(("name", "good", "bad", "message"), OPTION_BOUNDS)
 def test_every_ik_option_has_its_documented_range(name, good, bad, message):
     from kinodyn.errors import InvalidInputError
-    from kinodyn.ik import MAX_ITERATIONS, MAX_RESTARTS, IKOptions
+    from kinodyn.ik.solver import MAX_ITERATIONS, MAX_RESTARTS, IKOptions
 
     assert (MAX_ITERATIONS, MAX_RESTARTS) == (_M, _R)
     for value in good:
@@ -251,7 +251,7 @@ def test_every_ik_option_has_its_documented_range(name, good, bad, message):
 
 def test_too_many_iterations_or_restarts_are_refused_together():
     from kinodyn.errors import InvalidInputError
-    from kinodyn.ik import IKOptions
+    from kinodyn.ik.solver import IKOptions
 
     with pytest.raises(InvalidInputError, match=r"^max_iterations and restarts \(position and "
                        r"pose\): at most 100000 and 100000, received 100001/20 and 30/300$"):  # fmt: skip
@@ -266,7 +266,7 @@ def test_too_many_iterations_or_restarts_are_refused_together():
 
 def test_ik_inputs_are_checked_with_messages_that_say_what_was_expected(robot):
     from kinodyn.errors import InvalidInputError
-    from kinodyn.ik import IKSolver
+    from kinodyn.ik.solver import IKSolver
 
     solver = IKSolver(robot)
     with pytest.raises(InvalidInputError, match=r"^target: expected a \(3,\) position or "
@@ -297,7 +297,7 @@ def test_ik_inputs_are_checked_with_messages_that_say_what_was_expected(robot):
 
 def test_starts_are_checked_clipped_into_the_limits_and_one_per_target(robot):
     from kinodyn.errors import InvalidInputError
-    from kinodyn.ik import IKSolver
+    from kinodyn.ik.solver import IKSolver
 
     solver = IKSolver(robot)
     target = robot.position(robot.q_ready) + [0.1, 0.05, -0.05]
@@ -319,7 +319,7 @@ def test_starts_are_checked_clipped_into_the_limits_and_one_per_target(robot):
 def test_restarts_follow_the_seed(robot):
     """An unreachable target uses every restart: the same seed gives the same attempts, another
     seed other attempts (the same stretched-out minimum here, reached in other iterations)."""
-    from kinodyn.ik import IKOptions, IKSolver
+    from kinodyn.ik.solver import IKOptions, IKSolver
 
     far = np.array([0.0, 0.0, 2.0])
     a = IKSolver(robot, IKOptions(restarts=5)).solve(far)
@@ -330,7 +330,7 @@ def test_restarts_follow_the_seed(robot):
 
 
 def test_an_integer_rest_posture_and_another_frame_are_kept(robot):
-    from kinodyn.ik import IKOptions, IKSolver
+    from kinodyn.ik.solver import IKOptions, IKSolver
 
     target = robot.position(robot.q_ready) + [0.05, 0.05, 0.0]
     ints = [0, 0, 0, -2, 0, 2, 1]
@@ -345,7 +345,7 @@ def test_an_integer_rest_posture_and_another_frame_are_kept(robot):
 
 
 def test_pose_attempts_stop_at_their_own_iteration_limit(robot):
-    from kinodyn.ik import IKOptions, IKSolver
+    from kinodyn.ik.solver import IKOptions, IKSolver
 
     X = robot.pose(robot.random_configurations(np.random.default_rng(8), 1)[0])
     short = IKSolver(robot, IKOptions(pose_max_iterations=3, pose_restarts=0, max_iterations=500))
@@ -358,7 +358,7 @@ def test_pose_attempts_stop_at_their_own_iteration_limit(robot):
 
 def test_solve_ik_starts_where_it_is_told_and_names_a_bad_pose(robot):
     from kinodyn.errors import InvalidInputError
-    from kinodyn.ik import IKSolver, solve_ik
+    from kinodyn.ik.solver import IKSolver, solve_ik
 
     target = robot.position(robot.q_ready) + [0.1, -0.1, 0.05]
     start = robot.q_ready + np.array([0.4, -0.3, 0.3, 0.3, -0.4, 0.3, 0.5])

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kinodyn.readiness import CHECKS, check_readiness
-from kinodyn.robots import PANDA_INTERFACE_LIMITS
-from kinodyn.trace import Trace
+from kinodyn.loop.trace import Trace
+from kinodyn.model.arms import PANDA_INTERFACE_LIMITS
+from kinodyn.study.readiness import CHECKS, check_readiness
 
 
 def _push_joint1_to_its_stop(robot, mode, ticks=400):
@@ -80,7 +80,7 @@ def test_readiness_flags_a_velocity_overrun_at_its_tick():
 
 
 def test_the_torque_rate_limit_caps_the_command(robot):
-    from kinodyn.controllers import ArmState, ImpedanceController, Reference, TorqueRateLimited
+    from kinodyn.control import ArmState, ImpedanceController, Reference, TorqueRateLimited
 
     ctrl = TorqueRateLimited(ImpedanceController(robot), 1000.0, 1e-3)
     q = robot.q_ready
@@ -100,7 +100,7 @@ def test_the_torque_rate_limit_caps_the_command(robot):
 def test_a_run_reports_limit_events_and_readiness_and_keeps_the_torque_rate(tmp_path):
     import json
 
-    from kinodyn.cli import main
+    from kinodyn.study.cli import main
 
     args = ["run", "impedance", "--out", str(tmp_path), "--quiet"]
     args += ["--set", "trajectory.segment_duration=2.0", "--set", "trajectory.hold=0.2"]
@@ -111,7 +111,7 @@ def test_a_run_reports_limit_events_and_readiness_and_keeps_the_torque_rate(tmp_
     assert m["readiness"]["violating_ticks"]["dtau_max"] == 0
     ev = m["limits"]
     assert len(ev["velocity_peak_rad_s"]) == 7 and ev["ticks"] == m["ticks"]
-    from kinodyn.trace import load_trace
+    from kinodyn.loop.trace import load_trace
 
     trace = load_trace(tmp_path / "impedance")  # the events are the trace's, recounted here
     at = (trace.q <= np.array(trace.meta["joint_limits"]["lower"]) + 1e-6) | (
@@ -255,7 +255,7 @@ def _readiness_by_loops(tr, limits):
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_readiness_agrees_with_a_tick_by_tick_check(seed):
-    from kinodyn.readiness import describe
+    from kinodyn.study.readiness import describe
 
     rng = np.random.default_rng(seed)
     tr = _trace()
@@ -303,7 +303,7 @@ def test_a_run_exactly_at_its_limits_is_accepted():
 def test_readiness_of_one_and_two_tick_runs_and_ties():
     import warnings
 
-    from kinodyn.readiness import describe
+    from kinodyn.study.readiness import describe
 
     lim = {k: v for k, v in PANDA_INTERFACE_LIMITS.items() if k != "source"}
     one = _trace(n=1)

@@ -7,8 +7,8 @@ import warnings
 import numpy as np
 import pytest
 
-from kinodyn.metrics import straight_line_deviation, tracking_metrics
-from kinodyn.trace import Trace
+from kinodyn.loop.trace import Trace
+from kinodyn.study.metrics import straight_line_deviation, tracking_metrics
 
 
 def test_straight_line_deviation():
@@ -134,7 +134,7 @@ def _reference_metrics(a, meta, rest, effort, lim):
 
 
 def _random_run(rng, n=240, nq=4, goals=3, switch=(0.0, 0.07, 0.15)):
-    from kinodyn.robot import JointLimits
+    from kinodyn.model.robot import JointLimits
 
     meta = {"complete": False, "stop_reason": "a test", "switch_times": list(switch)}
     meta["goals"] = rng.uniform(-0.3, 0.3, (goals, 3)).tolist()
@@ -275,7 +275,7 @@ def test_metrics_without_orientations_stop_torques_or_ticks():
         "stop_reason": "a test",
         "ticks": 0,
     }
-    from kinodyn.metrics import limit_events
+    from kinodyn.study.metrics import limit_events
 
     assert limit_events(empty, lim) == {"ticks": 0}
 

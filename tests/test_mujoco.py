@@ -10,10 +10,10 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
+from kinodyn.model.robot import RobotModel  # noqa: E402
 from kinodyn.plants import check_plant_matches_model  # noqa: E402
 from kinodyn.plants.mujoco import MuJoCoPlant  # noqa: E402
 from kinodyn.plants.pybullet import PyBulletPlant  # noqa: E402
-from kinodyn.robot import RobotModel  # noqa: E402
 
 ARMS = {
     "panda": (None, None),
@@ -82,7 +82,7 @@ def test_the_study_agrees_on_both_engines(tmp_path, capsys, impedance_study):
     """The impedance study (b = 0.1): RMS within 1 % across engines; `kinodyn compare` says so."""
     import shutil
 
-    from kinodyn.cli import main
+    from kinodyn.study.cli import main
 
     a, b = tmp_path / "pybullet", tmp_path / "mujoco"
     shutil.copytree(impedance_study[1], a / "impedance")  # `kinodyn run impedance`, full length

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from kinodyn.errors import InvalidInputError
-from kinodyn.plan import Plan
+from kinodyn.loop.plan import Plan
 
 
 def test_a_joint_plan_s_hand_reference_is_fk_of_the_joint_reference(robot):
     """p_d = p_WE(q_d) and ṗ_d = J(q_d) q̇_d — checked against finite differences of p_d."""
     goals = np.array([[0.45, 0.25, 0.45], [0.55, -0.2, 0.3]])
-    from kinodyn.ik import IKSolver
+    from kinodyn.ik.solver import IKSolver
 
     q_goals = IKSolver(robot).solve_batch(goals).q
     plan = Plan.build(robot, robot.q_ready, q_goals, goals, space="joint", time_step=1e-3,
@@ -124,7 +124,7 @@ def test_a_joint_plan_s_orientation_is_fk_and_its_accelerations_unplanned(robot)
     q_goal = robot.q_ready + np.array([0.3, -0.2, 0.2, 0.1, -0.3, 0.2, 0.4])
     plan = Plan.build(robot, robot.q_ready, q_goal[None], goals, space="joint", time_step=1e-3,
                       segment_duration=0.5, hold=0.0)  # fmt: skip
-    from kinodyn.rotations import log_so3
+    from kinodyn.model.rotations import log_so3
 
     assert len(plan) == 500 and plan.space == "joint"
     for i in (0, 77, 499):

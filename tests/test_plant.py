@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from kinodyn.errors import FrameNotFoundError, InvalidInputError, URDFNotFoundError
-from kinodyn.plant import PyBulletPlant
-from kinodyn.robot import PANDA_READY_Q
+from kinodyn.model.robot import PANDA_READY_Q
+from kinodyn.plants.pybullet import PyBulletPlant
 
 
 def test_model_and_plant_agree_at_200_configurations(robot, plant, rng):

@@ -9,15 +9,15 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from kinodyn import RobotModel
-from kinodyn.controllers import (
+from kinodyn.control import (
     ArmState,
     OperationalSpaceController,
     PoseImpedanceController,
     Reference,
 )
-from kinodyn.controllers.terms import orientation_error
+from kinodyn.control.terms import orientation_error
 from kinodyn.errors import InvalidInputError
-from kinodyn.rotations import (
+from kinodyn.model.rotations import (
     exp_so3,
     log_so3,
     matrix_to_quaternion,
@@ -77,7 +77,7 @@ def test_orientation_error_is_zero_at_the_goal_and_points_along_the_rotation(kin
 
 # ---------------------------------------------------------------------- goals and plans
 def test_pose_goal_files(tmp_path):
-    from kinodyn.goals import load_goals, split_goals
+    from kinodyn.study.goals import load_goals, split_goals
 
     f = tmp_path / "g.csv"
     f.write_text("x,y,z,qx,qy,qz,qw\n0.5,0.1,0.4, 1,0,0,0\n0.4,0,0.5, 0,0.7072,0,0.7071\n")
@@ -96,7 +96,7 @@ def test_pose_goal_files(tmp_path):
 def test_a_cartesian_plan_turns_on_the_geodesic_with_consistent_rates(robot):
     """R_d reaches each goal orientation at its segment's end; ω_d and ω̇_d are the time
     derivatives of R_d and ω_d (central differences); the axis is fixed per segment."""
-    from kinodyn.plan import Plan
+    from kinodyn.loop.plan import Plan
 
     rng = np.random.default_rng(3)
     R0 = robot.pose(robot.q_ready)[:3, :3]
@@ -220,9 +220,9 @@ def test_6d_push_deflects_by_the_inverse_stiffness(robot):
     G compensated) settles at e = K⁻¹ W: the hand moves by F/K_t and turns by τ/K_r (rotation
     vector, world axes). The wrench enters the plant as the joint torques J_WE_Wᵀ W, exactly
     what a wrench at the hand frame's origin does to the arm."""
-    from kinodyn.plan import Plan
+    from kinodyn.loop.plan import Plan
+    from kinodyn.loop.runner import run_closed_loop
     from kinodyn.plants.pybullet import PyBulletPlant
-    from kinodyn.runner import run_closed_loop
 
     K_t, K_r = np.array([400.0, 500.0, 600.0]), np.array([30.0, 40.0, 35.0])
     W = np.array([4.0, -3.0, 5.0, 0.3, -0.25, 0.2])
@@ -248,7 +248,7 @@ def test_6d_push_deflects_by_the_inverse_stiffness(robot):
 def test_a_short_pose_run_tracks_position_and_orientation(robot, tmp_path):
     """The shipped pose-osc experiment, shortened: two pose goals, 1.5 s segments. Its metrics
     report the orientation error and the report a full-pose table."""
-    from kinodyn.cli import main
+    from kinodyn.study.cli import main
 
     sets = ["trajectory.segment_duration=1.5", "trajectory.hold=0.2"]
     goals = tmp_path / "two.csv"
@@ -266,7 +266,7 @@ def test_a_short_pose_run_tracks_position_and_orientation(robot, tmp_path):
 
 # ---------------------------------------------------------------------- pose IK
 def test_pose_ik_solves_random_reachable_poses(robot):
-    from kinodyn.ik import IKSolver
+    from kinodyn.ik.solver import IKSolver
 
     rng = np.random.default_rng(2026)
     poses = np.array([robot.pose(q) for q in robot.random_configurations(rng, 300)])
@@ -286,7 +286,12 @@ def test_rotation_helpers_at_their_edges():
     """exp near zero (the series branch) to machine precision; the geodesic's ends and fixed
     axis; the world-axes orientation error as the log of R R_dᵀ; quaternion norms checked by
     name; [v]× is the cross product."""
-    from kinodyn.rotations import geodesic, normalize_quaternion, orientation_error_world, skew
+    from kinodyn.model.rotations import (
+        geodesic,
+        normalize_quaternion,
+        orientation_error_world,
+        skew,
+    )
 
     rng = np.random.default_rng(6)
     for theta in (1e-9, 5e-9, 2e-8, 1e-3):
@@ -322,7 +327,7 @@ def test_rotation_helpers_at_their_edges():
 def test_half_turns_and_stacks():
     """Half turns about each axis (where three of Shepperd's four pivots vanish) and stacks of
     rotations (where the axes to swap matter) convert exactly."""
-    from kinodyn.rotations import orientation_error_world
+    from kinodyn.model.rotations import orientation_error_world
 
     for axis in np.eye(3):
         R = Rotation.from_rotvec(np.pi * axis).as_matrix()

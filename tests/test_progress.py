@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import io
 
-from kinodyn.progress import Progress
+from kinodyn.loop.progress import Progress
 
 
 class _Tty(io.StringIO):

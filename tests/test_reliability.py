@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kinodyn.cli import main
 from kinodyn.errors import KinodynError
+from kinodyn.study.cli import main
 
 SHORT = ["--quiet", "--set", "trajectory.segment_duration=0.2", "--set", "trajectory.hold=0.0"]
 
@@ -75,7 +75,7 @@ def test_a_config_file_name_that_is_not_a_plain_name_is_refused(tmp_path, capsys
 def test_a_run_that_goes_non_finite_exits_1_and_keeps_its_partial_folder(
     tmp_path, capsys, monkeypatch
 ):
-    from kinodyn.controllers.impedance import ImpedanceController
+    from kinodyn.control.impedance import ImpedanceController
 
     original = ImpedanceController.torque
 
@@ -115,7 +115,7 @@ def _cli_on_a_terminal(*args: str) -> tuple[subprocess.Popen, int]:
 
     master, slave = pty.openpty()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "kinodyn.cli", *args],
+        [sys.executable, "-m", "kinodyn.study.cli", *args],
         stdout=subprocess.DEVNULL,
         stderr=slave,
         start_new_session=True,
@@ -218,10 +218,10 @@ import signal, time
 from dataclasses import dataclass
 from pathlib import Path
 
-from kinodyn.config import COMMON_TABLES
+from kinodyn.study.config import COMMON_TABLES
 from kinodyn.errors import ConfigError
-from kinodyn.experiments import ExperimentKind
-from kinodyn.rundir import RunFolder
+from kinodyn.study.experiments import ExperimentKind
+from kinodyn.study.rundir import RunFolder
 
 
 def stuck(cfg, out, opts):  # a partial folder that takes for ever to write (C code, a hang)
@@ -249,7 +249,7 @@ STUCK, FAILS = kind("stuck", stuck), kind("fails", fails)
 
 def test_a_worker_killed_while_writing_leaves_no_half_written_folder(tmp_path, monkeypatch, capsys):
     """A worker that does not stop within the grace is killed; its staging folder goes too."""
-    from kinodyn import execution
+    from kinodyn.study import execution
 
     (tmp_path / "slow_writer.py").write_text(_SLOW_WRITER)
     monkeypatch.syspath_prepend(str(tmp_path))
@@ -269,7 +269,7 @@ def test_a_worker_killed_while_writing_leaves_no_half_written_folder(tmp_path, m
 
 
 def _commit_many(folder: str, tag: int) -> None:
-    from kinodyn.rundir import RunFolder
+    from kinodyn.study.rundir import RunFolder
 
     for i in range(15):
         with RunFolder(Path(folder) / "same") as f:
@@ -315,7 +315,7 @@ def test_ik_with_no_reachable_goal_and_run_all_check_everything_first(tmp_path, 
     ],
 )
 def test_a_goal_line_that_does_not_parse_is_never_dropped(tmp_path, text, message):
-    from kinodyn.goals import load_goals
+    from kinodyn.study.goals import load_goals
 
     path = tmp_path / "goals.csv"
     path.write_text(text)
@@ -325,7 +325,7 @@ def test_a_goal_line_that_does_not_parse_is_never_dropped(tmp_path, text, messag
 
 
 def test_a_byte_order_mark_and_a_header_are_fine(tmp_path):
-    from kinodyn.goals import load_goals
+    from kinodyn.study.goals import load_goals
 
     path = tmp_path / "goals.csv"
     path.write_bytes("\ufeffx, y, z [m]\n0.5,0.0,0.4\n".encode())
@@ -413,7 +413,7 @@ def test_readers_turn_malformed_folders_into_one_line_and_keep_figures(tmp_path,
 
 
 def test_metrics_are_strict_json(tmp_path, monkeypatch):
-    from kinodyn.rundir import dumps_json
+    from kinodyn.study.rundir import dumps_json
 
     text = dumps_json({"a": float("nan"), "b": [1.0, float("inf")], "c": np.float64(2.5)})
     assert json.loads(text, parse_constant=lambda c: pytest.fail(c)) == {
@@ -424,9 +424,9 @@ def test_metrics_are_strict_json(tmp_path, monkeypatch):
 
 
 def test_library_arguments_raise_kinodyn_errors(robot):
-    from kinodyn.controllers import ImpedanceController, JointSpaceController
-    from kinodyn.plant import PyBulletPlant
-    from kinodyn.robot import RobotModel
+    from kinodyn.control import ImpedanceController, JointSpaceController
+    from kinodyn.model.robot import RobotModel
+    from kinodyn.plants.pybullet import PyBulletPlant
 
     with pytest.raises(KinodynError, match="expected a path"):
         RobotModel(123)  # type: ignore[arg-type]
@@ -450,7 +450,7 @@ def test_library_arguments_raise_kinodyn_errors(robot):
 
 
 def test_gui_without_a_display_says_so(monkeypatch):
-    from kinodyn.plant import PyBulletPlant
+    from kinodyn.plants.pybullet import PyBulletPlant
 
     monkeypatch.delenv("DISPLAY", raising=False)
     with pytest.raises(KinodynError, match="needs a display and DISPLAY is not set"):
@@ -503,8 +503,8 @@ def test_a_serial_run_draws_figures_aside_the_same_as_a_run_drawing_its_own(tmp_
 
 
 INKLESS_KIND = """
-from kinodyn.experiments import ExperimentKind
-from kinodyn.rundir import RunFolder
+from kinodyn.study.experiments import ExperimentKind
+from kinodyn.study.rundir import RunFolder
 
 
 def run(cfg, out, opts):
@@ -570,7 +570,7 @@ def test_a_script_without_a_main_guard_runs_several_experiments_with_their_figur
     script = tmp_path / "study.py"
     script.write_text(
         "import sys\n"
-        "from kinodyn.cli import main\n"
+        "from kinodyn.study.cli import main\n"
         "print('the script ran')\n"
         f"code = main(['run', 'ik', 'impedance', '--out', {str(out)!r}, *{SHORT!r}])\n"
         "sys.exit(code)\n"
@@ -585,8 +585,8 @@ def test_a_script_without_a_main_guard_runs_several_experiments_with_their_figur
 
 
 SCRIBBLE_KIND = """
-from kinodyn.experiments import ExperimentKind
-from kinodyn.rundir import RunFolder
+from kinodyn.study.experiments import ExperimentKind
+from kinodyn.study.rundir import RunFolder
 
 
 def run(cfg, out, opts):
@@ -614,7 +614,7 @@ def test_a_kind_registered_by_the_calling_process_draws_its_own_figures(tmp_path
     figures themselves, as before."""
     import importlib
 
-    from kinodyn.experiments import KINDS, register_kind
+    from kinodyn.study.experiments import KINDS, register_kind
 
     (tmp_path / "scribble_kind.py").write_text(SCRIBBLE_KIND)
     monkeypatch.syspath_prepend(str(tmp_path))
@@ -633,7 +633,7 @@ def test_a_kind_registered_by_the_calling_process_draws_its_own_figures(tmp_path
 
 
 def test_a_drawing_process_that_dies_or_cannot_start_loses_no_run(tmp_path, monkeypatch, capsys):
-    import kinodyn.execution as execution
+    import kinodyn.study.execution as execution
 
     names = ["ik", "impedance"]
     monkeypatch.setattr(execution, "_DRAWING_PROCESS", "import sys; sys.exit(3)")

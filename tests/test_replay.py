@@ -10,7 +10,7 @@ import shutil
 import numpy as np
 import pytest
 
-from kinodyn.cli import main
+from kinodyn.study.cli import main
 
 SHORT = ["--set", "trajectory.segment_duration=0.5", "--set", "trajectory.hold=0.2", "--quiet"]
 
@@ -86,7 +86,7 @@ def test_the_replay_command_remakes_it_and_refuses_what_is_not_a_run(runs, tmp_p
 
 def test_the_page_loads_offline_and_draws_the_arm_where_the_model_puts_it(runs, browser, artifacts):
     from kinodyn import RobotModel
-    from kinodyn.trace import load_trace
+    from kinodyn.loop.trace import load_trace
 
     url = (runs / "pose-osc" / "replay.html").resolve().as_uri()
     page, log = _open(browser, url + "#t=0")
@@ -152,7 +152,7 @@ def test_gui_runs_under_a_virtual_display_and_says_so_without_one(tmp_path, monk
 
     xvfb = shutil.which("xvfb-run")
     short = ["--set", "trajectory.segment_duration=0.05", "--set", "trajectory.hold=0.0"]
-    cmd = [sys.executable, "-m", "kinodyn.cli", "run", "impedance", "--gui", "--gui-speed", "50",
+    cmd = [sys.executable, "-m", "kinodyn.study.cli", "run", "impedance", "--gui", "--gui-speed", "50",
            "--out", str(tmp_path), "--quiet", "--no-figures", *short]  # fmt: skip
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
     monkeypatch.delenv("DISPLAY", raising=False)

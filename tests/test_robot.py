@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from kinodyn.errors import FrameNotFoundError, InvalidInputError, URDFNotFoundError
-from kinodyn.robot import PANDA_READY_Q, RobotModel
+from kinodyn.model.robot import PANDA_READY_Q, RobotModel
 
 
 def _mdh(a: float, d: float, alpha: float, theta: float) -> np.ndarray:
@@ -89,8 +89,8 @@ def test_the_mass_matrix_is_mirrored_from_crbas_upper_triangle_bit_for_bit(robot
     included, whatever crba leaves below the diagonal."""
     import pinocchio as pin
 
-    from kinodyn.controllers import OperationalSpaceController
-    from kinodyn.linalg import symmetric_from_upper
+    from kinodyn.control import OperationalSpaceController
+    from kinodyn.model.linalg import symmetric_from_upper
 
     osc = OperationalSpaceController(robot)
     n = robot.nq

@@ -12,14 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kinodyn import rundir
+from kinodyn._json import dumps_json, finite_or_none
 from kinodyn.errors import InvalidInputError
-from kinodyn.rundir import (
+from kinodyn.study import rundir
+from kinodyn.study.rundir import (
     RunFolder,
     check_output_dir,
     check_run_name,
-    dumps_json,
-    finite_or_none,
     remove_stale,
 )
 

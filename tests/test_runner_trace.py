@@ -5,17 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kinodyn.controllers import ImpedanceController, JointSpaceController
+from kinodyn.control import ImpedanceController, JointSpaceController
 from kinodyn.errors import InvalidInputError
-from kinodyn.plan import Plan
-from kinodyn.runner import RunInterrupted, run_closed_loop
-from kinodyn.trace import load_trace
+from kinodyn.loop.plan import Plan
+from kinodyn.loop.runner import RunInterrupted, run_closed_loop
+from kinodyn.loop.trace import load_trace
 
 
 @pytest.fixture(scope="module")
 def short_plan(robot):
     goals = np.array([[0.45, 0.25, 0.45], [0.55, -0.2, 0.3]])
-    from kinodyn.ik import IKSolver
+    from kinodyn.ik.solver import IKSolver
 
     q = IKSolver(robot).solve_batch(goals).q
     return Plan.build(

@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from kinodyn.cli import main
+from kinodyn.study.cli import main
 
 SHORT = ["--set", "trajectory.segment_duration=0.2", "--set", "trajectory.hold=0.0", "--quiet"]
 
@@ -41,7 +41,7 @@ def test_a_grid_sweep_writes_points_a_table_and_resumes(tmp_path, capsys):
 def test_a_failing_point_is_recorded_and_the_others_go_on(tmp_path, capsys, monkeypatch):
     import numpy as np
 
-    from kinodyn.controllers.impedance import ImpedanceController
+    from kinodyn.control.impedance import ImpedanceController
 
     original = ImpedanceController.torque
 
@@ -72,7 +72,7 @@ def test_bad_grids_are_one_line(tmp_path, capsys):
 
 
 def test_the_grid_is_every_combination():
-    from kinodyn.sweep import parse_grid, points
+    from kinodyn.study.sweep import parse_grid, points
 
     grid = parse_grid(["a.x=[1, 2]", "b.y=[0.1, 0.2, 0.3]"])
     got = points(grid)
@@ -87,9 +87,9 @@ def test_random_samples_are_reproducible_reachable_and_shared_by_every_experimen
     import numpy as np
 
     from kinodyn import RobotModel
-    from kinodyn.goals import load_goals
-    from kinodyn.ik import IKSolver
-    from kinodyn.sweep import SweepSpec, sweep_points
+    from kinodyn.ik.solver import IKSolver
+    from kinodyn.study.goals import load_goals
+    from kinodyn.study.sweep import SweepSpec, sweep_points
 
     spec = SweepSpec(("impedance", "resolved-rate"), samples=3, seed=7, goals=4,
                      ranges={"plant.joint_damping": (0.05, 0.2)})  # fmt: skip
@@ -137,7 +137,7 @@ def test_a_sweep_file_is_the_command_line_and_draws_its_figures(tmp_path, capsys
     )
     out = tmp_path / "from-file"
     assert main(["sweep", "--file", str(file), "--out", str(out), "--quiet"]) == 0
-    from kinodyn.sweep import SweepSpec, parse_grid, parse_ranges, sweep_points
+    from kinodyn.study.sweep import SweepSpec, parse_grid, parse_ranges, sweep_points
 
     capsys.readouterr()
     flags = SweepSpec(("impedance",), grid=parse_grid(["controller.stiffness=[300.0, 850.0]"]),
@@ -193,7 +193,7 @@ def test_two_grid_keys_draw_a_heatmap_and_bad_sweep_files_are_one_line(tmp_path,
 
 
 def test_a_compiled_sweep_runs_its_points_compiled_and_matches_the_python_one(tmp_path, capsys):
-    from kinodyn.trace import load_trace
+    from kinodyn.loop.trace import load_trace
 
     tables = {}
     for name, flags in (("fast", ["--compiled"]), ("slow", [])):
@@ -211,7 +211,7 @@ def test_a_compiled_sweep_runs_its_points_compiled_and_matches_the_python_one(tm
 
 
 def test_the_shipped_sweeps_load():
-    from kinodyn.sweep import SweepSpec, find_sweep, sweep_names
+    from kinodyn.study.sweep import SweepSpec, find_sweep, sweep_names
 
     names = sweep_names()
     assert {"impedance-stiffness-damping", "joint-damping", "tracking-monte-carlo"} <= set(names)

@@ -10,7 +10,7 @@ import pytest
 from kinodyn.errors import InvalidInputError
 from kinodyn.plants.base import PlantProbe, PlantState, StepResult
 from kinodyn.plants.franka import GAZ_2019_FRICTION, FrankaPlant, JointModel, friction_torque
-from kinodyn.plants.torque import armature_engine_torque, motor_and_joint_torques
+from kinodyn.plants.torque_path import armature_engine_torque, motor_and_joint_torques
 
 
 def test_the_command_saturates_then_loses_damping_and_friction():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from kinodyn.errors import InvalidInputError
-from kinodyn.trajectory import CartesianSegment, GoalSequence, JointSegment, quintic
+from kinodyn.model.trajectory import CartesianSegment, GoalSequence, JointSegment, quintic
 
 
 @pytest.mark.parametrize("T", [0.5, 5.0, 13.0])
@@ -103,7 +103,7 @@ def test_segments_name_the_bad_argument():
 
 def test_timing_messages_state_the_unit_and_times_before_a_segment_hold_its_start():
     from kinodyn.errors import InvalidInputError
-    from kinodyn.trajectory import GoalSequence, quintic
+    from kinodyn.model.trajectory import GoalSequence, quintic
 
     with pytest.raises(InvalidInputError, match=r"^duration: expected > 0\.0 s, received 0\.0 s$"):
         quintic(0.5, 0.0)

@@ -7,7 +7,7 @@ import re
 import numpy as np
 import pytest
 
-from kinodyn.cli import main
+from kinodyn.study.cli import main
 
 
 @pytest.fixture(scope="module")
@@ -20,14 +20,14 @@ def short_run(tmp_path_factory):
 
 
 def test_every_figure_kind_is_drawn_from_a_stored_trace(short_run, tmp_path):
-    from kinodyn.plots import (
+    from kinodyn.loop.trace import load_trace
+    from kinodyn.study.plots import (
         error_figure,
         hand_path_figure,
         orientation_figure,
         torque_figure,
         tracking_figures,
     )
-    from kinodyn.trace import load_trace
 
     trace = load_trace(short_run / "impedance")
     names = {p.name for p in tracking_figures(trace, tmp_path / "all")}
@@ -64,8 +64,8 @@ def test_figures_drawn_on_reused_figure_objects_match_new_figures_pixel_for_pixe
     drawn on new figures."""
     from PIL import Image
 
-    import kinodyn.plots as plots
-    from kinodyn.trace import load_trace
+    import kinodyn.study.plots as plots
+    from kinodyn.loop.trace import load_trace
 
     a = load_trace(short_run / "impedance")
     arrays = {k: v.copy() for k, v in a.arrays.items()}
@@ -100,13 +100,13 @@ def test_text_from_cached_glyphs_is_matplotlibs_text_pixel_for_pixel(
     short_run, tmp_path, monkeypatch
 ):
     """kinodyn's figures draw their text from cached layouts and glyph bitmaps
-    (kinodyn.agg_text): a run's figures, a sweep's and the IK images' tiles give the same PNG
+    (kinodyn.study.agg_text): a run's figures, a sweep's and the IK images' tiles give the same PNG
     pixels as matplotlib's own text path, and the caches were used."""
     from PIL import Image
 
-    import kinodyn.agg_text as agg_text
-    import kinodyn.plots as plots
-    from kinodyn.trace import load_trace
+    import kinodyn.study.agg_text as agg_text
+    import kinodyn.study.plots as plots
+    from kinodyn.loop.trace import load_trace
 
     trace = load_trace(short_run / "impedance")
     rows = [{"experiment": "impedance", "controller.stiffness": k, "plant.joint_damping": b,
@@ -142,7 +142,7 @@ def test_text_from_cached_glyphs_is_matplotlibs_text_pixel_for_pixel(
 def test_the_text_caches_check_themselves_and_step_aside_when_they_differ(monkeypatch):
     """A cache that misplaced its glyphs by a pixel fails the self-check, and text is then drawn
     by matplotlib's own path."""
-    import kinodyn.agg_text as agg_text
+    import kinodyn.study.agg_text as agg_text
 
     real = agg_text._draw_glyphs
 
@@ -163,7 +163,7 @@ def test_the_text_caches_check_themselves_and_step_aside_when_they_differ(monkey
 
 
 def test_the_palette_has_a_distinct_style_for_every_case():
-    from kinodyn.plots import styles
+    from kinodyn.study.plots import styles
 
     for n in (1, 7, 8, 9, 20, 40):
         got = styles(n)
@@ -179,8 +179,8 @@ def test_the_error_plot_does_not_magnify_noise(tmp_path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from kinodyn.plots import MIN_SPAN, _min_span, error_figure
-    from kinodyn.trace import Trace
+    from kinodyn.loop.trace import Trace
+    from kinodyn.study.plots import MIN_SPAN, _min_span, error_figure
 
     tr = Trace.allocate(500, 7, {"experiment": "x", "switch_times": [0.0]})
     tr.arrays["t"][:] = np.arange(500) * 1e-3
@@ -214,7 +214,7 @@ def test_top_level_help_is_for_users(capsys):
 
 
 def test_bench_prints_a_table_or_json(capsys, monkeypatch):
-    from kinodyn import bench
+    from kinodyn.study import bench
 
     fake = {
         "unit": "µs",
@@ -234,7 +234,7 @@ def test_bench_prints_a_table_or_json(capsys, monkeypatch):
 
 
 def test_the_first_compilation_is_announced(tmp_path, capsys, monkeypatch):
-    import kinodyn.ik_kernels as kernels
+    import kinodyn.ik.kernels as kernels
 
     real_check = kernels.kernels_cached
     monkeypatch.setattr(kernels, "kernels_cached", lambda: False)
@@ -275,7 +275,7 @@ def test_long_series_are_thinned_to_their_bucket_extremes():
     """A 31,000-sample line (with spikes) is drawn through at most MAX_POINTS + 2 samples in
     time order, first and last kept, and every bucket of consecutive samples keeps its lowest
     and highest value — so no spike or extreme disappears from the figure."""
-    from kinodyn.plots import MAX_POINTS, thin_for_drawing
+    from kinodyn.study.plots import MAX_POINTS, thin_for_drawing
 
     rng = np.random.default_rng(4)
     n = 31_001
@@ -305,7 +305,7 @@ def test_the_png_writer_round_trips_pixels_and_refuses_what_is_not_an_image(tmp_
     figure written through it is pixel for pixel what matplotlib's own savefig writes."""
     from PIL import Image
 
-    from kinodyn.png import encode_png, write_png
+    from kinodyn.study.png import encode_png, write_png
 
     for channels in (4, 3):
         pixels = rng.integers(0, 256, (37, 53, channels), dtype=np.uint8)
@@ -319,8 +319,8 @@ def test_the_png_writer_round_trips_pixels_and_refuses_what_is_not_an_image(tmp_
     import matplotlib
 
     matplotlib.use("Agg")
-    import kinodyn.plots as plots
-    from kinodyn.plots import _figure, _save
+    import kinodyn.study.plots as plots
+    from kinodyn.study.plots import _figure, _save
 
     def draw(path):
         fig, axes = _figure("png-check", 2, 1, (6.0, 4.0), True)
@@ -345,7 +345,7 @@ def test_the_png_writer_round_trips_pixels_and_refuses_what_is_not_an_image(tmp_
 
 def test_the_compiled_loops_first_compilation_is_announced(tmp_path, capsys, monkeypatch):
     """``--compiled`` on run and sweep says when the loop will be compiled, and only then."""
-    import kinodyn.compiled_loop as compiled_loop
+    import kinodyn.loop.compiled as compiled_loop
 
     short = ["--set", "trajectory.segment_duration=0.1", "--set", "trajectory.hold=0.0"]
     run = ["run", "impedance", "--no-figures", "--compiled", *short]
@@ -369,8 +369,8 @@ def test_axis_labels_sit_where_matplotlib_would_put_them(tmp_path):
     from PIL import Image
 
     matplotlib.use("Agg")
-    import kinodyn.plots as plots
-    from kinodyn.plots import _figure, _save
+    import kinodyn.study.plots as plots
+    from kinodyn.study.plots import _figure, _save
 
     def draw(path):
         fig, axes = _figure("label-check", 2, 2, (8.0, 6.0), False)
@@ -404,8 +404,8 @@ def test_no_axis_or_tick_label_of_a_run_figure_is_cut_by_the_edge(short_run, mon
     what they lack."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    import kinodyn.plots as plots
-    from kinodyn.trace import load_trace
+    import kinodyn.study.plots as plots
+    from kinodyn.loop.trace import load_trace
 
     trace = load_trace(short_run / "impedance")
     arrays = {k: v.copy() for k, v in trace.arrays.items()}
@@ -449,8 +449,8 @@ def test_goal_switch_lines_are_matplotlibs_vlines_also_past_a_stopped_runs_end(
     the axis range ax.vlines gives, for a run that stopped before its later switches."""
     from PIL import Image
 
-    import kinodyn.plots as plots
-    from kinodyn.trace import load_trace
+    import kinodyn.study.plots as plots
+    from kinodyn.loop.trace import load_trace
 
     a = load_trace(short_run / "impedance")
     n = len(a) // 3

@@ -28,7 +28,7 @@ import numba
 import numpy as np
 import pybullet
 
-from kinodyn.kinematic_chain import KinematicChain, fk_jacobian
+from kinodyn.model.chain import KinematicChain, fk_jacobian
 from kinodyn.plants.pybullet import _with_absolute_mesh_paths, resolve_urdf
 
 _lib = ctypes.CDLL(pybullet.__file__)

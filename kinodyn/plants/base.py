@@ -15,11 +15,11 @@ and, so that every experiment can check its model against it before running,
 engine computes at ``q``). :func:`check_plant_matches_model` compares those with the model and
 refuses a silently different simulation with the numbers.
 
-A plant the compiled loop (:mod:`kinodyn.compiled_loop`) can step also has
+A plant the compiled loop (:mod:`kinodyn.loop.compiled`) can step also has
 ``compiled_engine() -> LoopAccess | str`` (what the loop needs, or why it cannot) and
 ``advanced_by(StepsTaken) -> (PlantState, τ_limit or None)`` (the loop stepped its engine).
 
-The runner (:mod:`kinodyn.runner`) talks to plants only through this protocol.
+The runner (:mod:`kinodyn.loop.runner`) talks to plants only through this protocol.
 """
 
 from __future__ import annotations

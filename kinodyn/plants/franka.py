@@ -19,7 +19,7 @@ Each effect is switchable and documented with its source (``docs/experiments/imp
 - **Encoder noise**: seeded Gaussian noise on the measured q [rad] and q̇ [rad/s].
 - **Torque-rate limit** [N·m/s]: the command reaching the joints changes by at most this rate.
 
-Armature and friction act inside the engine's torque path (:mod:`kinodyn.plants.torque`,
+Armature and friction act inside the engine's torque path (:mod:`kinodyn.plants.torque_path`,
 which calls :meth:`JointModel.joint_friction`); delay, noise and the rate limit act on the signals, in
 :class:`FrankaPlant`, which wraps any :class:`~kinodyn.plants.Plant`.
 """
@@ -165,7 +165,7 @@ class FrankaPlant:
     def set_external_force(self, force_W: object | None) -> None:
         self.inner.set_external_force(force_W)
 
-    # compiled loops (kinodyn.compiled_loop)
+    # compiled loops (kinodyn.loop.compiled)
     def compiled_engine(self) -> LoopAccess | str:
         """The inner plant's :class:`~kinodyn.plants.base.LoopAccess` with this signal path, or
         why there is none."""

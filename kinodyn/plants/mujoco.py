@@ -35,7 +35,7 @@ import numpy as np
 
 from .._validation import check_array, check_scalar, is_finite_vector
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
-from ..robot import resolve_urdf
+from ..model.robot import resolve_urdf
 from .base import (
     LoopAccess,
     PlantProbe,
@@ -44,7 +44,7 @@ from .base import (
     StepsTaken,
     joint_damping_property,
 )
-from .torque import motor_and_joint_torques
+from .torque_path import motor_and_joint_torques
 
 
 def mujoco_urdf(urdf: Path, arm_joints: Sequence[str]) -> str:
@@ -89,7 +89,7 @@ class MuJoCoPlant:
         time_step: integration step [s], default 1 ms.
         joint_damping: viscous joint damping b [N·m·s/rad], scalar or one per joint, >= 0.
         gravity: gravitational acceleration along world z [m/s²].
-        arm_joints: the actuated joints; ``None``: those :class:`~kinodyn.robot.RobotModel`
+        arm_joints: the actuated joints; ``None``: those :class:`~kinodyn.model.robot.RobotModel`
             picks for this URDF and ``ee_frame``.
         ee_frame: the end-effector frame (a URDF link); ``None``: the model's default.
         joint_limits: ``"hard"`` (MuJoCo's limit constraints) or ``"off"``.
@@ -118,7 +118,7 @@ class MuJoCoPlant:
         self._mj = mujoco
         self.urdf_path = resolve_urdf(urdf_path)
         if arm_joints is None or ee_frame is None:
-            from ..robot import RobotModel
+            from ..model.robot import RobotModel
 
             m = RobotModel(self.urdf_path, ee_frame=ee_frame, arm_joints=arm_joints)
             arm_joints, ee_frame = m.joint_names, m.ee_frame
@@ -245,8 +245,8 @@ class MuJoCoPlant:
 
     # ------------------------------------------------------------------ compiled loops
     def compiled_engine(self) -> LoopAccess | str:
-        """What :mod:`kinodyn.compiled_loop` needs to step this plant (its ``engine`` a
-        :class:`~kinodyn.plants.mujoco_api.MuJoCoEngine`), or why it cannot."""
+        """What :mod:`kinodyn.loop.compiled` needs to step this plant (its ``engine`` a
+        :class:`~kinodyn.plants.c_api.mujoco.MuJoCoEngine`), or why it cannot."""
         if self._closed:
             return "the plant is closed"
         if self._force is not None:
@@ -254,7 +254,7 @@ class MuJoCoPlant:
                 "a force set with set_external_force is applied (the compiled loop takes "
                 "forces as a schedule: run_closed_loop's external_force)"
             )
-        from .mujoco_api import MuJoCoEngine, addresses
+        from .c_api.mujoco import MuJoCoEngine, addresses
 
         found = addresses()
         if isinstance(found, str):

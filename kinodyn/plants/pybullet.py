@@ -1,6 +1,6 @@
 """A simulated arm: PyBullet in torque mode. The only module that imports pybullet.
 
-The plant loads the *same* URDF file as :class:`~kinodyn.robot.RobotModel` (with the URDF's
+The plant loads the *same* URDF file as :class:`~kinodyn.model.robot.RobotModel` (with the URDF's
 inertias, ``URDF_USE_INERTIA_FROM_FILE``) so that model and plant describe one robot. All of
 PyBullet's hidden damping is removed; the only dissipation is an explicit viscous joint damping
 ``b`` [N·m·s/rad]:
@@ -29,15 +29,16 @@ import os
 import re
 import sys
 import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 
+from .._paths import DATA_DIR
 from .._validation import check_array, check_positive_int, check_scalar, is_finite_vector
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
-from ..robot import find_share_dir, resolve_urdf
+from ..model.robot import find_share_dir, resolve_urdf
 from .base import (
     LoopAccess,
     PlantProbe,
@@ -46,46 +47,11 @@ from .base import (
     StepsTaken,
     joint_damping_property,
 )
-from .torque import armature_engine_torque, motor_and_joint_torques
+from .quiet import bullet_client, pybullet, quiet_c_output
+from .torque_path import armature_engine_torque, motor_and_joint_torques
 
 #: Folder of the URDFs this project owns (floor, goal marker).
-URDF_DIR = Path(__file__).resolve().parent.parent / "data" / "urdf"
-
-
-def _flush_c_streams() -> None:
-    with contextlib.suppress(Exception):
-        import ctypes
-
-        ctypes.CDLL(None).fflush(None)
-
-
-@contextlib.contextmanager
-def _quiet_c_output() -> Iterator[None]:
-    """Silence what C code writes to fds 1 and 2 (PyBullet's start-up banner goes to stderr)."""
-    try:
-        saved = [os.dup(1), os.dup(2)]
-    except OSError:  # no such descriptors
-        yield
-        return
-    try:
-        with open(os.devnull, "w") as null:
-            _flush_c_streams()  # what was printed before goes where it was going
-            sys.stdout.flush()
-            sys.stderr.flush()
-            os.dup2(null.fileno(), 1)
-            os.dup2(null.fileno(), 2)
-            yield
-            _flush_c_streams()
-    finally:
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        for fd in saved:
-            os.close(fd)
-
-
-with _quiet_c_output():
-    import pybullet
-    from pybullet_utils import bullet_client
+URDF_DIR = DATA_DIR / "urdf"
 
 
 _MESH = re.compile(r'filename="([^"]+)"')
@@ -155,7 +121,7 @@ class PyBulletPlant:
         joint_damping: viscous joint damping b [N·m·s/rad], scalar or one per joint, >= 0.
         gravity: gravitational acceleration along world z [m/s²].
         arm_joints: names of the actuated joints, base to tip; ``None``: the joints
-            :class:`~kinodyn.robot.RobotModel` picks for this URDF and ``ee_frame``.
+            :class:`~kinodyn.model.robot.RobotModel` picks for this URDF and ``ee_frame``.
         ee_frame: the end-effector frame (external forces act at its origin, :meth:`probe`
             reports its position); ``None``: the model's default for this URDF.
         finger_position: where the other movable joints are held [m or rad] (0 = closed).
@@ -188,7 +154,7 @@ class PyBulletPlant:
     ) -> None:
         self.urdf_path = resolve_urdf(urdf_path)
         if arm_joints is None or ee_frame is None:
-            from ..robot import RobotModel
+            from ..model.robot import RobotModel
 
             model = RobotModel(self.urdf_path, ee_frame=ee_frame, arm_joints=arm_joints)
             arm_joints, ee_frame = model.joint_names, model.ee_frame
@@ -213,7 +179,7 @@ class PyBulletPlant:
             )
         self.nq = len(arm_joints)
         self.joint_damping = joint_damping  # validated by the setter
-        with _quiet_c_output():
+        with quiet_c_output():
             self._p = bullet_client.BulletClient(
                 connection_mode=pybullet.GUI if mode == "gui" else pybullet.DIRECT
             )
@@ -307,7 +273,7 @@ class PyBulletPlant:
         self.joints = joint_model.check(self.nq) if joint_model is not None else None
         self._rigid: Any = None  # the Pinocchio model of the armature correction
         if self.joints is not None and self.joints.armature is not None:
-            from ..robot import RobotModel
+            from ..model.robot import RobotModel
 
             self._rigid = RobotModel(
                 self.urdf_path, ee_frame=self.ee_frame, arm_joints=self.joint_names
@@ -332,7 +298,7 @@ class PyBulletPlant:
             except pybullet.error as exc:
                 raise BackendError(f"PyBullet could not load {self.urdf_path}: {exc}") from exc
 
-    #: Step through PyBullet's C API from compiled code (:func:`~kinodyn.plants.bullet_api.step_engine`)
+    #: Step through PyBullet's C API from compiled code (:func:`~kinodyn.plants.c_api.bullet.step_engine`)
     #: where the bridge to it works (Linux builds with pybullet's symbol table): the same engine
     #: calls as ``setJointMotorControlArray``, ``stepSimulation`` and ``getJointStates``, so the
     #: same numbers bit for bit (tested), without their Python argument handling (a quarter of
@@ -351,7 +317,7 @@ class PyBulletPlant:
         if not self.C_API_STEPS:
             return "C_API_STEPS is off"
         if self._c_engine is None:
-            from .bullet_api import engine_tuple, step_and_find_stops
+            from .c_api.bullet import engine_tuple, step_and_find_stops
 
             engine = self._bullet_engine()
             self._c_engine = engine if isinstance(engine, str) else engine_tuple(engine)
@@ -359,8 +325,8 @@ class PyBulletPlant:
         return self._c_engine
 
     def _bullet_engine(self) -> Any:
-        """This plant's :class:`~kinodyn.plants.bullet_api.BulletEngine`, or why there is none."""
-        from .bullet_api import BulletEngine, client_handle
+        """This plant's :class:`~kinodyn.plants.c_api.bullet.BulletEngine`, or why there is none."""
+        from .c_api.bullet import BulletEngine, client_handle
 
         access = client_handle(self._p._client, self.body)
         if isinstance(access, str):
@@ -566,8 +532,8 @@ class PyBulletPlant:
 
     # ------------------------------------------------------------------ compiled loops
     def compiled_engine(self) -> LoopAccess | str:
-        """What :mod:`kinodyn.compiled_loop` needs to step this plant (its ``engine`` a
-        :class:`~kinodyn.plants.bullet_api.BulletEngine`), or why it cannot.
+        """What :mod:`kinodyn.loop.compiled` needs to step this plant (its ``engine`` a
+        :class:`~kinodyn.plants.c_api.bullet.BulletEngine`), or why it cannot.
 
         A loop that uses it steps this plant's engine directly and must then call
         :meth:`advanced_by`.
@@ -731,7 +697,7 @@ class PyBulletPlant:
         """
         self._check_open()
         if self._view is None:
-            with _quiet_c_output():
+            with quiet_c_output():
                 view = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
             body = self._load_arm(view, pybullet.URDF_IGNORE_COLLISION_SHAPES)
             if self._floor:

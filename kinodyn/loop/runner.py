@@ -1,0 +1,191 @@
+"""The one closed loop, shared by every controller experiment:
+
+    plant state → reference at t → controller → torque → plant step → trace
+
+A run that fails midway (non-finite state, an exception, Ctrl-C) returns — or attaches to the
+exception — the trace of the ticks it completed, marked incomplete with the reason.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..control.base import ArmState, Controller
+from ..errors import SimulationError
+from ..model.rotations import matrix_to_quaternion
+from ..plants.base import Plant
+from .plan import Plan
+from .progress import Progress
+from .trace import Trace
+
+#: Schedules an external force: tick time [s] -> force on the hand [N] (world axes) or None.
+ForceSchedule = Callable[[float], "np.ndarray | None"]
+
+
+class RunInterrupted(Exception):
+    """Raised when a run stops early on an exception or Ctrl-C; carries the partial trace."""
+
+    def __init__(self, trace: Trace, cause: BaseException) -> None:
+        super().__init__(str(cause))
+        self.trace, self.cause = trace, cause
+
+
+def run_closed_loop(
+    plant: Plant,
+    controller: Controller,
+    plan: Plan,
+    *,
+    q0: np.ndarray | None = None,
+    external_force: ForceSchedule | None = None,
+    meta: dict[str, Any] | None = None,
+    progress: bool = False,
+    label: str = "run",
+    on_tick: Callable[[int, Plant], None] | None = None,
+    compiled: bool = False,
+) -> Trace:
+    """Run ``controller`` on ``plant`` along ``plan`` and record every tick.
+
+    Args:
+        plant: the simulated arm (any :class:`~kinodyn.plants.Plant`); reset to ``q0`` (the
+            plan's first q_d when ``None``), at rest.
+        controller: any object with ``torque(state, reference)``.
+        plan: the references, one per tick; the plant's time step must match its grid.
+        external_force: optional schedule of a force on the end-effector frame.
+        meta: metadata stored with the trace.
+        progress: show a progress bar (only on a terminal).
+        on_tick: called after each step with (tick index, plant), e.g. to grab video frames.
+        compiled: run the whole loop compiled (:mod:`kinodyn.loop.compiled`): several times
+            faster, numbers equal to the Python loop's to rounding (not bit for bit). For the
+            built-in controllers on a PyBullet or MuJoCo plant (realistic or not), without
+            ``on_tick``; ``external_force`` is then evaluated for every tick before the run.
+
+    Returns:
+        The trace; ``trace.meta["complete"]`` is False if the state became non-finite.
+
+    Raises:
+        RunInterrupted: an exception or KeyboardInterrupt stopped the run; ``.trace`` holds
+            the ticks completed.
+        SimulationError: ``compiled`` was asked for a run it cannot take (the message says
+            why).
+    """
+    robot = controller.robot
+    n_ticks = len(plan)
+    if n_ticks > 1 and abs((plan.t[1] - plan.t[0]) - plant.time_step) > 1e-12:
+        raise SimulationError(
+            f"plan grid {plan.t[1] - plan.t[0]} s differs from the plant time step {plant.time_step} s"
+        )
+    if compiled:
+        from .compiled import why_not_compiled
+
+        why = why_not_compiled(plant, controller, on_tick)
+        if why is not None:
+            raise SimulationError(f"{label}: the compiled loop cannot take this run: {why}")
+    trace = Trace.allocate(n_ticks, robot.nq, meta)
+    a = trace.arrays
+    a["t"][:] = plan.t
+    a["q_d"][:] = plan.q
+    a["dq_d"][:] = plan.dq
+    a["x_d"][:] = plan.p
+    a["dx_d"][:] = plan.dp
+    if plan.R is not None:
+        a["quat_d"][:] = matrix_to_quaternion(plan.R)
+        a["w_d"][:] = plan.w
+    state = plant.reset(plan.q[0] if q0 is None else q0)
+    q_arr, dq_arr, x_arr, dx_arr = a["q"], a["dq"], a["x"], a["dx"]
+    R_arr, w_arr = np.empty((n_ticks, 3, 3)), a["w"]
+    cmd, mot, app, fext = a["tau_cmd"], a["tau_motor"], a["tau_applied"], a["f_ext"]
+    lim = a["tau_limit"]
+    done, reason = 0, ""
+    bar = Progress(label, n_ticks, enabled=progress)
+    if compiled:
+        forces = None
+        if external_force is not None:  # a schedule of time alone: evaluated up front
+            forces = np.zeros((n_ticks, 3))
+            for i in range(n_ticks):
+                f = external_force(float(plan.t[i]))
+                if f is not None:
+                    forces[i] = fext[i] = f
+        return _run_compiled(plant, controller, plan, trace, R_arr, state, bar, forces)
+    try:
+        with bar:
+            for i in range(n_ticks):
+                s = ArmState.measure(robot, plan.t[i], state.q, state.dq)
+                q_arr[i], dq_arr[i], x_arr[i], dx_arr[i] = s.q, s.dq, s.p_WE, s.v_WE
+                R_arr[i], w_arr[i] = s.R_WE, s.w_WE
+                tau = controller.torque(s, plan.at(i))
+                if not math.isfinite(tau.sum()):  # NaN in the state shows up here too
+                    reason = f"non-finite torque or state at t = {plan.t[i]:.3f} s"
+                    break
+                if external_force is not None:
+                    f = external_force(float(plan.t[i]))
+                    plant.set_external_force(f)
+                    if f is not None:
+                        fext[i] = f
+                res = plant.step(tau)
+                cmd[i], mot[i], app[i] = res.tau_cmd, res.tau_motor, res.tau_applied
+                if res.tau_limit is not None:
+                    lim[i] = res.tau_limit
+                done = i + 1
+                if on_tick is not None:
+                    on_tick(i, plant)
+                state = plant.state()
+                if i % 200 == 0:
+                    bar.update(i)
+    except (Exception, KeyboardInterrupt) as exc:
+        a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
+        partial = trace.truncated(done)
+        partial.meta.update(complete=False, stop_reason=f"{type(exc).__name__}: {exc}", ticks=done)
+        raise RunInterrupted(partial, exc) from exc
+    finally:
+        plant.set_external_force(None)
+    a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
+    if reason:
+        trace = trace.truncated(done)
+    trace.meta.update(complete=not reason, stop_reason=reason, ticks=done)
+    return trace
+
+
+def _run_compiled(
+    plant: Any,
+    controller: Controller,
+    plan: Plan,
+    trace: Trace,
+    R_arr: np.ndarray,
+    state: Any,
+    bar: Progress,
+    forces: np.ndarray | None,
+) -> Trace:
+    """:func:`run_closed_loop`'s compiled path (checked applicable by the caller); ``forces``
+    [N] (n_ticks, 3) on the end-effector frame, or ``None``."""
+    from .compiled import CHUNK_TICKS, CompiledRun
+
+    a, n_ticks = trace.arrays, len(plan)
+    run = CompiledRun(plant, controller, plan, a, R_arr, state.q, state.dq, forces)
+    done, reason, failure = 0, "", None
+    try:
+        with bar:
+            while done < n_ticks:
+                done, bad = run.run(done, min(done + CHUNK_TICKS, n_ticks))
+                bar.update(done)
+                if bad:
+                    reason = f"non-finite torque or state at t = {plan.t[done]:.3f} s"
+                    break
+    except (Exception, KeyboardInterrupt) as exc:
+        failure = exc
+    _, lim = plant.advanced_by(run.steps(done))
+    if lim is not None:  # else the loop recorded them
+        a["tau_limit"][:done] = lim
+    a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
+    if failure is not None:
+        partial = trace.truncated(done)
+        stop_reason = f"{type(failure).__name__}: {failure}"
+        partial.meta.update(complete=False, stop_reason=stop_reason, ticks=done)
+        raise RunInterrupted(partial, failure) from failure
+    if reason:
+        trace = trace.truncated(done)
+    trace.meta.update(complete=not reason, stop_reason=reason, ticks=done)
+    return trace

@@ -1,0 +1,175 @@
+"""Trace: the arrays of one closed-loop run, with metadata, saved atomically as ``trace.npz``.
+
+Array names and units (N ticks, n joints):
+
+=============  ===========  =========================================
+``t``          s            (N,) tick times
+``q``          rad          (N, n) measured joint positions
+``dq``         rad/s        (N, n) measured joint velocities
+``q_d``        rad          (N, n) desired joint positions
+``dq_d``       rad/s        (N, n) desired joint velocities
+``tau_cmd``    N·m          (N, n) torque the controller commanded
+``tau_motor``  N·m          (N, n) after saturation at the effort limits
+``tau_applied`` N·m         (N, n) what the joints received from the motors (minus b·q̇)
+``tau_limit``  N·m          (N, n) what the joint stops applied (0 away from the limits)
+``x``          m            (N, 3) end-effector position p_WE
+``dx``         m/s          (N, 3) end-effector linear velocity
+``x_d``        m            (N, 3) desired end-effector position
+``dx_d``       m/s          (N, 3) desired end-effector velocity
+``f_ext``      N            (N, 3) external force on the hand (world axes)
+``quat``       —            (N, 4) hand orientation R_WE, unit quaternion xyzw
+``quat_d``     —            (N, 4) desired hand orientation, xyzw
+``w``          rad/s        (N, 3) hand angular velocity ω_WE (world axes)
+``w_d``        rad/s        (N, 3) desired hand angular velocity
+=============  ===========  =========================================
+
+Traces written before orientations were recorded have no ``quat``/``quat_d``/``w``/``w_d``;
+readers treat those as absent (:meth:`Trace.has_orientation`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._json import dumps_json
+from ..errors import InvalidInputError
+
+UNITS: dict[str, str] = {
+    "t": "s",
+    "q": "rad",
+    "dq": "rad/s",
+    "q_d": "rad",
+    "dq_d": "rad/s",
+    "tau_cmd": "N·m",
+    "tau_motor": "N·m",
+    "tau_applied": "N·m",
+    "tau_limit": "N·m",
+    "x": "m",
+    "dx": "m/s",
+    "x_d": "m",
+    "dx_d": "m/s",
+    "f_ext": "N",
+    "quat": "",
+    "quat_d": "",
+    "w": "rad/s",
+    "w_d": "rad/s",
+}
+JOINT_ARRAYS = ("q", "dq", "q_d", "dq_d", "tau_cmd", "tau_motor", "tau_applied", "tau_limit")
+CARTESIAN_ARRAYS = ("x", "dx", "x_d", "dx_d", "f_ext", "w", "w_d")
+QUATERNION_ARRAYS = ("quat", "quat_d")
+
+
+@dataclass
+class Trace:
+    """Arrays of a run (see the module table) and its metadata.
+
+    Attributes:
+        arrays: name -> array, first axis = tick.
+        meta: JSON-serialisable description: config, versions, seed, units, switch times,
+            goals, ``complete`` (False when the run stopped early) and ``stop_reason``.
+    """
+
+    arrays: dict[str, np.ndarray]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def allocate(cls, n_ticks: int, n_joints: int, meta: dict[str, Any] | None = None) -> Trace:
+        arrays = {"t": np.zeros(n_ticks)}
+        arrays |= {k: np.zeros((n_ticks, n_joints)) for k in JOINT_ARRAYS}
+        arrays |= {k: np.zeros((n_ticks, 3)) for k in CARTESIAN_ARRAYS}
+        arrays |= {k: np.zeros((n_ticks, 4)) for k in QUATERNION_ARRAYS}
+        return cls(arrays, dict(meta or {}))
+
+    @property
+    def has_orientation(self) -> bool:
+        """Whether the trace records the hand's actual and desired orientation."""
+        return all(k in self.arrays for k in ("quat", "quat_d"))
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        arrays = self.__dict__.get("arrays", {})
+        if name in arrays:
+            return arrays[name]
+        raise AttributeError(f"Trace has no array {name!r}; arrays: {sorted(arrays)}")
+
+    def __len__(self) -> int:
+        return len(self.arrays["t"])
+
+    @property
+    def complete(self) -> bool:
+        return bool(self.meta.get("complete", False))
+
+    def truncated(self, n: int) -> Trace:
+        """The first ``n`` ticks (used to keep what a failed run had)."""
+        return Trace({k: v[:n].copy() for k, v in self.arrays.items()}, dict(self.meta))
+
+    def save(self, path: str | Path) -> Path:
+        """Write ``path`` (``.npz``) atomically: a reader sees the old file or the new one."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        meta = dict(self.meta)
+        meta["units"] = {k: UNITS.get(k, "") for k in self.arrays}
+        fd, tmp = tempfile.mkstemp(prefix=".trace-", suffix=".npz", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                # uncompressed: 40x faster to write than savez_compressed, ~25 % more disk
+                np.savez(fh, __meta__=np.array(_strict_json(meta)), **self.arrays)  # type: ignore[arg-type]
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600; give it a normal file's mode
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+
+def _strict_json(meta: dict[str, Any]) -> str:
+    return dumps_json(meta)
+
+
+def load_trace(path: str | Path) -> Trace:
+    """Read a ``trace.npz`` (or the one inside a run folder), trusting nothing in it.
+
+    Raises:
+        InvalidInputError: the file is missing, truncated, not a kinodyn trace, or its arrays
+            disagree in length; the message names the file.
+    """
+    path = Path(path)
+    if path.is_dir():
+        path = path / "trace.npz"
+    if not path.is_file():
+        raise InvalidInputError(f"no trace at {str(path)!r}: expected a run folder or trace.npz")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if not hasattr(data, "files"):
+                raise ValueError("a single array, not an .npz archive")
+            meta = json.loads(str(data["__meta__"]))
+            arrays = {k: np.asarray(data[k]) for k in data.files if k != "__meta__"}
+    except Exception as exc:  # untrusted bytes: zipfile, zlib, numpy and json all raise their own
+        if isinstance(exc, MemoryError):
+            raise
+        raise InvalidInputError(
+            f"{path} is not a readable kinodyn trace: {str(exc)[:160]}"
+        ) from None
+    if not isinstance(meta, dict):
+        raise InvalidInputError(f"{path} is not a kinodyn trace: its metadata is not a table")
+    t = arrays.get("t")
+    if t is None or t.ndim != 1:
+        raise InvalidInputError(f"{path} is not a kinodyn trace: no 1-D time array 't'")
+    for name, arr in arrays.items():
+        if arr.dtype.kind not in "fiub" or arr.ndim == 0 or len(arr) != len(t):
+            raise InvalidInputError(
+                f"{path} is not a consistent kinodyn trace: array {name!r} has shape "
+                f"{arr.shape} and dtype {arr.dtype}, the trace has {len(t)} ticks"
+            )
+    missing = [k for k in ("q", "dq", "x", "x_d") if k not in arrays]
+    if missing:
+        raise InvalidInputError(f"{path} is not a kinodyn trace: missing arrays {missing}")
+    return Trace(arrays, meta)

@@ -1,0 +1,596 @@
+"""Tracking experiments: a controller follows quintic segments through the reachable goals.
+
+The plan follows the controller's declared reference: joint-space controllers follow the joint
+quintics between IK solutions; Cartesian controllers follow straight hand lines through the
+goal positions.
+"""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ...errors import ConfigError
+from ...loop.plan import Plan
+from ...loop.runner import RunInterrupted, run_closed_loop
+from ...loop.trace import Trace, load_trace
+from ..config import COMMON_TABLES, ExperimentConfig
+from ..goals import split_goals
+from ..kinds import ExperimentKind, RunOptions
+from ..metrics import tracking_metrics
+from ..rundir import RunFolder
+from .common import (
+    base_meta,
+    check_plant_applies,
+    check_run_size,
+    fmt,
+    goals_of,
+    loop_choice,
+    make_plant,
+    replay_page,
+    require,
+    solve_goals,
+    stopped,
+)
+
+TABLES = ("robot", "goals", "ik", "plant", "trajectory", "controller", "video")
+
+
+def _goals(
+    cfg: ExperimentConfig, robot: Any, opts: RunOptions
+) -> tuple[np.ndarray, Any, np.ndarray]:
+    """The goals, their IK and which are kept; refuses no reachable goal and oversized runs."""
+    goals = goals_of(cfg, opts.goals_file)
+    ik = solve_goals(robot, cfg, goals)
+    keep = ik.converged if cfg.goals.select == "reachable" else np.ones(len(goals), bool)
+    require(bool(keep.any()), f"{cfg.name}: none of the {len(goals)} goals is reachable")
+    tr = cfg.trajectory
+    seconds = tr.segment_duration * int(keep.sum()) + tr.hold
+    check_run_size(cfg.name, int(seconds / cfg.plant.time_step), robot.nq)
+    return goals, ik, keep
+
+
+def _plan(cfg: ExperimentConfig, robot: Any, opts: RunOptions) -> tuple[Plan, Any, np.ndarray]:
+    goals, ik, keep = _goals(cfg, robot, opts)
+    tr = cfg.trajectory
+    p_goals, R_goals = split_goals(goals[keep])
+    plan = Plan.build(
+        robot,
+        robot.q_ready,
+        ik.q[keep],
+        p_goals,
+        space=cfg.controller.reference,
+        time_step=cfg.plant.time_step,
+        segment_duration=tr.segment_duration,
+        hold=tr.hold,
+        R_goals=R_goals,
+    )
+    return plan, ik, keep
+
+
+def check(cfg: ExperimentConfig, opts: RunOptions) -> None:
+    """Robot, goals, reachability, memory and the controller's gains against the robot."""
+    robot = cfg.build_robot()
+    check_plant_applies(cfg, robot)
+    if opts.gui and cfg.plant.engine != "pybullet":
+        raise ConfigError(
+            f"{cfg.name}: the live view is PyBullet's window; use plant.engine = 'pybullet' "
+            "with --gui (or watch any run afterwards: kinodyn replay RUN_DIR)"
+        )
+    if (opts.video or cfg.video.enabled) and cfg.plant.engine != "pybullet":
+        raise ConfigError(
+            f"{cfg.name}: videos are rendered by PyBullet; the MuJoCo plant carries no geometry "
+            "to draw (it strips the meshes MuJoCo cannot read): use plant.engine = 'pybullet' "
+            "for --video"
+        )
+    _goals(cfg, robot, opts)
+    cfg.controller.build(robot)
+
+
+def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
+    robot = cfg.build_robot()
+    controller = cfg.controller.build_for_loop(robot, cfg.plant.time_step)
+    plan, ik, keep = _plan(cfg, robot, opts)
+    meta = {
+        **base_meta(cfg, robot),
+        "space": plan.space,
+        "switch_times": plan.switch_times.tolist(),
+        "goals": plan.goals.tolist(),
+        "pose_goals": plan.goal_orientations is not None,
+        "goal_numbers": (np.flatnonzero(keep) + 1).tolist(),
+        "ik_errors_m": ik.error[keep].tolist(),
+        "controller": cfg.controller.type,
+        "joint_limits": {
+            "lower": robot.limits.lower.tolist(),
+            "upper": robot.limits.upper.tolist(),
+            "velocity": robot.limits.velocity.tolist(),
+            "effort": robot.limits.effort.tolist(),
+            "enforced": cfg.plant.joint_limits,
+        },
+    }
+    recorder = None
+    video = opts.video or cfg.video.enabled
+    gui = {"mode": "gui"} if opts.gui else {}
+    with make_plant(cfg, robot, floor=video or opts.gui, **gui) as plant:
+        on_tick: Any = None
+        if video:
+            from ..video import VideoRecorder
+
+            v = cfg.video
+            recorder = VideoRecorder(
+                v.fps, v.width, v.height, cfg.plant.time_step, plan, title=cfg.name
+            )
+            on_tick = recorder
+        if opts.gui:
+            from ..live import LiveView
+
+            view = LiveView(plant, plan, opts.gui_speed)
+            on_tick = view if recorder is None else _both(recorder, view)
+        compiled, loop = loop_choice(opts, plant, controller, on_tick)
+        meta |= loop
+        failure: RunInterrupted | None = None
+        try:
+            trace = run_closed_loop(
+                plant,
+                controller,
+                plan,
+                meta=meta,
+                progress=opts.progress,
+                label=cfg.name,
+                on_tick=on_tick,
+                compiled=compiled,
+            )
+        except RunInterrupted as exc:
+            trace, failure = exc.trace, exc
+        metrics = tracking_metrics(
+            trace, cfg.controller.rest_posture(robot), robot.limits.effort, robot.limits
+        )
+        metrics |= readiness_of(trace, robot)
+        metrics["pose_goals"] = plan.goal_orientations is not None
+        with RunFolder(out) as folder:
+            folder.write_json("config.json", cfg.to_dict())
+            trace.save(folder.path / "trace.npz")
+            folder.write_json("metrics.json", metrics)
+            if opts.figures:
+                plot(folder.path, folder.path / "figures", trace)
+                from ..replay import write_replay
+
+                write_replay(folder.path, trace=trace)
+            if recorder is not None and recorder.frames:
+                recorder.save(folder.path / "video")
+            folder.commit()
+    if recorder is not None:
+        recorder.discard()  # a video no folder took (the run stopped before the folder)
+    if failure is not None:
+        raise stopped(cfg.name, failure, len(trace), out)
+    if not trace.complete:  # ended on a non-finite torque or state
+        raise stopped(cfg.name, trace.meta.get("stop_reason", "incomplete"), len(trace), out)
+    return metrics
+
+
+def _both(a: Any, b: Any) -> Any:
+    def tick(i: int, plant: Any) -> None:
+        a(i, plant)
+        b(i, plant)
+
+    return tick
+
+
+def plot(run_dir: Path, figures_dir: Path | None = None, trace: Trace | None = None) -> list[Path]:
+    """The run's figures, from its trace alone, into ``figures_dir`` (``run_dir/figures``)."""
+    from ..plots import tracking_figures
+
+    run_dir = Path(run_dir)
+    figures = Path(figures_dir) if figures_dir is not None else run_dir / "figures"
+    return tracking_figures(trace if trace is not None else load_trace(run_dir), figures)
+
+
+def readiness_of(trace: Trace, robot: Any) -> dict[str, Any]:
+    """``{"readiness": ...}`` when kinodyn knows the real arm's interface limits, else ``{}``."""
+    from ...model.arms import interface_limits_for
+    from ..readiness import check_readiness
+
+    limits = interface_limits_for(robot.joint_names)
+    return {"readiness": check_readiness(trace, limits)} if limits and len(trace) else {}
+
+
+def headline(m: dict[str, Any]) -> str:
+    flag = "" if m.get("complete") else "  INCOMPLETE"
+    ready = m.get("readiness")
+    verdict = ""
+    if isinstance(ready, dict):
+        from ..readiness import describe
+
+        verdict = "; " + describe(ready).replace("a real arm", "the real robot")
+    orientation = (
+        f" and {fmt(m.get('orientation_error_rms_rad'), '.2f', 1e3)} mrad"
+        if m.get("pose_goals")
+        else ""
+    )
+    return (
+        f"RMS hand error {fmt(m.get('ee_error_rms_m'), '.2f', 1e3)} mm{orientation}, "
+        f"goals reached {m.get('goals_reached', 0)}/{m.get('goals_total', 0)}{verdict}{flag}"
+    )
+
+
+# ---------------------------------------------------------------------- report
+#: What the comparisons report, with units and scale: metric key -> (label, scale, unit, fmt).
+COMPARED = {
+    "ee_error_rms_m": ("RMS hand error", 1e3, "mm", ".3f"),
+    "ee_error_max_m": ("largest hand error", 1e3, "mm", ".2f"),
+    "straight_line_deviation_max_m": ("largest deviation from the straight line", 1e3, "mm", ".2f"),
+    "joint_path_length_rad": ("joint path length", 1.0, "rad", ".2f"),
+    "posture_distance_mean_rad": ("mean distance to the rest posture θ̄", 1.0, "rad", ".3f"),
+    "torque_max_ratio_to_limit": ("largest torque", 100.0, "% of its limit", ".0f"),
+    "position_limit_ticks_any": ("ticks at a joint position limit", 1.0, "", ".0f"),
+    "velocity_peak_ratio_to_limit": ("peak joint velocity", 100.0, "% of its limit", ".0f"),
+}
+#: Config entries that never make two runs different experiments.
+_IGNORED = {"name", "description", "source", "overrides", "video"}
+
+
+def _flat(config: dict[str, Any]) -> dict[str, Any]:
+    out = {}
+    for table, values in config.items():
+        if table in _IGNORED:
+            continue
+        if isinstance(values, dict):
+            for k, v in values.items():
+                out[f"{table}.{k}"] = v
+        else:
+            out[table] = values
+    return out
+
+
+def differences(a: dict[str, Any], b: dict[str, Any]) -> dict[str, tuple[Any, Any]]:
+    """The config entries in which two runs differ: key -> (value in a, value in b)."""
+    fa, fb = _flat(a), _flat(b)
+    return {k: (fa.get(k), fb.get(k)) for k in sorted(set(fa) | set(fb)) if fa.get(k) != fb.get(k)}
+
+
+def _trend(a: float, b: float) -> str:
+    if not (np.isfinite(a) and np.isfinite(b)):
+        return ""
+    if abs(b - a) <= 1e-3 * max(abs(a), abs(b), 1e-12):
+        return " (unchanged)"
+    return " (up)" if b > a else " (down)"
+
+
+def report(r: Any, runs: list[Any]) -> None:
+    """Tracking results: a table of every tracking run, then each run with its parameters,
+    numbers and figures, then comparisons of runs that differ in one or two settings."""
+    from ..plots import TRACKING_FIGURES
+
+    r.h(2, "Tracking")
+    rows = []
+    for x in runs:
+        m = x.metrics
+        rows.append(
+            [
+                x.name,
+                r.num(f"{x.name}.ee_error_rms_m", 1e3 * m["ee_error_rms_m"], ".3f"),
+                r.num(f"{x.name}.ee_error_max_m", 1e3 * m["ee_error_max_m"], ".3f"),
+                _orientation_cell(r, x),
+                r.num(f"{x.name}.joint_error_rms_rad", m["joint_error_rms_rad"], ".4f"),
+                f"{m.get('goals_reached', 0)}/{m.get('goals_total', 0)}",
+                r.num(
+                    f"{x.name}.straight_line_deviation_max_m",
+                    1e3 * m["straight_line_deviation_max_m"],
+                    ".2f",
+                ),
+                "yes" if m.get("complete") else "NO",
+                _accepted(m),
+            ]
+        )
+    r.table(
+        [
+            "experiment",
+            "RMS hand error [mm]",
+            "max hand error [mm]",
+            "RMS orientation error [mrad]",
+            "RMS joint error vs IK plan [rad]",
+            "goals reached (≤ 1 mm)",
+            "max deviation from straight line [mm]",
+            "complete",
+            "real robot accepts",
+        ],
+        rows,
+    )
+    r.p(
+        "Each error is against the run's own reference. For the Cartesian controllers the joint "
+        "error is measured against the joint-space plan (quintic between IK solutions), which "
+        "they do not follow: it shows how differently they move the joints, not a tracking failure. "
+        "The orientation error is the angle between the hand's orientation and the plan's: on "
+        "pose goals the goal orientations, on position goals the start orientation held (for a "
+        "Cartesian plan) or FK of the joint plan — so for a controller of the position only it "
+        "measures how far the hand turned, which nothing asked it to prevent."
+    )
+    for x in runs:
+        m = x.metrics
+        r.h(3, f"{x.name}: {x.description}" if x.description else x.name)
+        if x.overrides and x.description:
+            r.p("*The title is the experiment file's description; the overrides below change it.*")
+        r.parameters(x, ("controller", "plant", "trajectory", "robot"))
+        r.p(
+            f"RMS hand error {fmt(m['ee_error_rms_m'], '.3f', 1e3)} mm, largest deviation from "
+            f"the straight line between goals {fmt(m['straight_line_deviation_max_m'], '.2f', 1e3)} mm, "
+            f"joint-space path length {fmt(m['joint_path_length_rad'], '.2f')} rad, mean distance "
+            f"to the rest posture {fmt(m['posture_distance_mean_rad'], '.3f')} rad, largest torque "
+            f"{fmt(m['torque_max_ratio_to_limit'], '.0f', 100)} % of its limit, goals reached "
+            f"{m.get('goals_reached', 0)}/{m.get('goals_total', 0)}."
+            + ("" if m.get("complete") else f" **Incomplete**: {m.get('stop_reason', '')}.")
+        )
+        limits = m.get("limits")
+        if isinstance(limits, dict) and limits.get("ticks"):
+            r.p(_limits_sentence(x, limits))
+        ready = m.get("readiness")
+        if isinstance(ready, dict):
+            from ..readiness import describe
+
+            r.p(
+                f"**Would the real robot accept it?** {describe(ready).capitalize()} "
+                f"(interface limits: {ready.get('source', '')})."
+            )
+        if (x.folder / "replay.html").is_file():
+            r.p(
+                f"[Watch the run in 3D]({x.name}/replay.html) (`{x.name}/replay.html`: the arm, "
+                "the goals and both hand paths, with play / pause and a time scrubber)."
+            )
+        for fname, caption in TRACKING_FIGURES:
+            r.fig(x.folder / "figures" / fname, f"{x.name}: {caption}")
+    _pose_goals(r, runs)
+    _sim_to_real(r, runs)
+    _comparisons(r, runs)
+
+
+def _orientation_cell(r: Any, x: Any) -> str:
+    value = x.metrics.get("orientation_error_rms_rad")
+    if value is None:
+        return "—"
+    return r.num(f"{x.name}.orientation_error_rms_rad", 1e3 * value, ".2f")
+
+
+def _pose_goals(r: Any, runs: list[Any]) -> None:
+    """Every controller run on the same pose goals (position and orientation), side by side."""
+    groups: dict[str, list[Any]] = {}
+    for x in runs:
+        if x.metrics.get("pose_goals"):
+            key = repr(sorted((x.config.get("goals") or {}).items()))
+            groups.setdefault(key, []).append(x)
+    for group in groups.values():
+        goals = group[0].config.get("goals", {})
+        r.h(3, "Full-pose goals: the Cartesian controllers side by side")
+        r.p(
+            f"The same {group[0].metrics.get('goals_total', 0)} pose goals "
+            f"(`{Path(str(goals.get('file', 'inline'))).name}`: a position and a hand orientation "
+            "each), with "
+            "the hand moving on straight lines and turning about a fixed axis (the geodesic) to "
+            "each goal's orientation, both on the quintic timing. A controller of the position "
+            "only follows the lines and leaves the orientation to the arm's dynamics."
+        )
+        rows = []
+        for x in sorted(group, key=lambda x: x.metrics.get("ee_error_rms_m", np.inf)):
+            m = x.metrics
+            finals = [g.get("final_orientation_error_rad") for g in m.get("goals", [])]
+            finals = [f for f in finals if f is not None]
+            rows.append(
+                [
+                    x.name,
+                    x.controller_type(),
+                    fmt(m.get("ee_error_rms_m"), ".3f", 1e3),
+                    fmt(m.get("ee_error_max_m"), ".2f", 1e3),
+                    fmt(m.get("orientation_error_rms_rad"), ".2f", 1e3),
+                    fmt(m.get("orientation_error_max_rad"), ".1f", 1e3),
+                    fmt(max(finals) if finals else None, ".2f", 1e3),
+                    f"{m.get('goals_reached', 0)}/{m.get('goals_total', 0)}",
+                    fmt(m.get("position_limit_ticks_any"), ".0f"),
+                    _accepted(m),
+                ]
+            )
+        r.table(
+            [
+                "experiment",
+                "controller",
+                "RMS position error [mm]",
+                "max position error [mm]",
+                "RMS orientation error [mrad]",
+                "max orientation error [mrad]",
+                "largest orientation error at a goal [mrad]",
+                "goals reached (≤ 1 mm)",
+                "ticks at a joint limit",
+                "real robot accepts",
+            ],
+            rows,
+        )
+
+
+def _sim_to_real(r: Any, runs: list[Any]) -> None:
+    """Pairs of runs that differ only in the plant model (ideal URDF vs realistic Panda)."""
+    pairs = [
+        (a, b)
+        for a, b in itertools.permutations(runs, 2)
+        if set(differences(a.config, b.config)) == {"plant.model"}
+        and a.config.get("plant", {}).get("model", "ideal") == "ideal"
+    ]
+    if not pairs:
+        return
+    r.h(3, "Sim-to-real: the ideal plant vs the realistic Panda")
+    franka = pairs[0][1].config.get("plant", {}).get("franka", {})
+    effects = [
+        name
+        for name, on in (
+            ("rotor inertia (armature)", franka.get("armature")),
+            ("Gaz et al.'s joint friction", franka.get("friction")),
+            (
+                f"{franka.get('delay_ticks', 0)} tick(s) of actuation delay",
+                franka.get("delay_ticks"),
+            ),
+            (
+                f"encoder noise (σ = {franka.get('noise_q', 0):g} rad, {franka.get('noise_dq', 0):g} rad/s)",
+                franka.get("noise_q") or franka.get("noise_dq"),
+            ),
+            (
+                f"a torque-rate limit of {franka.get('max_torque_rate', 0):g} N·m/s",
+                franka.get("max_torque_rate"),
+            ),
+        )
+        if on
+    ]
+    r.p(
+        "The same controller and gains on the URDF's rigid bodies and on a plant with what the "
+        f"real Panda adds: {', '.join(effects)}. The controllers keep the URDF model, so the "
+        "mismatch is real, as on hardware."
+    )
+    rows = []
+    for a, b in pairs:
+        ma, mb = a.metrics, b.metrics
+        rows.append(
+            [
+                f"{a.name} → {b.name}",
+                f"{fmt(ma['ee_error_rms_m'], '.3f', 1e3)} → {fmt(mb['ee_error_rms_m'], '.3f', 1e3)}",
+                f"{fmt(ma['ee_error_max_m'], '.2f', 1e3)} → {fmt(mb['ee_error_max_m'], '.2f', 1e3)}",
+                f"{ma.get('goals_reached', 0)}/{ma.get('goals_total', 0)} → "
+                f"{mb.get('goals_reached', 0)}/{mb.get('goals_total', 0)}",
+                f"{fmt(ma['position_limit_ticks_any'], '.0f')} → {fmt(mb['position_limit_ticks_any'], '.0f')}",
+                f"{_accepted(ma)} → {_accepted(mb)}",
+            ]
+        )
+    r.table(
+        [
+            "ideal → realistic",
+            "RMS hand error [mm]",
+            "max hand error [mm]",
+            "goals reached",
+            "ticks at a joint limit",
+            "real robot accepts",
+        ],
+        rows,
+    )
+    worse = [a.name for a, b in pairs if b.metrics["ee_error_rms_m"] > a.metrics["ee_error_rms_m"]]
+    ratios = [b.metrics["ee_error_rms_m"] / a.metrics["ee_error_rms_m"] for a, b in pairs]
+    finite = [x for x in ratios if np.isfinite(x)]
+    if finite:
+        r.p(
+            f"On the realistic plant the RMS hand error is {min(finite):.2f}–{max(finite):.2f}× the "
+            f"ideal one; it grows for {len(worse)} of {len(pairs)} controllers"
+            + (f" ({', '.join(worse)})" if worse else "")
+            + ". The friction and the rotor inertia are forces the controllers' model does not "
+            "contain, so what their feedback must absorb; the delay and the rate limit slow the "
+            "loop; the noise enters every derivative term."
+        )
+
+
+def _accepted(m: dict[str, Any]) -> str:
+    ready = m.get("readiness")
+    if not isinstance(ready, dict):
+        return "—"
+    if ready.get("accepted"):
+        return "yes"
+    v = ready.get("first_violation") or {}
+    return f"no: {v.get('limit')} j{v.get('joint')} at {v.get('t', float('nan')):.3f} s"
+
+
+def _limits_sentence(x: Any, ev: dict[str, Any]) -> str:
+    """What the joint limits did in a run, from its metrics."""
+    ticks = ev["ticks"]
+    at = ev.get("position_limit_ticks", [])
+    joints = [f"{j + 1} ({n:,} ticks)" for j, n in enumerate(at) if n]
+    enforced = x.config.get("plant", {}).get("joint_limits", "hard")
+    if joints:
+        text = (
+            f"**Joint limits.** Joints {', '.join(joints)} were at or past a position limit; "
+            f"{ev['position_limit_ticks_any']:,} of {ticks:,} ticks had a joint there"
+        )
+        if enforced == "hard":
+            text += ": the stops held them there, so this result depends on the stops"
+        else:
+            text += " (this plant has no stops: the joints went past their limits)"
+        stop = max(ev.get("stop_torque_max_Nm", [0.0]) or [0.0])
+        if enforced == "hard" and stop > 0:
+            text += f"; the largest stop torque was {stop:.1f} N·m"
+        text += ". "
+    else:
+        text = f"**Joint limits.** No joint reached a position limit in {ticks:,} ticks. "
+    peak = ev.get("velocity_peak_ratio_to_limit", float("nan"))
+    over = sum(ev.get("velocity_over_limit_ticks", []))
+    text += f"Peak joint velocity {100 * peak:.0f} % of its limit"
+    text += (
+        f" (over the limit on {over:,} joint-ticks; velocity limits are not enforced)."
+        if over
+        else "."
+    )
+    sat = sum(ev.get("torque_saturated_ticks", []))
+    if sat:
+        text += f" The commanded torque exceeded the effort limit on {sat:,} joint-ticks."
+    return text
+
+
+def _comparisons(r: Any, runs: list[Any]) -> None:
+    """Every pair of runs of one controller type that differ in one or two config entries: what
+    changed and how each compared metric moved, from the numbers alone."""
+    items = []
+    for a, b in itertools.combinations(runs, 2):
+        if a.controller_type() != b.controller_type():
+            continue
+        diff = differences(a.config, b.config)
+        if not 1 <= len(diff) <= 2:
+            continue
+        what = ", ".join(f"`{k}` {_short(va)} → {_short(vb)}" for k, (va, vb) in diff.items())
+        parts = []
+        for key, (label, scale, unit, spec) in COMPARED.items():
+            va, vb = scale * a.metrics[key], scale * b.metrics[key]
+            parts.append(
+                f"{label} {r.num(f'{a.name}.{key}', va, spec)} → "
+                f"{r.num(f'{b.name}.{key}', vb, spec)} {unit}{_trend(va, vb)}"
+            )
+        goals = (
+            f"goals reached {a.metrics.get('goals_reached', 0)}/{a.metrics.get('goals_total', 0)} "
+            f"→ {b.metrics.get('goals_reached', 0)}/{b.metrics.get('goals_total', 0)}"
+        )
+        items.append(f"**{a.name} → {b.name}** ({what}): " + "; ".join([*parts, goals]) + ".")
+    if items:
+        r.h(3, "Comparisons")
+        r.p(
+            "Runs of the same controller whose configurations differ in one or two entries, "
+            "with how each number moved (up / down) from the first run to the second:"
+        )
+        for it in items:
+            r.p(it)
+
+
+def _short(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:g}"
+    if isinstance(value, list):
+        return "[" + ", ".join(_short(v) for v in value) + "]" if value else "(default)"
+    return str(value)
+
+
+KIND = ExperimentKind(
+    name="tracking",
+    tables={k: COMMON_TABLES[k] for k in TABLES},
+    run=run,
+    plot=lambda run_dir, figures_dir: plot(run_dir, figures_dir),
+    pages=replay_page,
+    headline=headline,
+    report=report,
+    check=check,
+    description="a controller follows quintic segments through the reachable goals",
+    order=20,
+    compared={
+        "ee_error_rms_m": "RMS hand error [m]",
+        "ee_error_max_m": "largest hand error [m]",
+        "goals_reached": "goals reached",
+        "straight_line_deviation_max_m": "largest deviation from the straight line [m]",
+        "joint_path_length_rad": "joint path length [rad]",
+        "posture_distance_mean_rad": "mean distance to θ̄ [rad]",
+        "torque_max_ratio_to_limit": "largest torque / limit",
+        "position_limit_ticks_any": "ticks at a joint position limit",
+        "velocity_peak_ratio_to_limit": "peak joint velocity / limit",
+        "orientation_error_rms_rad": "RMS orientation error [rad]",
+        "readiness.accepted": "a real Panda accepts (1 = yes)",
+    },
+)

@@ -1,0 +1,185 @@
+"""Run folders that are never half-written, and never written outside their parent.
+
+A run writes into a hidden sibling ``.<name>.partial-<pid>``; :meth:`RunFolder.commit` swaps it
+into place under a lock, so ``runs/<name>/`` is always either the previous complete folder or
+the new one, and two processes committing the same name one after the other both succeed (the
+later one wins). If the run fails before committing, the partial folder is removed and earlier
+results survive; partial folders left by processes that died (SIGKILL, power loss) are removed
+the next time a run of that name starts, and a process that died between commit's two moves
+has its commit finished then (or the earlier run put back), so the name never stays empty.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import platform
+import re
+import shutil
+from collections.abc import Iterator
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from .._json import dumps_json
+from ..errors import InvalidInputError
+
+#: What a run name may look like: a plain folder name (no separators, not hidden, no "..").
+RUN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,99}")
+
+
+def check_run_name(name: object, what: str = "name") -> str:
+    """Return ``name`` if it is a plain folder name (letters, digits, ``. _ + -``; 1-100 chars,
+    not starting with a dot or dash), else raise :class:`~kinodyn.errors.InvalidInputError`."""
+    if not isinstance(name, str) or not RUN_NAME.fullmatch(name) or ".." in name:
+        raise InvalidInputError(
+            f"{what}: expected a plain folder name (letters, digits, '.', '_', '+', '-'; "
+            f"starting with a letter or digit; at most 100 characters), received {name!r}"
+        )
+    return name
+
+
+def check_output_dir(out: str | Path, *, create: bool = True) -> Path:
+    """``out`` as a folder that exists or can be made (made when ``create``), and can be
+    written.
+
+    Raises:
+        InvalidInputError: ``out`` is a file, or cannot be created or written.
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InvalidInputError(f"--out {str(out)!r} is a file, not a folder")
+    if not create:
+        return out
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InvalidInputError(
+            f"cannot create the output folder {str(out)!r}: {exc.strerror or exc}"
+        ) from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise InvalidInputError(f"the output folder {str(out)!r} is not writable")
+    return out
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, someone else's
+        return True
+    return True
+
+
+def remove_stale(parent: Path, name: str) -> list[Path]:
+    """Remove ``.<name>.partial-<pid>`` / ``.<name>.old-<pid>`` folders whose process is gone.
+
+    A process that died inside :meth:`RunFolder.commit`, between moving the earlier run aside
+    and moving its own into place, left no ``<name>`` at all: its commit is finished (its
+    partial folder was complete; that is when commit runs), or, if that is gone, the earlier
+    run is moved back. Either way ``<name>`` is never lost to a crash.
+    """
+    removed: list[Path] = []
+    pattern = re.compile(rf"\.{re.escape(name)}\.(partial|old)-(\d+)")
+    if not parent.is_dir():
+        return removed
+    final = parent / name
+    stale = sorted(  # each pid's old folder first: it decides what <name> becomes
+        (m.group(2), m.group(1) == "partial", path)
+        for path in parent.iterdir()
+        if (m := pattern.fullmatch(path.name)) and path.is_dir()
+    )
+    for pid, partial, path in stale:
+        if _pid_alive(int(pid)) or not path.exists():
+            continue
+        if not partial and not final.exists():  # died mid-commit
+            with _locked(parent):  # as commit does: two processes may be looking
+                done = parent / f".{name}.partial-{pid}"
+                if path.exists() and not final.exists():
+                    os.replace(done if done.is_dir() else path, final)
+            if not path.exists():
+                continue  # the earlier run is back in place (or another process put it)
+        shutil.rmtree(path, ignore_errors=True)
+        removed.append(path)
+    return removed
+
+
+@contextlib.contextmanager
+def _locked(folder: Path) -> Iterator[None]:
+    """An exclusive advisory lock on the folder itself (POSIX ``flock`` on its descriptor, so
+    no lock file is left behind; a no-op where ``fcntl`` does not exist)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover (Windows)
+        yield
+        return
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
+class RunFolder:
+    """``with RunFolder(runs / "ik") as folder: write into folder.path; folder.commit()``.
+
+    Raises:
+        InvalidInputError: the folder name is not a plain name (see :func:`check_run_name`).
+    """
+
+    def __init__(self, final: str | Path) -> None:
+        self.final = Path(final)
+        check_run_name(self.final.name, "run folder name")
+        self.final.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale(self.final.parent, self.final.name)
+        self.path = self.final.parent / f".{self.final.name}.partial-{os.getpid()}"
+        if self.path.exists():
+            shutil.rmtree(self.path)
+        self.path.mkdir()
+        self.committed = False
+
+    def write_json(self, name: str, data: Any) -> Path:
+        path = self.path / name
+        path.write_text(dumps_json(data) + "\n")
+        return path
+
+    def commit(self) -> Path:
+        """Move the finished folder into place (replacing an earlier run of the same name)."""
+        old = self.final.parent / f".{self.final.name}.old-{os.getpid()}"
+        with _locked(self.final.parent):
+            if self.final.exists():
+                os.replace(self.final, old)
+            os.replace(self.path, self.final)
+        if old.exists():
+            shutil.rmtree(old, ignore_errors=True)
+        self.committed = True
+        return self.final
+
+    def __enter__(self) -> RunFolder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if not self.committed:
+            shutil.rmtree(self.path, ignore_errors=True)
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python, the platform and the packages a result depends on."""
+    out = {"python": platform.python_version(), "platform": platform.platform()}
+    for dist in (
+        "kinodyn",
+        "pin",
+        "pybullet",
+        "mujoco",
+        "numpy",
+        "numba",
+        "example-robot-data",
+        "matplotlib",
+    ):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = "not installed"
+    return out

@@ -149,14 +149,18 @@ def jit(fn: Callable[..., Any] | None = None, **options: Any) -> Any:
     return wrap if fn is None else wrap(fn)
 
 
-def is_cached(dispatcher: Any) -> bool:
+def is_cached(dispatcher: Any, matches: Callable[[tuple[Any, ...]], bool] | None = None) -> bool:
     """Whether numba's disk cache holds a current entry for ``dispatcher`` (a compiled
-    function), so that calling it will not compile (for the "compiling …" notices)."""
+    function), so that calling it will not compile (for the "compiling …" notices); with
+    ``matches``, an entry whose argument types (a tuple of numba types) it accepts."""
     cache = getattr(dispatcher, "_cache", None)
     load = getattr(getattr(cache, "_cache_file", None), "_load_index", None)
     if load is None:
         return False
     try:
-        return bool(load())
+        index = load()
     except Exception:  # a corrupt or foreign index: numba will compile
         return False
+    if matches is None:
+        return bool(index)
+    return any(matches(tuple(key[0])) for key in index)

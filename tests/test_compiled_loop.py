@@ -3,6 +3,8 @@ loop's to rounding, its joint-stop torques are the plant's, and it refuses what 
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -15,11 +17,13 @@ from kinodyn.control import (
 )
 from kinodyn.control.base import ArmState, Reference, TorqueRateLimited
 from kinodyn.errors import SimulationError
-from kinodyn.loop.compiled import why_not_compiled
+from kinodyn.loop.compiled import _reads, chain_state, why_not_compiled, work_arrays
 from kinodyn.loop.plan import Plan
 from kinodyn.loop.runner import run_closed_loop
 from kinodyn.model.chain import KinematicChain
+from kinodyn.model.robot import RobotModel
 from kinodyn.model.rotations import exp_so3
+from kinodyn.study.presets import load_preset
 
 MIRRORED = [
     lambda r: JointSpaceController(r, kp=np.linspace(50, 120, r.nq), kd=np.linspace(2, 9, r.nq)),
@@ -51,30 +55,38 @@ MIRRORED = [
 ]
 
 
+@pytest.mark.parametrize("preset", ["panda", "ur5", "xarm7"])
 @pytest.mark.parametrize("make", MIRRORED)
-def test_each_compiled_mirror_gives_the_controllers_torque(robot, rng, make):
-    """Fed the same state (Pinocchio's kinematics and G), the mirror equals torque()."""
+def test_each_law_on_the_compiled_chains_state_equals_it_on_pinocchios(rng, make, preset):
+    """The two loops call the same law; what differs is where the state comes from: Pinocchio
+    (the default loop, ArmState.measure) or the arm's compiled chain (the compiled loop,
+    chain_state). Fed each, the law gives the same torque to rounding, on every shipped arm."""
+    robot = _arm(preset)
     ctrl = make(robot)
-    kernel, gains = ctrl.compiled()
+    reads = _reads(ctrl.reads)
     lo, hi = robot.limits.lower, robot.limits.upper
     chain = KinematicChain.from_model(robot)
-    for _ in range(20):
+    for _ in range(10):
         q = rng.uniform(lo, hi)
         dq = rng.normal(0, 0.5, robot.nq)
-        s = ArmState.measure(robot, 0.0, q, dq)
+        s = ArmState.measure(robot, 0.0, q, dq, ctrl.reads, robot.model.createData())
         ref_q, ref_dq, ref_ddq = (rng.uniform(lo, hi), *rng.normal(0, 0.5, (2, robot.nq)))
         ref_p, ref_dp, ref_ddp = s.p_WE + rng.normal(0, 0.05, 3), *rng.normal(0, 0.2, (2, 3))
         ref_R = s.R_WE @ exp_so3(rng.normal(0, 0.3, 3))
         ref_w, ref_dw = rng.normal(0, 0.3, (2, 3))
         ref = Reference(ref_q, ref_dq, ref_ddq, ref_p, ref_dp, ref_ddp, ref_R, ref_w, ref_dw)
+        x = chain_state(0.0, q, dq, chain.dynamics, reads, *work_arrays(robot.nq))
         expected = ctrl.torque(s, ref)
-        tau = np.empty(robot.nq)
-        plan = tuple(np.ascontiguousarray(x)[None] for x in ref)
-        kernel(
-            gains, 0, q, dq, s.p_WE, s.R_WE, s.v_WE, s.w_WE, np.ascontiguousarray(s.J_WE_W),
-            robot.gravity(q), chain.dynamics, plan, tau,
-        )  # fmt: skip
-        np.testing.assert_allclose(tau, expected, rtol=1e-12, atol=1e-10)
+        np.testing.assert_allclose(type(ctrl).law(ctrl.packed, x, ref), expected,
+                                   rtol=1e-9, atol=1e-9)  # fmt: skip
+
+
+@functools.lru_cache(maxsize=3)
+def _arm(preset):
+    r = load_preset(preset).robot
+    return RobotModel(r.get("urdf") or None, ee_frame=r.get("ee_frame") or None,
+                      arm_joints=tuple(r.get("arm_joints", ())) or None,
+                      ready=tuple(r.get("ready", ())) or None)  # fmt: skip
 
 
 def _plan(robot, space, offsets, duration=0.4):
@@ -216,12 +228,15 @@ def test_runs_the_compiled_loop_cannot_take_are_refused_with_the_reason(robot, p
     ):
         assert why_not_compiled(plant, ctrl) is None
 
-    class Mine(ImpedanceController):  # a user's controller: its own torque, no mirror
-        def compiled(self):
-            return None
+    class Mine:  # a user's plain-Python controller: its own torque, no declared law
+        def __init__(self, robot):
+            self.robot = robot
+
+        def torque(self, state, reference):
+            return np.zeros(self.robot.nq)
 
     mine = Mine(robot)
-    assert "Mine" in why_not_compiled(plant, mine)
+    assert why_not_compiled(plant, mine).startswith("Mine declares no compiled law")
 
     class Engine:  # a user's plant: the protocol only
         nq, time_step = robot.nq, 1e-3
@@ -238,7 +253,7 @@ def test_runs_the_compiled_loop_cannot_take_are_refused_with_the_reason(robot, p
         run_closed_loop(
             plant, ImpedanceController(robot), plan, compiled=True, on_tick=lambda i, p: None
         )
-    with pytest.raises(SimulationError, match="has no compiled torque"):
+    with pytest.raises(SimulationError, match="Mine declares no compiled law"):
         run_closed_loop(plant, mine, plan, compiled=True)
 
 

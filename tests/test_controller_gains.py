@@ -32,6 +32,11 @@ def _controller_class(robot, spec):
     return type(spec.factory(robot, spec.gains()))
 
 
+def _packed_values(ctrl):
+    """The controller's packed gains by field, as float arrays (what its law reads)."""
+    return {k: np.asarray(v, dtype=float) for k, v in ctrl.packed._asdict().items()}
+
+
 CASES = [(c, f) for c in BUILTINS for f in _float_fields(CONTROLLERS.get(c).gains)]
 
 
@@ -43,11 +48,10 @@ def test_a_bad_gain_is_refused_by_name_and_unit(robot, controller, field, bad):
     with pytest.raises(InvalidInputError) as table_error:
         spec.gains(**{field: bad})
     _names(table_error.value, field, unit if bad == -1.0 else None)
-    cls = _controller_class(robot, spec)
-    if field in {f.name for f in dataclasses.fields(cls)}:
-        with pytest.raises(InvalidInputError) as class_error:
-            cls(robot, **{field: bad})
-        _names(class_error.value, field, unit if bad == -1.0 else None)
+    cls = _controller_class(robot, spec)  # the class takes its gains by name, checked once
+    with pytest.raises(InvalidInputError) as class_error:
+        cls(robot, **{field: bad})
+    _names(class_error.value, field, unit if bad == -1.0 else None)
 
 
 def _names(error, field, unit):
@@ -67,9 +71,7 @@ def test_zero_and_small_gains_are_accepted(robot, controller, field, value):
     gains = spec.gains(**{field: value})  # 0.5 is the case that tells "< 1" from "< 0"
     assert getattr(gains, field) == value
     spec.factory(robot, gains)
-    cls = _controller_class(robot, spec)
-    if field in {f.name for f in dataclasses.fields(cls)}:
-        cls(robot, **{field: value})
+    _controller_class(robot, spec)(robot, **{field: value})
 
 
 @pytest.mark.parametrize(("controller", "field"), CASES)
@@ -78,22 +80,21 @@ def test_a_good_gain_is_the_one_the_controller_uses(robot, controller, field):
     default = getattr(spec.gains(), field)
     value = 2.5 * default + 0.75  # positive, different from the default
     ctrl = spec.factory(robot, spec.gains(**{field: value}))
-    used = getattr(ctrl, field, None)
-    if used is None:  # folded into a matrix (pose-impedance, osc): compare with the default's
-        base = spec.factory(robot, spec.gains())
-        changed = [
-            k for k, v in vars(ctrl).items()
-            if isinstance(v, np.ndarray) and not np.array_equal(v, vars(base)[k])
-        ]  # fmt: skip
-        assert changed, f"{controller}.{field} = {value} changed nothing"
+    assert getattr(ctrl.gains, field) == value
+    packed, base = _packed_values(ctrl), _packed_values(spec.factory(robot, spec.gains()))
+    changed = [k for k, v in packed.items() if not np.array_equal(v, base[k])]
+    assert changed, f"{controller}.{field} = {value} changed nothing the law reads"
+    for k in changed:  # a scalar is used as itself, the matrix of it, or one value per joint
+        used = packed[k]
+        if used.ndim == 0 and float(used) == value:
+            return
+        if used.ndim == 2 and np.array_equal(np.diag(used)[:3], np.full(3, value)):
+            return
+        if used.ndim == 1 and np.array_equal(used, np.full(robot.nq, value)):
+            return
+    if controller in ("pose-impedance", "osc"):  # folded into D = 2ζ√K or D_n: changed is enough
         return
-    used = np.asarray(used, dtype=float)
-    if used.ndim == 2:  # a scalar gain is the diagonal matrix of it
-        np.testing.assert_array_equal(used, value * np.eye(len(used)))
-    elif used.ndim == 1:  # one per joint
-        np.testing.assert_array_equal(used, np.full(robot.nq, value))
-    else:
-        assert float(used) == value
+    raise AssertionError(f"{controller}.{field} = {value}: {changed} hold no {value}")
 
 
 @pytest.mark.parametrize("controller", BUILTINS)
@@ -103,9 +104,9 @@ def test_rest_postures_must_fit_the_arm(robot, controller):
         pytest.skip("no posture")
     q = tuple(robot.q_ready + 0.1)
     ctrl = spec.factory(robot, spec.gains(rest_posture=q))
-    np.testing.assert_array_equal(ctrl.rest_posture, q)
+    np.testing.assert_array_equal(ctrl.packed.rest, q)
     default = spec.factory(robot, spec.gains())
-    np.testing.assert_array_equal(default.rest_posture, robot.q_ready)
+    np.testing.assert_array_equal(default.packed.rest, robot.q_ready)
     with pytest.raises(InvalidInputError, match=r"^rest_posture\b"):
         spec.factory(robot, spec.gains(rest_posture=q[:3]))
     cls = _controller_class(robot, spec)
@@ -134,27 +135,27 @@ def test_matrix_gains_keep_their_shape(robot):
     spec = CONTROLLERS.get("impedance")
     K = ((900.0, 10.0, 0.0), (10.0, 800.0, 0.0), (0.0, 0.0, 700.0))
     ctrl = spec.factory(robot, spec.gains(stiffness=K, damping=(1.0, 2.0, 3.0)))
-    np.testing.assert_array_equal(ctrl.stiffness, K)
-    np.testing.assert_array_equal(ctrl.damping, np.diag([1.0, 2.0, 3.0]))
+    np.testing.assert_array_equal(ctrl.packed.P, K)
+    np.testing.assert_array_equal(ctrl.packed.D, np.diag([1.0, 2.0, 3.0]))
     pose = CONTROLLERS.get("pose-impedance")
     c = pose.factory(robot, pose.gains(translational_stiffness=(100.0, 200.0, 300.0),
                                        rotational_stiffness=4.0, damping_ratio=0.5,
                                        rotational_damping=(1.0, 2.0, 3.0)))  # fmt: skip
-    np.testing.assert_array_equal(np.diag(c.stiffness), [100, 200, 300, 4, 4, 4])
-    np.testing.assert_allclose(np.diag(c.damping)[:3], np.sqrt([100, 200, 300]), rtol=1e-12)
-    np.testing.assert_array_equal(np.diag(c.damping)[3:], [1.0, 2.0, 3.0])
-    assert not np.any(c.damping - np.diag(np.diag(c.damping)))
+    np.testing.assert_array_equal(np.diag(c.packed.K), [100, 200, 300, 4, 4, 4])
+    np.testing.assert_allclose(np.diag(c.packed.D)[:3], np.sqrt([100, 200, 300]), rtol=1e-12)
+    np.testing.assert_array_equal(np.diag(c.packed.D)[3:], [1.0, 2.0, 3.0])
+    assert not np.any(c.packed.D - np.diag(np.diag(c.packed.D)))
 
 
 def test_joint_gains_one_per_joint(robot):
     spec = CONTROLLERS.get("joint-space")
     kp = tuple(float(k) for k in range(1, robot.nq + 1))
     ctrl = spec.factory(robot, spec.gains(kp=kp, kd=0.0))
-    np.testing.assert_array_equal(ctrl.kp, kp)
-    np.testing.assert_array_equal(ctrl.kd, np.zeros(robot.nq))
+    np.testing.assert_array_equal(ctrl.packed.kp, kp)
+    np.testing.assert_array_equal(ctrl.packed.kd, np.zeros(robot.nq))
     direct = _controller_class(robot, spec)(robot, kp=np.array(kp), kd=2.0)
-    np.testing.assert_array_equal(direct.kp, kp)
-    np.testing.assert_array_equal(direct.kd, np.full(robot.nq, 2.0))
+    np.testing.assert_array_equal(direct.packed.kp, kp)
+    np.testing.assert_array_equal(direct.packed.kd, np.full(robot.nq, 2.0))
     with pytest.raises(InvalidInputError, match=rf"^kp: expected one gain or {robot.nq} gains"):
         spec.factory(robot, spec.gains(kp=(1.0, 2.0)))
     with pytest.raises(InvalidInputError, match=r"^kd\b"):

@@ -97,7 +97,7 @@ def test_joint_space_law_and_feedforward(robot, rng):
     s = _state(robot, q, dq)
     ref = Reference(q_d, dq_d, ddq_d, robot.position(q_d), np.zeros(3))
     pd = JointSpaceController(robot)
-    expected = pd.kp * (q_d - q) + pd.kd * (dq_d - dq)
+    expected = pd.packed.kp * (q_d - q) + pd.packed.kd * (dq_d - dq)
     np.testing.assert_allclose(pd.torque(s, ref), expected + robot.gravity(q), atol=1e-10)
     ff = JointSpaceController(robot, feedforward=True)
     np.testing.assert_allclose(
@@ -142,35 +142,9 @@ def test_bad_gains_are_rejected(robot, build, match):
         build(robot)
 
 
-@pytest.mark.parametrize("coriolis", [True, False])
-@pytest.mark.parametrize("gravity", [True, False])
-def test_coriolis_and_gravity_terms_are_rnea_pieces(robot, rng, coriolis, gravity):
-    """C(q, q̇)q̇ = RNEA(q, q̇, 0) − RNEA(q, 0, 0) and G = RNEA(q, 0, 0), each switchable."""
-    import pinocchio as pin
-
-    from kinodyn.control.terms import coriolis_gravity_torque
-
-    data = robot.model.createData()
-    for q in robot.random_configurations(rng, 3):
-        dq = rng.normal(0, 1.5, robot.nq)
-        zero = np.zeros(robot.nq)
-        G = pin.rnea(robot.model, robot.model.createData(), q, zero, zero)
-        C = pin.rnea(robot.model, robot.model.createData(), q, dq, zero) - G
-        want = (C if coriolis else 0.0) + (G if gravity else 0.0) + zero
-        got = coriolis_gravity_torque(robot.model, data, q, dq, coriolis=coriolis, gravity=gravity)
-        np.testing.assert_allclose(got, want, atol=1e-10)
-        assert got.shape == (robot.nq,)
-        again = coriolis_gravity_torque(
-            robot.model, data, q, dq, coriolis=coriolis, gravity=gravity
-        )
-        assert again is not got  # a new array, not the workspace's
-
-
 def test_posture_and_critical_damping_terms(rng):
-    from kinodyn.control.terms import critical_damping, posture_torque
+    from kinodyn.control.terms import critical_damping
 
-    q, dq, rest = rng.normal(size=(3, 7))
-    np.testing.assert_allclose(posture_torque(q, dq, rest, 3.0, 0.5), 3.0 * (rest - q) - 0.5 * dq)
     B = rng.normal(size=(3, 3))
     K = B @ B.T
     D = critical_damping(K, 0.7)
@@ -295,13 +269,14 @@ def test_pose_impedance_compensation_switches_and_posture_damping(robot, rng, co
                                atol=1e-9)  # fmt: skip
     posture = PoseImpedanceController(robot, nullspace_stiffness=9.0, damping_ratio=0.6,
                                       translational_damping=(1.0, 2.0, 3.0))  # fmt: skip
-    assert posture.nullspace_damping == pytest.approx(2 * 0.6 * 3.0)
-    np.testing.assert_array_equal(np.diag(posture.damping)[:3], [1.0, 2.0, 3.0])
-    np.testing.assert_allclose(np.diag(posture.damping)[3:], 2 * 0.6 * np.sqrt(10.0), rtol=1e-12)
-    assert not np.any(posture.damping - np.diag(np.diag(posture.damping)))
+    assert posture.packed.D_n == pytest.approx(2 * 0.6 * 3.0)
+    D = posture.packed.D
+    np.testing.assert_array_equal(np.diag(D)[:3], [1.0, 2.0, 3.0])
+    np.testing.assert_allclose(np.diag(D)[3:], 2 * 0.6 * np.sqrt(10.0), rtol=1e-12)
+    assert not np.any(D - np.diag(np.diag(D)))
     for empty in (None, [], ()):  # "not given", as a config or a caller may spell it
         c = PoseImpedanceController(robot, translational_damping=empty, rotational_damping=empty)
-        np.testing.assert_allclose(np.diag(c.damping), 2 * np.sqrt([200.0] * 3 + [10.0] * 3))
+        np.testing.assert_allclose(np.diag(c.packed.D), 2 * np.sqrt([200.0] * 3 + [10.0] * 3))
     with pytest.raises(InvalidInputError, match="translational_damping"):
         PoseImpedanceController(robot, translational_damping=(5.0,))  # not 1, 3 or 3 × 3 values
     with pytest.raises(Exception, match="orientation R_d; build the plan with Plan.build"):
@@ -309,7 +284,7 @@ def test_pose_impedance_compensation_switches_and_posture_damping(robot, rng, co
 
 
 def test_small_remaining_edges_of_the_controllers(robot, rng):
-    """The orientation error defaults to the rotation vector; OSC takes three orientation gains
+    """The orientation error is the rotation vector or sin(θ/2)·u; OSC takes three orientation gains
     and says what a pose task lacks; a damping-only posture term below 1 N·m·s/rad acts."""
     from scipy.spatial.transform import Rotation
 
@@ -319,9 +294,12 @@ def test_small_remaining_edges_of_the_controllers(robot, rng):
 
     R_d = Rotation.from_rotvec([0.1, -0.2, 0.3]).as_matrix()
     R = Rotation.from_rotvec([0.0, 0.1, 0.0]).as_matrix() @ R_d
-    np.testing.assert_allclose(orientation_error(R, R_d), [0.0, 0.1, 0.0], atol=1e-12)
+    np.testing.assert_allclose(orientation_error(R, R_d, False), [0.0, 0.1, 0.0], atol=1e-12)
+    np.testing.assert_allclose(
+        orientation_error(R, R_d, True), [0.0, np.sin(0.05), 0.0], atol=1e-12
+    )
     osc = OperationalSpaceController(robot, orientation_gain=(10.0, 20.0, 30.0))
-    np.testing.assert_allclose(np.diag(osc.kp)[3:], [10.0, 20.0, 30.0])
+    np.testing.assert_allclose(np.diag(osc.packed.K_p)[3:], [10.0, 20.0, 30.0])
     s = ArmState.measure(robot, 0.0, robot.q_ready, np.zeros(7))
     ref = _ref(robot, robot.q_ready)  # no R_d
     with pytest.raises(ConfigError, match=r"^osc: task 'pose' needs a reference orientation R_d$"):

@@ -123,8 +123,9 @@ def test_a_run_reports_limit_events_and_readiness_and_keeps_the_torque_rate(tmp_
 
 # ---------------------------------------------------------------------- the realistic Panda
 def test_friction_is_the_published_sigmoid(rng):
-    from kinodyn.plants.franka import GAZ_2019_FRICTION, friction_torque
+    from kinodyn.plants.franka import GAZ_2019_FRICTION, JointModel
 
+    friction = JointModel(None, GAZ_2019_FRICTION).joint_friction
     # Gaz et al. 2019, their franka_model.h: φ1, φ2, φ3 of joints 1-7, written out again here
     phi1 = [0.54615, 0.87224, 0.64068, 1.2794, 0.83904, 0.30301, 0.56489]
     phi2 = [5.1181, 9.0657, 10.136, 5.5903, 8.3469, 17.133, 10.336]
@@ -135,24 +136,26 @@ def test_friction_is_the_published_sigmoid(rng):
             - phi1[i] / (1 + np.exp(-phi2[i] * phi3[i]))
             for i in range(7)
         ]
-        np.testing.assert_allclose(friction_torque(dq, **GAZ_2019_FRICTION), expected, rtol=1e-12)
-    assert np.all(friction_torque(np.zeros(7), **GAZ_2019_FRICTION) == 0.0)
-    fast = friction_torque(np.full(7, 2.0), **GAZ_2019_FRICTION)
+        np.testing.assert_allclose(friction(dq), expected, rtol=1e-12)
+    assert np.all(friction(np.zeros(7)) == 0.0)
+    fast = friction(np.full(7, 2.0))
     np.testing.assert_allclose(
         fast, np.array(phi1) * (1 - 1 / (1 + np.exp(-np.array(phi2) * phi3))), rtol=1e-3
     )
 
 
 def test_the_plant_applies_the_friction_torque(robot, rng):
-    from kinodyn.plants.franka import GAZ_2019_FRICTION, JointModel, friction_torque
+    from kinodyn.plants.franka import GAZ_2019_FRICTION, JointModel
     from kinodyn.plants.pybullet import PyBulletPlant
+
+    friction_of = JointModel(None, GAZ_2019_FRICTION).joint_friction
 
     with PyBulletPlant(joint_damping=0.1, joint_model=JointModel(None, GAZ_2019_FRICTION)) as p:
         for _ in range(5):
             q = robot.random_configurations(rng, 1, margin=0.3)[0]
             s = p.reset(q, rng.uniform(-1.5, 1.5, 7))
             res = p.step(robot.gravity(s.q))
-            expected = robot.gravity(s.q) - 0.1 * s.dq - friction_torque(s.dq, **GAZ_2019_FRICTION)
+            expected = robot.gravity(s.q) - 0.1 * s.dq - friction_of(s.dq)
             np.testing.assert_allclose(res.tau_applied, expected, atol=1e-12)
 
 

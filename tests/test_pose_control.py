@@ -60,17 +60,17 @@ def test_orientation_error_is_zero_at_the_goal_and_points_along_the_rotation(kin
     (quaternion), by central differences; the sign: e_o points along +u for δ > 0."""
     rng = np.random.default_rng(2)
     for R_d in _random_rotations(rng, 20):
-        assert np.abs(orientation_error(R_d, R_d, kind)).max() < 1e-12
+        assert np.abs(orientation_error(R_d, R_d, kind == "quaternion")).max() < 1e-12
         u = rng.normal(size=3)
         u /= np.linalg.norm(u)
         h = 1e-6
-        ep = orientation_error(exp_so3(h * u) @ R_d, R_d, kind)
-        em = orientation_error(exp_so3(-h * u) @ R_d, R_d, kind)
+        ep = orientation_error(exp_so3(h * u) @ R_d, R_d, kind == "quaternion")
+        em = orientation_error(exp_so3(-h * u) @ R_d, R_d, kind == "quaternion")
         np.testing.assert_allclose((ep - em) / (2 * h), slope * u, atol=1e-6)
         assert ep @ u > 0
         # and larger rotations: the log error is the rotation vector itself
         big = 0.9 * u
-        e = orientation_error(exp_so3(big) @ R_d, R_d, kind)
+        e = orientation_error(exp_so3(big) @ R_d, R_d, kind == "quaternion")
         want = big if kind == "log" else np.sin(0.45) * u
         np.testing.assert_allclose(e, want, atol=1e-10)
 
@@ -311,7 +311,7 @@ def test_rotation_helpers_at_their_edges():
     np.testing.assert_allclose(steps, np.tile(steps[0], (10, 1)), atol=1e-12)  # one world axis
     np.testing.assert_allclose(orientation_error_world(R1, R0), log_so3(R1 @ R0.T), atol=1e-15)
     np.testing.assert_allclose(
-        orientation_error_world(R1, R0), orientation_error(R1, R0, "log"), atol=1e-12
+        orientation_error_world(R1, R0), orientation_error(R1, R0, False), atol=1e-12
     )
     with pytest.raises(InvalidInputError, match="quaternion: a unit quaternion"):
         normalize_quaternion(np.array([1.0, 0.0, 0.0, 0.5]))

@@ -85,20 +85,20 @@ def test_jacobian_matches_finite_differences(robot, rng):
 
 
 def test_the_mass_matrix_is_mirrored_from_crbas_upper_triangle_bit_for_bit(robot, rng):
-    """M(q) (RobotModel and OSC) is numpy's triu formula's matrix to the bit, signed zeros
-    included, whatever crba leaves below the diagonal."""
+    """M(q) (RobotModel and the state a law reads) is numpy's triu formula's matrix to the bit,
+    signed zeros included, whatever crba leaves below the diagonal."""
     import pinocchio as pin
 
-    from kinodyn.control import OperationalSpaceController
+    from kinodyn.control import ArmState
     from kinodyn.model.linalg import symmetric_from_upper
 
-    osc = OperationalSpaceController(robot)
     n = robot.nq
     for k, q in enumerate(robot.random_configurations(rng, 10)):
         M = robot.mass_matrix(q)
         upper = pin.crba(robot.model, robot.data, q).copy()
         want = np.triu(upper) + np.triu(upper, 1).T
-        assert M.tobytes() == want.tobytes() == osc.mass_matrix(q).tobytes()
+        measured = ArmState.measure(robot, 0.0, q, np.zeros(n), ("M",)).M
+        assert M.tobytes() == want.tobytes() == measured.tobytes()
         below = np.tril_indices(n, -1)
         upper[below] = rng.normal(size=len(below[0]))  # below the diagonal: not read
         upper[k % n, n - 1] = -0.0  # numpy's formula turns it into +0.0 (x + 0.0)

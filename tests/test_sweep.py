@@ -47,7 +47,7 @@ def test_a_failing_point_is_recorded_and_the_others_go_on(tmp_path, capsys, monk
 
     def breaks_when_soft(self, state, reference):
         tau = original(self, state, reference)
-        soft = self.stiffness[0, 0] < 400.0
+        soft = self.packed.P[0, 0] < 400.0
         return tau * np.nan if soft and state.t > 0.05 else tau
 
     monkeypatch.setattr(ImpedanceController, "torque", breaks_when_soft)

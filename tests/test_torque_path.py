@@ -9,8 +9,11 @@ import pytest
 
 from kinodyn.errors import InvalidInputError
 from kinodyn.plants.base import PlantProbe, PlantState, StepResult
-from kinodyn.plants.franka import GAZ_2019_FRICTION, FrankaPlant, JointModel, friction_torque
-from kinodyn.plants.torque_path import armature_engine_torque, motor_and_joint_torques
+from kinodyn.plants.franka import GAZ_2019_FRICTION, FrankaPlant, JointModel
+from kinodyn.plants.torque_path import armature_engine_torque, joint_torque, motor_torque
+
+PHI = JointModel(friction=GAZ_2019_FRICTION).loop_arrays(7)[1]  # φ1, φ2, φ3 as rows
+NO_FRICTION = np.zeros((0, 7))
 
 
 def test_the_command_saturates_then_loses_damping_and_friction():
@@ -19,34 +22,33 @@ def test_the_command_saturates_then_loses_damping_and_friction():
     tau = rng.uniform(-150, 150, 7)
     tau[0], tau[4] = 87.0, -12.0  # exactly at a limit: passes unchanged
     b, dq = rng.uniform(0, 1, 7), rng.normal(0, 1, 7)
-    motor, applied = motor_and_joint_torques(tau, limit, -limit, b, dq)
+    motor = motor_torque(tau, limit)
+    applied = joint_torque(motor, b, dq, NO_FRICTION)
     expected = [min(max(t, -m), m) for t, m in zip(tau, limit, strict=True)]
     assert motor.tolist() == expected
     np.testing.assert_allclose(applied, np.array(expected) - b * dq, rtol=0, atol=1e-12)
     joints = JointModel(friction=GAZ_2019_FRICTION)
-    motor_f, applied_f = motor_and_joint_torques(tau, limit, -limit, b, dq, joints)
-    assert np.array_equal(motor_f, motor)
-    np.testing.assert_allclose(
-        applied_f, applied - friction_torque(dq, **GAZ_2019_FRICTION), rtol=0, atol=1e-12
-    )
+    applied_f = joint_torque(motor, b, dq, PHI)
+    np.testing.assert_allclose(applied_f, applied - joints.joint_friction(dq), rtol=0, atol=1e-12)
     assert np.array_equal(JointModel().joint_friction(dq), np.zeros(7))
 
 
 def test_the_armature_correction_makes_the_rigid_bodies_accelerate_as_with_armature():
-    """Engine: M q̈ = τ_engine − τ + rhs; wanted: (M + A) q̈ = rhs. Only M's upper triangle is
-    read (the lower one is garbage here, as Pinocchio's crba leaves it)."""
+    """Engine: M q̈ = τ_engine − h + Jᵀf; wanted: (M + A) q̈ = τ − h + Jᵀf; M is not changed."""
     rng = np.random.default_rng(1)
     for n in (2, 7):
         B = rng.normal(size=(n, n))
         M = B @ B.T + n * np.eye(n)
-        M_upper = np.triu(M) + np.tril(rng.normal(size=(n, n)), -1)
+        kept = M.copy()
         a = rng.uniform(0.05, 0.5, n)
-        tau, rhs = rng.normal(size=n), rng.normal(size=n)
-        tau_engine = armature_engine_torque(tau, rhs, M_upper, a)
-        ddq_engine = np.linalg.solve(M, tau_engine - tau + rhs)
-        np.testing.assert_allclose(ddq_engine, np.linalg.solve(M + np.diag(a), rhs), atol=1e-12)
-        assert np.array_equal(M_upper[np.triu_indices(n)], M[np.triu_indices(n)])  # not modified
-    assert np.array_equal(armature_engine_torque(tau, rhs, M_upper, np.zeros(7)), tau)
+        tau, h = rng.normal(size=n), rng.normal(size=n)
+        J, f = rng.normal(size=(3, n)), rng.normal(size=3)
+        tau_engine = armature_engine_torque(tau, h, M, J, f, a)
+        ddq_engine = np.linalg.solve(M, tau_engine - h + J.T @ f)
+        want = np.linalg.solve(M + np.diag(a), tau - h + J.T @ f)
+        np.testing.assert_allclose(ddq_engine, want, atol=1e-12)
+        assert np.array_equal(M, kept)  # not modified
+    assert np.array_equal(armature_engine_torque(tau, h, M, J, f, np.zeros(n)), tau)
 
 
 def test_joint_models_are_checked_against_the_arm():
@@ -245,6 +247,7 @@ def test_joint_models_name_a_negative_armature_and_accept_zero():
     with pytest.raises(InvalidInputError, match=r"^armature\b"):
         JointModel(armature=(0.1, 0.2, 0.3)).check(2)
     # integer φ from a TOML still give float torques
-    ints = friction_torque(np.array([1.0, -1.0]), [1, 2], [5, 10], [0, 0])
+    friction = {"phi1": (1, 2), "phi2": (5, 10), "phi3": (0, 0)}
+    ints = JointModel(friction=friction).check(2).joint_friction(np.array([1.0, -1.0]))
     assert ints.dtype == np.float64
     np.testing.assert_allclose(ints, [1 / (1 + np.exp(-5)) - 0.5, 2 / (1 + np.exp(10)) - 1.0])

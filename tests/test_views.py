@@ -351,13 +351,15 @@ def test_the_compiled_loops_first_compilation_is_announced(tmp_path, capsys, mon
     run = ["run", "impedance", "--no-figures", "--compiled", *short]
     sweep = ["sweep", "impedance", "--grid", "controller.damping=[5.0]", "--compiled", *short]
     for cached in (False, True):
-        monkeypatch.setattr(compiled_loop, "loop_cached", lambda cached=cached: cached)
+        monkeypatch.setattr(compiled_loop, "loop_cached", lambda law, cached=cached: cached)
         for args in (run, sweep):
             assert main([*args, "--out", str(tmp_path / f"{cached}-{args[0]}")]) == 0
             said = "compiling the closed loop" in capsys.readouterr().err
             assert said is not cached, (args[0], cached)
     monkeypatch.undo()
-    assert compiled_loop.loop_cached() is True  # it ran here, so numba's cache holds it
+    from kinodyn.control import impedance_law
+
+    assert compiled_loop.loop_cached(impedance_law) is True  # it ran here: numba's cache has it
 
 
 def test_axis_labels_sit_where_matplotlib_would_put_them(tmp_path):

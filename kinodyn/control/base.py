@@ -1,42 +1,66 @@
 """What every controller reads and declares: the measured arm state, the reference at one tick,
-and the spec by which a controller is found by name in a config.
+the spec by which a controller is found by name in a config, and the thin class that turns a
+law into a controller.
 
-Controllers are small pure objects: ``torque(state, reference) -> τ [N·m]``. They hold a
-:class:`~kinodyn.model.robot.RobotModel` (for G(q), M(q), Jacobians) but never a simulator handle.
-
-A controller **declares** (as class attributes):
+A controller is a small pure object: ``torque(state, reference) -> τ [N·m]``. It holds a
+:class:`~kinodyn.model.robot.RobotModel` but never a simulator handle. It **declares** (as
+class attributes):
 
 - ``Gains``: a frozen dataclass of its gains, fields with units in the docstring, validated in
   ``__post_init__``. It is the controller's config schema: the ``[controller]`` table of an
   experiment is read into it strictly (a misspelt key is an error naming the valid keys).
-- ``reference``: ``"joint"`` (it follows q_d, q̇_d, q̈_d) or ``"cartesian"`` (it follows
-  the hand's p_d, ṗ_d, p̈_d and, if it controls the full pose, R_d, ω_d, ω̇_d): which plan a
-  tracking experiment builds for it.
-- optionally ``from_gains(robot, gains)`` (a classmethod); otherwise ``cls(robot, gains)``
-  builds it.
+- ``reference``: ``"joint"`` (it follows q_d, q̇_d, q̈_d) or ``"cartesian"`` (it follows the
+  hand's p_d, ṗ_d, p̈_d and, for the full pose, R_d, ω_d, ω̇_d): the plan a tracking run builds.
+- optionally ``law``: its **fast path, declared** — a compiled function
+  ``law(gains.pack(robot), state, reference) -> τ`` (``kinodyn._numba_cache.jit``), the one
+  implementation of its control law. Both loops call it: the default loop with the
+  quantities Pinocchio computed (:meth:`ArmState.measure`), the compiled loop
+  (:mod:`kinodyn.loop.compiled`) with the arm's compiled chain's. :class:`LawController`
+  gives such a class its ``torque`` adapter; the built-ins are all written so.
+- optionally ``from_gains(robot, gains)`` (a classmethod); otherwise ``cls(robot, gains)``.
 
 A class that declares these can be named in a TOML as ``type = "package.module:Name"`` or
 registered with :func:`register_controller`, and is then treated exactly like a built-in.
-
-The built-ins also have ``compiled() -> (kernel, gains)``: a numba-compiled mirror of their
-``torque`` for :mod:`kinodyn.loop.compiled` (tested equal to it); a controller without one runs
-in the Python loop.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Literal, NamedTuple, Protocol
+from typing import Any, ClassVar, Literal, NamedTuple, Protocol
 
 import numpy as np
+import pinocchio as pin
 
+from .._validation import check_scalar
 from ..errors import ConfigError
+from ..model.linalg import symmetric_from_upper
 from ..model.robot import RobotModel
+from ..model.signals import rate_limited
 from ..registry import Registry
 
 ReferenceSpace = Literal["joint", "cartesian"]
+
+#: The dynamics terms a law may read beyond the kinematics (the loops compute those it reads):
+#: ``"G"`` G(q) [N·m] (n,); ``"M"`` M(q) [kg·m²] (n, n); ``"h"`` C(q, q̇)q̇ + G(q) [N·m] (n,);
+#: ``"a_WE_bias"`` J̇q̇ of the hand, [p̈; ω̇] at q̈ = 0 [m/s²; rad/s²], world axes (6,).
+QUANTITIES = ("G", "M", "h", "a_WE_bias")
+
+
+@functools.lru_cache(maxsize=8)
+def unread(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What stands for the dynamics terms a law does not read, for an n-joint arm: NaN arrays
+    of their shapes (G, M, h, a_WE_bias), so that a law reading one by mistake gives a
+    non-finite torque, which stops the run. M is column-major, as Pinocchio gives it, so that a
+    law sees the same array types in both loops."""
+    return (
+        np.full(n, np.nan),
+        np.full((n, n), np.nan, order="F"),
+        np.full(n, np.nan),
+        np.full(6, np.nan),
+    )
 
 
 class ArmState(NamedTuple):
@@ -53,6 +77,9 @@ class ArmState(NamedTuple):
         w_WE: end-effector angular velocity, world axes [rad/s], (3,).
         J_WE_W: the frame Jacobian in LOCAL_WORLD_ALIGNED, (6, n): rows 0-2 map q̇ to
             v_WE [m/rad], rows 3-5 to w_WE [rad/rad].
+        G, M, h, a_WE_bias: the dynamics terms of :data:`QUANTITIES`, where the controller
+            reads them (``None`` when not computed; NaN arrays, :func:`unread`, inside the
+            loops).
     """
 
     t: float
@@ -64,13 +91,44 @@ class ArmState(NamedTuple):
     R_WE: np.ndarray | None = None
     w_WE: np.ndarray | None = None
     J_WE_W: np.ndarray | None = None
+    G: np.ndarray | None = None
+    M: np.ndarray | None = None
+    h: np.ndarray | None = None
+    a_WE_bias: np.ndarray | None = None
 
     @classmethod
-    def measure(cls, robot: RobotModel, t: float, q: np.ndarray, dq: np.ndarray) -> ArmState:
-        """Build the state from joint measurements (q, q̇ assumed validated, float64)."""
+    def measure(
+        cls,
+        robot: RobotModel,
+        t: float,
+        q: np.ndarray,
+        dq: np.ndarray,
+        reads: frozenset[str] | tuple[str, ...] = (),
+        data: Any = None,
+    ) -> ArmState:
+        """The state from joint measurements (q, q̇ assumed validated, float64): the hand's
+        kinematics, and the dynamics terms in ``reads`` (Pinocchio, in ``data``: a workspace of
+        ``robot.model``, the robot's own when ``None``); unread terms are NaN (:func:`unread`)."""
         p, R, J = robot.ee_kinematics(q)
         V = J @ dq
-        return cls(t, q, dq, p, V[:3], J[:3], R, V[3:], J)
+        G, M, h, bias = unread(robot.nq)
+        if not reads:
+            return cls(t, q, dq, p, V[:3], J[:3], R, V[3:], J, G, M, h, bias)
+        model = robot.model
+        data = robot.data if data is None else data
+        if "G" in reads:
+            G = pin.computeGeneralizedGravity(model, data, q).copy()
+        if "M" in reads:
+            M = symmetric_from_upper(pin.crba(model, data, q))
+        if "h" in reads:
+            h = pin.nonLinearEffects(model, data, q, dq).copy()
+        if "a_WE_bias" in reads:
+            pin.forwardKinematics(model, data, q, dq, np.zeros(model.nv))
+            a = pin.getFrameClassicalAcceleration(
+                model, data, robot.frame_id(), pin.LOCAL_WORLD_ALIGNED
+            )
+            bias = np.concatenate([a.linear, a.angular])
+        return cls(t, q, dq, p, V[:3], J[:3], R, V[3:], J, G, M, h, bias)
 
     @property
     def X_WE(self) -> np.ndarray:
@@ -112,6 +170,18 @@ class Reference(NamedTuple):
     w: np.ndarray | None = None
     dw: np.ndarray | None = None
 
+    def complete(self) -> Reference:
+        """This reference with every part present: what was not planned is NaN (a law that
+        reads it then gives a non-finite torque, which stops a run with its reason)."""
+        nan3 = np.full(3, np.nan)
+        return Reference(
+            self.q, self.dq, self.ddq, self.p, self.dp,
+            nan3 if self.ddp is None else self.ddp,
+            np.full((3, 3), np.nan) if self.R is None else self.R,
+            nan3 if self.w is None else self.w,
+            nan3 if self.dw is None else self.dw,
+        )  # fmt: skip
+
 
 class Controller(Protocol):
     """The one interface the runner calls."""
@@ -136,6 +206,8 @@ class ControllerSpec:
         reference: ``"joint"`` or ``"cartesian"``: the plan a tracking run builds for it.
         factory: ``(robot, gains) -> controller``.
         description: one line for ``kinodyn list``.
+        law: its declared fast path (a compiled ``law(packed, state, reference) -> τ``), or
+            ``None``: a plain-Python controller, which runs in the default loop only.
     """
 
     name: str
@@ -143,15 +215,21 @@ class ControllerSpec:
     reference: ReferenceSpace
     factory: Callable[[RobotModel, Any], Controller]
     description: str = ""
+    law: Any = None
 
     def build(self, robot: RobotModel, gains: Any = None) -> Controller:
         """The controller for ``robot`` with ``gains`` (the defaults when ``None``)."""
         return self.factory(robot, self.gains() if gains is None else gains)
 
 
+def _is_compiled(fn: Any) -> bool:
+    """Whether ``fn`` is a numba-compiled function (a dispatcher: it has ``py_func``)."""
+    return callable(fn) and callable(getattr(fn, "py_func", None))
+
+
 def controller_spec(name: str, obj: Any) -> ControllerSpec:
     """Turn what a name points at (a :class:`ControllerSpec`, or a controller class declaring
-    ``Gains`` and ``reference``) into a spec, checking the declaration.
+    ``Gains`` and ``reference``, and optionally ``law``) into a spec, checking the declaration.
 
     Raises:
         ConfigError: ``obj`` does not declare what a controller must.
@@ -175,14 +253,102 @@ def controller_spec(name: str, obj: Any) -> ControllerSpec:
         )
     if not callable(getattr(obj, "torque", None)):
         raise ConfigError(f"{where}: has no torque(state, reference) method")
+    law = getattr(obj, "law", None)
+    if law is not None:
+        if not _is_compiled(law):
+            raise ConfigError(
+                f"{where}: its 'law' must be a compiled function (decorate it with "
+                f"kinodyn._numba_cache.jit or numba.njit), received {law!r}"[:300]
+            )
+        if not callable(getattr(gains, "pack", None)):
+            raise ConfigError(
+                f"{where}: declares a law, so its Gains must have pack(robot) -> the values "
+                "the law reads"
+            )
     factory = getattr(obj, "from_gains", None) or obj
     doc = (obj.__doc__ or "").strip().splitlines()
-    return ControllerSpec(name, gains, reference, factory, doc[0] if doc else "")
+    return ControllerSpec(name, gains, reference, factory, doc[0] if doc else "", law)
+
+
+def plain(value: Any) -> Any:
+    """A gain as a frozen dataclass can hold it: arrays and lists become (nested) tuples of
+    floats, ``None`` for "not given" becomes ``()``; everything else is kept."""
+    if value is None:
+        return ()
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return tuple(plain(v) if isinstance(v, (list, tuple, np.ndarray)) else v for v in value)
+    return value
+
+
+class LawController:
+    """A controller written as one law: the thin adapter from ``torque(state, reference)`` to
+    the declared compiled ``law(packed, state, reference)``.
+
+    A subclass declares ``name``, ``reference``, ``Gains`` (with ``pack(robot)`` and, when the
+    law reads dynamics terms, ``reads`` — a subset of :data:`QUANTITIES`) and ``law``.
+
+    Args:
+        robot: the model.
+        gains: the gains (an instance of ``Gains``); ``None``: the defaults, with ``values``.
+        values: gains by name (``ImpedanceController(robot, stiffness=800.0)``), over
+            ``gains``; arrays are taken as tuples.
+
+    Attributes:
+        gains: the validated gains.
+        packed: ``gains.pack(robot)``, the values the law reads (robot-specific: per-joint
+            gains, the posture, matrices).
+        reads: the dynamics terms the law reads.
+    """
+
+    name: ClassVar[str]
+    reference: ClassVar[str]
+    Gains: ClassVar[type]
+    law: ClassVar[Any]
+
+    def __init__(self, robot: RobotModel, gains: Any = None, /, **values: Any) -> None:
+        values = {k: plain(v) for k, v in values.items()}
+        if gains is None:
+            gains = self.Gains(**values)
+        elif values:
+            gains = dataclasses.replace(gains, **values)
+        self.robot = robot
+        self.gains = gains
+        self.packed = gains.pack(robot)
+        self.reads: frozenset[str] = frozenset(getattr(gains, "reads", ()))
+        self._data = robot.model.createData()  # its own workspace for the dynamics terms
+
+    @classmethod
+    def from_gains(cls, robot: RobotModel, gains: Any) -> LawController:
+        return cls(robot, gains)
+
+    def check_reference(self, reference: Reference) -> None:
+        """Refuse a reference the law cannot follow (a subclass's hook; nothing by default)."""
+
+    def torque(self, state: ArmState, reference: Reference) -> np.ndarray:
+        """τ [N·m], (n,): the law at ``state`` (its missing dynamics terms computed here with
+        Pinocchio) and ``reference`` (its unplanned parts NaN)."""
+        self.check_reference(reference)
+        if not _complete(state, self.reads):
+            state = ArmState.measure(self.robot, state.t, state.q, state.dq, self.reads,
+                                     self._data)  # fmt: skip
+        if any(part is None for part in reference):
+            reference = reference.complete()
+        return type(self).law(self.packed, state, reference)  # type: ignore[no-any-return]
+
+
+def _complete(state: ArmState, reads: frozenset[str]) -> bool:
+    """Whether ``state`` has every part a law reads (a loop's states do; one built by hand may
+    lack the orientation, the 6-row Jacobian or a dynamics term)."""
+    if any(part is None for part in state):
+        return False
+    return not any(np.isnan(getattr(state, k)).all() for k in reads)
 
 
 def gains_kwargs(gains: Any) -> dict[str, Any]:
-    """A gains dataclass as constructor arguments; an empty ``rest_posture`` (the config's
-    "the ready pose") becomes ``None`` (the constructors' "the ready pose")."""
+    """A gains dataclass as keyword arguments for a plain-Python controller's constructor; an
+    empty ``rest_posture`` (the config's "the ready pose") becomes ``None``."""
     kwargs = dataclasses.asdict(gains)
     if "rest_posture" in kwargs:
         kwargs["rest_posture"] = kwargs["rest_posture"] or None
@@ -204,15 +370,14 @@ def register_controller(name: str, cls: Any, *, replace: bool = False) -> Contro
 
 class TorqueRateLimited:
     """A controller whose command changes by at most ``max_rate`` [N·m/s] per tick of
-    ``time_step`` [s] (franka_ros's ``saturateTorqueRate``: 1 N·m per 1 ms tick).
+    ``time_step`` [s] (franka_ros's ``saturateTorqueRate``: 1 N·m per 1 ms tick), by
+    :func:`~kinodyn.model.signals.rate_limited`.
 
     The one stateful piece of the control path: it remembers the last command, so use one
     instance per run. The first tick passes unchanged.
     """
 
     def __init__(self, inner: Controller, max_rate: float, time_step: float) -> None:
-        from .._validation import check_scalar
-
         self.inner = inner
         self.max_rate = check_scalar("max_torque_rate", max_rate, low=0.0, low_inclusive=False)
         self.time_step = check_scalar("time_step", time_step, low=0.0, low_inclusive=False)
@@ -222,10 +387,13 @@ class TorqueRateLimited:
     def robot(self) -> RobotModel:
         return self.inner.robot
 
+    @property
+    def reads(self) -> frozenset[str]:
+        return frozenset(getattr(self.inner, "reads", ()))
+
     def torque(self, state: ArmState, reference: Reference) -> np.ndarray:
         tau = self.inner.torque(state, reference)
         if self._last is not None:
-            step = self.max_rate * self.time_step
-            tau = self._last + np.clip(tau - self._last, -step, step)
+            tau = rate_limited(tau, self._last, self.max_rate * self.time_step)
         self._last = tau
         return tau

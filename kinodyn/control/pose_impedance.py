@@ -1,4 +1,4 @@
-"""Full-pose (6D) Cartesian impedance: franka_ros's ``cartesian_impedance_example_controller``.
+"""Full-pose (6D) Cartesian impedance, after franka_ros's ``cartesian_impedance_example_controller``:
 
     e = [p − p_d; e_o],   ė = J q̇ − [ṗ_d; ω_d]
     τ = Jᵀ(−K e − D ė) + (I − Jᵀ J^{T#})(K_n(θ̄ − θ) − D_n θ̇) + C(θ, θ̇)θ̇ (+ G(θ))
@@ -12,10 +12,13 @@ velocities enter ė, which is the same law when they are zero. franka_ros also r
 torque (1 N·m per 1 ms tick): ``max_torque_rate = 1000`` in the ``[controller]`` table.
 """
 
+# The laws read ArmState and Reference fields that are Optional for a caller building them by
+# hand and always arrays where a law runs (the loops, LawController.torque):
+# mypy: disable-error-code="union-attr, operator, arg-type, index"
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 
@@ -23,18 +26,25 @@ from .._numba_cache import jit
 from .._validation import check_array, check_gain, check_scalar
 from ..errors import ConfigError, InvalidInputError
 from ..model.robot import RobotModel
-from .base import ArmState, Reference, gains_kwargs
+from .base import ArmState, LawController, Reference
 from .impedance import Gain3
-from .terms import (
-    ORIENTATION_ERRORS,
-    add_coriolis_gravity_into,
-    add_projected_posture_into,
-    coriolis_gravity_torque,
-    critical_damping,
-    orientation_error,
-    orientation_error_into,
-    projected_posture_torque,
-)
+from .terms import ORIENTATION_ERRORS, critical_damping, orientation_error, projected_posture
+
+
+class PoseImpedancePacked(NamedTuple):
+    """What :func:`pose_impedance_law` reads: K [N/m; N·m/rad] and D [N·s/m; N·m·s/rad], (6, 6)
+    each, K_n [N·m/rad], D_n [N·m·s/rad], λ², the orientation error (quaternion or not), the
+    Coriolis and gravity flags, θ̄ [rad] (n,)."""
+
+    K: np.ndarray
+    D: np.ndarray
+    K_n: float
+    D_n: float
+    pinv_damping: float
+    quaternion: bool
+    coriolis_compensation: bool
+    gravity_compensation: bool
+    rest: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -47,12 +57,12 @@ class PoseImpedanceGains:
         damping_ratio: ζ of D = 2ζ K^½ and D_n = 2ζ √K_n (franka_ros: 1).
         translational_damping: D_t [N·s/m]; empty: 2ζ K_t^½.
         rotational_damping: D_r [N·m·s/rad]; empty: 2ζ K_r^½. The "unit mass" rule 2√K
-            overdamps the Panda's light wrist (~0.01 kg·m²) once K_r is raised: a damping
-            D_r·Δt/I above 2 makes a 1 ms loop unstable, so stiff settings name D_r.
+            overdamps the Panda's light wrist once K_r is raised: a damping D_r·Δt/I above 2
+            makes a 1 ms loop unstable, so stiff settings name D_r.
         nullspace_stiffness: K_n [N·m/rad] of the projected posture torque (0: off).
         rest_posture: θ̄ [rad]; empty: the robot's ready pose (franka_ros: the start pose).
-        orientation_error: ``"log"`` (rotation vector) or ``"quaternion"`` (vector part; see
-            :data:`~kinodyn.control.terms.ORIENTATION_ERRORS`).
+        orientation_error: ``"log"`` (rotation vector) or ``"quaternion"`` (vector part, as
+            franka_ros computes it; see :data:`~kinodyn.control.terms.ORIENTATION_ERRORS`).
         coriolis_compensation: add C(θ, θ̇)θ̇ (franka_ros does).
         gravity_compensation: add G(θ) (the real Panda does it itself; a simulated one needs it).
         pinv_damping: λ² of the damped pseudo-inverse in the projector (franka_ros: 0.2² = 0.04).
@@ -85,171 +95,98 @@ class PoseImpedanceGains:
                 f"{self.orientation_error!r}"
             )
 
+    @property
+    def reads(self) -> tuple[str, ...]:
+        """G(q) and h = C(q, q̇)q̇ + G(q), for the Coriolis and gravity compensation."""
+        return ("G", "h")
 
-@dataclass(frozen=True, eq=False)
-class PoseImpedanceController:
-    """6D Cartesian impedance on the hand pose, with a projected posture torque and C q̇ (+ G).
-
-    Args: as :class:`PoseImpedanceGains`, plus ``robot``.
-
-    Example:
-        >>> from kinodyn import RobotModel
-        >>> robot = RobotModel()
-        >>> ctrl = PoseImpedanceController(robot)
-        >>> float(ctrl.stiffness[3, 3]), round(float(ctrl.damping[0, 0]), 3)  # K_r, 2√200
-        (10.0, 28.284)
-    """
-
-    name: ClassVar[str] = "pose-impedance"
-    reference: ClassVar[str] = "cartesian"
-    Gains: ClassVar[type] = PoseImpedanceGains
-
-    robot: RobotModel
-    translational_stiffness: Any = 200.0
-    rotational_stiffness: Any = 10.0
-    damping_ratio: float = 1.0
-    translational_damping: Any = ()
-    rotational_damping: Any = ()
-    nullspace_stiffness: float = 0.5
-    rest_posture: np.ndarray | None = None
-    orientation_error: str = "log"
-    coriolis_compensation: bool = True
-    gravity_compensation: bool = True
-    pinv_damping: float = 0.04
-
-    def __post_init__(self) -> None:
-        gains = PoseImpedanceGains(
-            self.translational_stiffness,
-            self.rotational_stiffness,
-            self.damping_ratio,
-            _empty_or(self.translational_damping),
-            _empty_or(self.rotational_damping),
-            self.nullspace_stiffness,
-            (),
-            self.orientation_error,  # type: ignore[arg-type]
-            self.coriolis_compensation,
-            self.gravity_compensation,
-            self.pinv_damping,
-        )  # validates every gain once, with the messages the config shows
-        set_ = object.__setattr__
+    def pack(self, robot: RobotModel) -> PoseImpedancePacked:
         K = np.zeros((6, 6))
         K[:3, :3] = check_gain("translational_stiffness", self.translational_stiffness, 3)
         K[3:, 3:] = check_gain("rotational_stiffness", self.rotational_stiffness, 3)
-        set_(self, "stiffness", K)  # K [N/m; N·m/rad], (6, 6)
-        D = critical_damping(K, gains.damping_ratio)
-        for rows, name in (
-            (slice(0, 3), "translational_damping"),
-            (slice(3, 6), "rotational_damping"),
+        D = critical_damping(K, self.damping_ratio)
+        for rows, value in (
+            (slice(0, 3), self.translational_damping),
+            (slice(3, 6), self.rotational_damping),
         ):
-            value = _empty_or(getattr(self, name))
             if value != ():
-                D[rows, rows] = check_gain(name, value, 3)
-        set_(self, "damping", D)  # D [N·s/m; N·m·s/rad], (6, 6)
-        set_(
-            self, "nullspace_damping", 2.0 * gains.damping_ratio * np.sqrt(self.nullspace_stiffness)
+                D[rows, rows] = check_gain("damping", value, 3)
+        rest = robot.q_ready if not self.rest_posture else self.rest_posture
+        return PoseImpedancePacked(
+            K,
+            D,
+            float(self.nullspace_stiffness),
+            float(2.0 * self.damping_ratio * np.sqrt(self.nullspace_stiffness)),
+            float(self.pinv_damping),
+            self.orientation_error == "quaternion",
+            bool(self.coriolis_compensation),
+            bool(self.gravity_compensation),
+            check_array("rest_posture", rest, (robot.nq,)),
         )
-        rest = self.robot.q_ready if self.rest_posture is None else self.rest_posture
-        set_(self, "rest_posture", check_array("rest_posture", rest, (self.robot.nq,)))
-        set_(self, "_data", self.robot.model.createData())  # its own workspace
 
-    @classmethod
-    def from_gains(cls, robot: RobotModel, gains: PoseImpedanceGains) -> PoseImpedanceController:
-        return cls(robot, **gains_kwargs(gains))
 
-    def pose_error(self, state: ArmState, reference: Reference) -> np.ndarray:
-        """e = (p − p_d, e_o) [m and rad], world axes, (6,)."""
+@jit
+def pose_error(g: PoseImpedancePacked, x: ArmState, r: Reference) -> np.ndarray:
+    """e = (p − p_d, e_o) [m and rad], world axes, (6,)."""
+    e = np.empty(6)
+    e[:3] = x.p_WE - r.p
+    e[3:] = orientation_error(x.R_WE, r.R, g.quaternion)
+    return e
+
+
+@jit
+def wrench(g: PoseImpedancePacked, x: ArmState, r: Reference) -> np.ndarray:
+    """The commanded hand wrench −K e − D ė [N; N·m], world axes, (6,)."""
+    de = np.empty(6)
+    de[:3] = x.v_WE - r.dp
+    de[3:] = x.w_WE - r.w
+    return -g.K @ pose_error(g, x, r) - g.D @ de
+
+
+@jit
+def pose_impedance_law(g: PoseImpedancePacked, x: ArmState, r: Reference) -> np.ndarray:
+    """τ = Jᵀ(−K e − D ė) + (I − Jᵀ J^{T#})(K_n(θ̄ − θ) − D_n θ̇) + C q̇ (+ G) [N·m]."""
+    J = x.J_WE_W
+    tau = J.T @ wrench(g, x, r)
+    if g.K_n > 0.0:
+        tau0 = g.K_n * (g.rest - x.q) - g.D_n * x.dq
+        tau = tau + projected_posture(J, tau0, g.pinv_damping)
+    if g.coriolis_compensation and g.gravity_compensation:
+        tau = tau + x.h
+    elif g.gravity_compensation:
+        tau = tau + x.G
+    elif g.coriolis_compensation:
+        tau = tau + (x.h - x.G)
+    return tau
+
+
+class PoseImpedanceController(LawController):
+    """6D Cartesian impedance on the hand pose, with a projected posture torque and C q̇ (+ G).
+
+    Args:
+        robot: the model.
+        gains: :class:`PoseImpedanceGains`, or the gains by name.
+
+    Example:
+        >>> from kinodyn import RobotModel
+        >>> ctrl = PoseImpedanceController(RobotModel())
+        >>> float(ctrl.packed.K[3, 3]), round(float(ctrl.packed.D[0, 0]), 3)  # K_r, 2√200
+        (10.0, 28.284)
+    """
+
+    name = "pose-impedance"
+    reference = "cartesian"
+    Gains = PoseImpedanceGains
+    law = pose_impedance_law
+
+    def check_reference(self, reference: Reference) -> None:
         if reference.R is None:
             raise ConfigError(
                 f"{self.name}: the reference has no orientation R_d; build the plan with "
                 "Plan.build (Cartesian plans carry one)"
             )
-        e = np.empty(6)
-        e[:3] = state.p_WE - reference.p
-        e[3:] = orientation_error(state.R_WE, reference.R, self.orientation_error)  # type: ignore[arg-type]
-        return e
 
     def wrench(self, state: ArmState, reference: Reference) -> np.ndarray:
         """The commanded hand wrench −K e − D ė [N; N·m], world axes, (6,)."""
-        de = np.empty(6)
-        de[:3] = state.v_WE - reference.dp
-        de[3:] = state.w_WE - reference.w  # type: ignore[operator]
-        return -self.stiffness @ self.pose_error(state, reference) - self.damping @ de  # type: ignore[attr-defined]
-
-    def compiled(self) -> tuple[Any, np.ndarray]:
-        """(:func:`compiled_torque`, its gains vector) for :mod:`kinodyn.loop.compiled`."""
-        return compiled_torque, compiled_gains(self)
-
-    def torque(self, state: ArmState, reference: Reference) -> np.ndarray:
-        J = state.J_WE_W
-        tau = J.T @ self.wrench(state, reference)  # type: ignore[union-attr]
-        if self.nullspace_stiffness > 0.0:
-            tau0 = self.nullspace_stiffness * (self.rest_posture - state.q) - (
-                self.nullspace_damping * state.dq  # type: ignore[attr-defined]
-            )
-            tau = tau + projected_posture_torque(J, tau0, self.pinv_damping)  # type: ignore[arg-type]
-        if self.coriolis_compensation or self.gravity_compensation:
-            tau = tau + coriolis_gravity_torque(
-                self.robot.model,
-                self._data,  # type: ignore[attr-defined]
-                state.q,
-                state.dq,
-                coriolis=self.coriolis_compensation,
-                gravity=self.gravity_compensation,
-            )
-        return tau
-
-
-def compiled_gains(ctrl: PoseImpedanceController) -> np.ndarray:
-    """The gains vector of :func:`compiled_torque`: K (36), D (36), K_n, D_n, λ, the orientation
-    error (0 log, 1 quaternion), the Coriolis and gravity flags, θ̄ (n)."""
-    flags = [
-        ctrl.nullspace_stiffness,
-        ctrl.nullspace_damping,  # type: ignore[attr-defined]
-        ctrl.pinv_damping,
-        float(ctrl.orientation_error == "quaternion"),
-        float(ctrl.coriolis_compensation),
-        float(ctrl.gravity_compensation),
-    ]
-    return np.concatenate([ctrl.stiffness.ravel(), ctrl.damping.ravel(), flags, ctrl.rest_posture])  # type: ignore[attr-defined]
-
-
-@jit
-def compiled_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # type: ignore[no-untyped-def]
-    """:meth:`PoseImpedanceController.torque` for the compiled loop (a
-    :data:`~kinodyn.loop.compiled.Kernel`), gains as :func:`compiled_gains` packs them."""
-    n = q.shape[0]
-    p_d, dp_d, R_d, w_d = plan[3], plan[4], plan[6], plan[7]
-    e = np.empty(6)
-    de = np.empty(6)
-    eo = np.empty(3)
-    orientation_error_into(R, R_d[i], gains[75] != 0.0, eo)
-    for r in range(3):
-        e[r] = p[r] - p_d[i, r]
-        e[3 + r] = eo[r]
-        de[r] = v[r] - dp_d[i, r]
-        de[3 + r] = w[r] - w_d[i, r]
-    F = np.empty(6)  # −K e − D ė
-    for r in range(6):
-        f = 0.0
-        for c in range(6):
-            f -= gains[6 * r + c] * e[c] + gains[36 + 6 * r + c] * de[c]
-        F[r] = f
-    for k in range(n):
-        t = 0.0
-        for r in range(6):
-            t += J[r, k] * F[r]
-        tau[k] = t
-    kn, dn, lam = gains[72], gains[73], gains[74]
-    if kn > 0.0:
-        tau0 = np.empty(n)
-        for k in range(n):
-            tau0[k] = kn * (gains[78 + k] - q[k]) - dn * dq[k]
-        add_projected_posture_into(J, 6, tau0, lam, tau)
-    add_coriolis_gravity_into(q, dq, G, dynamics, gains[76] != 0.0, gains[77] != 0.0, tau)
-
-
-def _empty_or(value: Any) -> Any:
-    """``()`` for "not given" (``None`` or an empty sequence), else ``value``."""
-    if value is None or (isinstance(value, (tuple, list)) and len(value) == 0):
-        return ()
-    return value
+        self.check_reference(reference)
+        return wrench(self.packed, state, reference.complete())  # type: ignore[no-any-return]

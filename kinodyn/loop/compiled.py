@@ -1,64 +1,97 @@
-"""The closed loop compiled end to end: a built-in controller on a PyBullet or MuJoCo plant
-without Python between ticks.
+"""The closed loop compiled end to end: a controller that declares its law, on a PyBullet or
+MuJoCo plant, without Python between ticks.
 
 :func:`kinodyn.loop.runner.run_closed_loop` with ``compiled=True`` hands the whole run to one
-numba-compiled loop that, every tick, computes the hand's kinematics and (for the controllers
-that read it) G(q) with the arm's compiled chain (:mod:`kinodyn.model.chain`, read from the Pinocchio model), calls the
-controller's compiled mirror of ``torque(state, reference)``, takes the command through the
-plant's torque path (:mod:`kinodyn.plants.torque_path`; on the realistic Panda also its friction,
-armature, delay, noise and rate limit) and steps the engine through its C API
-(:mod:`kinodyn.plants.c_api.bullet`, :mod:`kinodyn.plants.c_api.mujoco`): the same plant, client
-and physics as the Python loop.
+numba-compiled loop that, every tick, computes the hand's kinematics and the dynamics terms the
+law reads with the arm's compiled chain (:mod:`kinodyn.model.chain`, read from the Pinocchio
+model), calls the controller's law — the same function the default loop calls — takes the
+command through the torque-rate limit and the plant's torque path (:mod:`kinodyn.plants.torque_path`;
+on the realistic Panda its signal path too, :mod:`kinodyn.model.signals`) and steps the engine
+through the same C-API function as the plant's own ``step`` (:mod:`kinodyn.plants.c_api`).
 
-What it gives up, and why it is opt-in: its numbers agree with the Python loop's (Pinocchio's
-kinematics and gravity, numpy's products) to rounding, not bit for bit. Runs with it are
-deterministic run to run.
+The dispatch to the law is built from the declaration, not a table: :func:`control_law` is
+resolved at compile time by the type of the packed gains (numba's ``overload``, its extension
+point for exactly this), from the laws of the runs it was handed (:func:`declare_law`). So a
+new built-in controller needs no line here, and a user's controller that declares a law runs
+compiled like a built-in: the loop is then built in that process, not cached (its law's module
+is not kinodyn's to keep fresh); the built-ins' loops are cached on disk (:mod:`kinodyn._numba_cache`).
 
-It applies when the controller has a compiled mirror (``controller.compiled()`` returns one
-the loop knows: the built-ins'), the plant offers engine access (``plant.compiled_engine()``),
-and the run has no per-tick Python hook (``on_tick``); :func:`why_not_compiled` says what is
-missing.
+What it gives up, and why it is opt-in: its kinematics and dynamics are the compiled chain's,
+not Pinocchio's, so its numbers agree with the default loop's to rounding, not bit for bit.
+Runs with it are deterministic run to run. :func:`why_not_compiled` says when it cannot run.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
+import numba as nb
 import numpy as np
+from numba.extending import overload
 
 from .._numba_cache import is_cached, jit
-from ..control.impedance import compiled_torque as impedance_torque
-from ..control.joint_space import compiled_torque as joint_space_torque
-from ..control.osc import compiled_torque as osc_torque
-from ..control.pose_impedance import compiled_torque as pose_impedance_torque
-from ..control.resolved_rate import compiled_torque as resolved_rate_torque
-from ..model.chain import KinematicChain, fk_jacobian, gravity_torque, mass_matrix, rnea
-from ..plants.base import StepsTaken
-from ..plants.c_api.bullet import engine_tuple, step_engine
-from ..plants.c_api.ccall import (
-    call_v_pp,
-    call_v_pppppip,
+from ..control import BUILTINS, ArmState, Reference, TorqueRateLimited
+from ..errors import SimulationError
+from ..model.chain import (
+    KinematicChain,
+    fk_jacobian,
+    gravity_torque,
+    mass_matrix,
+    mass_matrix_rnea_and_tip_bias,
+    rnea,
 )
-from ..plants.c_api.mujoco import MJ_APPLY_FT, MJ_KINEMATICS, MJ_STEP
+from ..model.signals import measured, rate_limited
+from ..plants.base import StepsTaken
+from ..plants.c_api.bullet import engine_tuple
+from ..plants.c_api.bullet import step_engine as bullet_step
+from ..plants.c_api.mujoco import MuJoCoEngine
+from ..plants.c_api.mujoco import step_engine as mujoco_step
+from ..plants.torque_path import armature_engine_torque, joint_torque, motor_torque
 
 #: Ticks per call into the compiled loop: progress and Ctrl-C are seen between calls.
 CHUNK_TICKS = 500
 
-#: ``kernel(gains, i, q, dq, p_WE, R_WE, v_WE, w_WE, J_WE_W, G, dynamics, plan, tau_out)``: a
-#: controller's compiled mirror of ``torque``. ``dynamics`` is the arm's
-#: :attr:`~kinodyn.model.chain.KinematicChain.dynamics` (for M, C q̇, J̇ q̇), ``plan`` the
-#: tuple (q_d, dq_d, ddq_d, p_d, dp_d, ddp_d, R_d, w_d, dw_d) of the plan's arrays, whose row
-#: ``i`` is this tick's reference (ddp_d, R_d, w_d, dw_d have no rows where the plan has none);
-#: it writes τ [N·m] to ``tau_out`` (n,); ``gains`` is the float64 vector its controller packs.
-Kernel = Callable[..., None]
+#: The law of each packed-gains type the loop has been handed (see :func:`declare_law`).
+LAWS: dict[type, Any] = {}
+#: The built-in controllers' laws: their loops are cached on disk.
+BUILTIN_LAWS = frozenset(cls.law for cls in BUILTINS)
+
+
+def declare_law(packed_type: type, law: Any) -> None:
+    """Make ``law`` the one :func:`control_law` calls for packed gains of ``packed_type``.
+
+    Raises:
+        SimulationError: another law was declared for the same packed type.
+    """
+    known = LAWS.setdefault(packed_type, law)
+    if known is not law:
+        raise SimulationError(
+            f"two laws read gains packed as {packed_type.__qualname__}: {known.__name__} and "
+            f"{law.__name__}; give each law a packed type of its own"
+        )
+
+
+def control_law(g: Any, x: ArmState, r: Reference) -> np.ndarray:
+    """τ = the law declared for ``type(g)`` at (x, r) [N·m] (compiled code: resolved at compile
+    time by :func:`_control_law`)."""
+    return LAWS[type(g)](g, x, r)  # type: ignore[no-any-return]
+
+
+@overload(control_law)
+def _control_law(g, x, r):  # type: ignore[no-untyped-def]  # (numba compares the signatures)
+    law = LAWS.get(getattr(g, "instance_class", None))  # type: ignore[call-overload]
+    if law is None:
+        return None
+
+    def impl(g, x, r):  # type: ignore[no-untyped-def]
+        return law(g, x, r)
+
+    return impl
 
 
 def _unwrapped(controller: Any) -> tuple[Any, float]:
-    """(the controller inside a :class:`~kinodyn.control.base.TorqueRateLimited`, its
-    largest change per tick [N·m]), or (``controller``, 0)."""
-    from ..control.base import TorqueRateLimited
-
+    """(the controller inside a :class:`~kinodyn.control.base.TorqueRateLimited`, its largest
+    change per tick [N·m]), or (``controller``, 0)."""
     if isinstance(controller, TorqueRateLimited):
         return controller.inner, controller.max_rate * controller.time_step
     return controller, 0.0
@@ -69,120 +102,106 @@ def why_not_compiled(plant: Any, controller: Any, on_tick: Any = None) -> str | 
     an ``on_tick`` hook (a video, the live view) it never can."""
     if on_tick is not None:
         return "the run calls Python every tick (on_tick: a video or the live view)"
-    controller, _ = _unwrapped(controller)
-    compiled = getattr(controller, "compiled", None)
-    mirror = compiled() if callable(compiled) else None
-    if mirror is None or mirror[0] not in KERNELS:
-        return f"{type(controller).__name__} with these settings has no compiled torque"
+    inner, _ = _unwrapped(controller)
+    law = getattr(type(inner), "law", None)
+    if law is None or getattr(inner, "packed", None) is None:
+        return (
+            f"{type(inner).__name__} declares no compiled law (a plain-Python controller runs "
+            "in the default loop)"
+        )
     access = getattr(plant, "compiled_engine", None)
     engine = access() if callable(access) else f"{type(plant).__name__} offers no engine access"
     if isinstance(engine, str):
         return engine
     try:
-        KinematicChain.from_model(controller.robot)
+        KinematicChain.from_model(inner.robot)
     except Exception as exc:  # not a serial revolute chain
         return f"the arm has no compiled chain: {exc}"
     return None
 
 
-#: The compiled mirrors the loop dispatches to, by index (see :func:`_torque`): the built-in
-#: controllers' ``compiled_torque`` functions.
-KERNELS: tuple[Kernel, ...] = (
-    joint_space_torque,
-    resolved_rate_torque,
-    impedance_torque,
-    pose_impedance_torque,
-    osc_torque,
-)
-#: The kernels that read G(q) (the loop computes it for those only; the operational-space
-#: mirror takes gravity from its own Newton-Euler pass).
-READS_G: frozenset[Kernel] = frozenset(KERNELS) - {osc_torque}
+def loop_cached(law: Any) -> bool:
+    """Whether numba's on-disk cache holds the compiled loop for ``law`` (a built-in's: else
+    its first run compiles it, ~30 s of CPU); a user's law is always built in-process."""
+    if law not in BUILTIN_LAWS:
+        return False
+    module = law.py_func.__module__
+
+    def for_this_law(signature: tuple[Any, ...]) -> bool:
+        packed = getattr(signature[3], "instance_class", None) if len(signature) > 3 else None
+        return getattr(packed, "__module__", None) == module
+
+    return is_cached(_loop, for_this_law)
+
+
+def compile_note(spec: Any) -> str:
+    """What ``--compiled`` does with the controller of ``spec`` (a
+    :class:`~kinodyn.control.base.ControllerSpec`), in one line; empty when its loop is cached."""
+    if spec.law is None:
+        return (
+            f"{spec.name}: declares no compiled law, so it runs in the default (Python) loop; "
+            "its trace says loop: python"
+        )
+    if spec.law not in BUILTIN_LAWS:
+        return (
+            f"{spec.name}: building the compiled loop around its law in this process (~30 s "
+            "of CPU; a user's law is not cached) ..."
+        )
+    if loop_cached(spec.law):
+        return ""
+    return (
+        f"{spec.name}: compiling the closed loop (first use after an install: ~30 s of CPU, "
+        "cached for the next runs) ..."
+    )
+
+
+def _reads(names: Any) -> tuple[bool, bool, bool, bool]:
+    """The law's dynamics terms (:data:`~kinodyn.control.base.QUANTITIES`) as flags."""
+    names = frozenset(names)
+    return ("G" in names, "M" in names, "h" in names, "a_WE_bias" in names)
 
 
 @jit
-def _torque(kind, gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau):  # type: ignore[no-untyped-def]
-    """Dispatch to the compiled mirror number ``kind`` of :data:`KERNELS` (a static table, so
-    that the loop compiles once and is cached on disk)."""
-    if kind == 0:
-        joint_space_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau)
-    elif kind == 1:
-        resolved_rate_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau)
-    elif kind == 2:
-        impedance_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau)
-    elif kind == 3:
-        pose_impedance_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau)
-    else:
-        osc_torque(gains, i, q, dq, p, R, v, w, J, G, dynamics, plan, tau)
+def chain_state(t, q, dq, dynamics, reads, X, J, G, M, h, bias):  # type: ignore[no-untyped-def]
+    """The measured state as the compiled loop gives it to a law: the hand's kinematics and the
+    dynamics terms ``reads`` asks for (:func:`_reads`), from the arm's compiled chain
+    (``dynamics``: :attr:`~kinodyn.model.chain.KinematicChain.dynamics`), written into the
+    work arrays X (4, 4), J (6, n) and G, M, h, bias (the terms not read are left as they are:
+    NaN); the compiled twin of :meth:`~kinodyn.control.base.ArmState.measure`."""
+    placements, axes, tip, masses, coms, g_W = (
+        dynamics[0], dynamics[1], dynamics[2], dynamics[3], dynamics[4], dynamics[6],
+    )  # fmt: skip
+    reads_G, reads_M, reads_h, reads_bias = reads
+    fk_jacobian(q, placements, axes, tip, X, J)
+    p = X[:3, 3].copy()
+    R = X[:3, :3].copy()
+    v = J[:3] @ dq
+    w = J[3:] @ dq
+    if reads_G:
+        gravity_torque(q, placements, axes, masses, coms, g_W, G)
+    if reads_M or reads_h or reads_bias:
+        mass_matrix_rnea_and_tip_bias(q, dq, dynamics, g_W, M, h, bias)
+    return ArmState(t, q, dq, p, v, J[:3], R, w, J, G, M, h, bias)
 
 
 @jit
-def _engine_torque(  # type: ignore[no-untyped-def]
-    i, q, dq, motor_cmd, effort, b, joint_model, dynamics, J, f, out_mot, out_app, tau_engine
-):
-    """The plant's torque path (:mod:`kinodyn.plants.torque_path`) at the true state (q, q̇): τ_motor
-    and τ_applied into row ``i`` of the trace, and the torque the engine receives (with
-    armature, τ − A(M + A)⁻¹(τ − h + Jᵀf), J the hand's Jacobian at q and f the force on it)."""
-    armature, phi, g_engine = joint_model
-    n = q.shape[0]
-    for k in range(n):
-        motor = min(max(motor_cmd[k], -effort[k]), effort[k])
-        applied = motor - b[k] * dq[k]
-        if phi.shape[0] == 3:  # Gaz et al.'s friction
-            f1, f2, f3 = phi[0, k], phi[1, k], phi[2, k]
-            applied -= f1 / (1.0 + np.exp(-f2 * (dq[k] + f3))) - f1 / (1.0 + np.exp(-f2 * f3))
-        out_mot[i, k] = motor
-        out_app[i, k] = applied
-        tau_engine[k] = applied
-    if armature.shape[0] == n:
-        h = np.empty(n)
-        rnea(q, dq, np.zeros(n), dynamics, g_engine, h)
-        M = np.empty((n, n))
-        mass_matrix(q, dynamics, M)
-        rhs = np.empty(n)
-        for k in range(n):
-            M[k, k] += armature[k]
-            rhs[k] = tau_engine[k] - h[k] + J[0, k] * f[0] + J[1, k] * f[1] + J[2, k] * f[2]
-        x = np.linalg.solve(M, rhs)
-        for k in range(n):
-            tau_engine[k] -= armature[k] * x[k]
+def work_arrays(n):  # type: ignore[no-untyped-def]
+    """The work arrays of :func:`chain_state` for an n-joint arm: X, J, G, M, h, bias (J and M
+    column-major, as Pinocchio gives them to the default loop: the law then runs on the same
+    array types, one compiled law for both loops, and the same BLAS calls); the dynamics terms
+    start NaN (as the default loop's :func:`~kinodyn.control.base.unread`)."""
+    return (np.empty((4, 4)), np.empty((n, 6)).T, np.full(n, np.nan), np.full((n, n), np.nan).T,
+            np.full(n, np.nan), np.full(6, np.nan))  # fmt: skip
 
 
-@jit
-def _mujoco_step(mj, tau_engine, f, push, q, dq, tau_limit):  # type: ignore[no-untyped-def]
-    """One MuJoCo step as :meth:`MuJoCoPlant.step` takes it: ``tau_engine`` [N·m] into
-    qfrc_applied, the force ``f`` [N] at the end-effector body's origin if ``push``,
-    ``mj_step``, then the state into (q, dq) and the stop torques (qfrc_constraint) into
-    ``tau_limit``. ``mj`` = (addresses, model, data, qpos, qvel, qfrc_applied,
-    qfrc_constraint, xpos, qadr, dadr, end-effector body)."""
-    fns, m, d, qpos, qvel, qfrc_applied, qfrc_constraint, xpos, qadr, dadr, ee_body = mj
-    n = q.shape[0]
-    qfrc_applied[:] = 0.0
-    for k in range(n):
-        qfrc_applied[dadr[k]] = tau_engine[k]
-    if push:
-        call_v_pp(fns[MJ_KINEMATICS], m, d)
-        point = xpos[ee_body].copy()
-        zero = np.zeros(3)
-        call_v_pppppip(
-            fns[MJ_APPLY_FT], m, d, f.ctypes.data, zero.ctypes.data, point.ctypes.data,
-            ee_body, qfrc_applied.ctypes.data,
-        )  # fmt: skip
-    call_v_pp(fns[MJ_STEP], m, d)
-    for k in range(n):
-        q[k] = qpos[qadr[k]]
-        dq[k] = qvel[dadr[k]]
-        tau_limit[k] = qfrc_constraint[dadr[k]]
-
-
-@jit
-def _loop(  # type: ignore[no-untyped-def]
+def _tick_loop(  # type: ignore[no-untyped-def]
     engine, bullet, mj,
-    kind, reads_g, gains, rate_step, last,
+    packed, reads, rate_step, last,
     q, dq, qm, dqm,
     dynamics,
-    effort, b, joint_model, signals, rng,
+    effort, b, armature, friction, g_engine, signals, rng,
     forces,
-    plan,
+    times, plan,
     out_q, out_dq, out_x, out_dx, out_R, out_w, out_cmd, out_mot, out_app, out_lim,
     out_qt, out_dqt,
     start, stop,
@@ -191,115 +210,114 @@ def _loop(  # type: ignore[no-untyped-def]
     1 if the torque or state became non-finite at the last one else 0).
 
     (q, dq) is the engine's state, (qm, dqm) the measured one the controller sees (with the
-    signal path's noise). ``signals`` = (delay ticks, noise_q [rad], noise_dq [rad/s], the
-    plant's largest command change per tick [N·m], the last command that acted). ``forces``
-    (n_ticks, 3) holds the force [N] on the end-effector frame in each tick (world axes, at
-    its origin; no rows: none). ``engine`` is 0 for PyBullet (``bullet``, see
-    :func:`~kinodyn.plants.c_api.bullet.step_engine`) or 1 for MuJoCo (``mj``,
-    :func:`_mujoco_step`; it writes the stop torques to ``out_lim``)."""
-    placements, axes, tip, masses, coms, g_W = (
-        dynamics[0],
-        dynamics[1],
-        dynamics[2],
-        dynamics[3],
-        dynamics[4],
-        dynamics[6],
-    )
+    signal path's noise). ``reads`` = the flags of :func:`_reads`; ``signals`` = (delay ticks,
+    noise_q [rad], noise_dq [rad/s], the plant's largest command change per tick [N·m], the
+    last command that acted); ``forces`` (n_ticks, 3) the force [N] on the end-effector frame
+    in each tick (world axes, at its origin; no rows: none); ``times`` the ticks' t [s] and
+    ``plan`` the plan's arrays (q_d, q̇_d, q̈_d, p_d, ṗ_d, p̈_d, R_d, ω_d, ω̇_d; p̈_d and ω̇_d
+    may have no rows). ``engine`` is 0 for PyBullet
+    (``bullet``: :func:`~kinodyn.plants.c_api.bullet.step_engine`) or 1 for MuJoCo (``mj``:
+    :func:`~kinodyn.plants.c_api.mujoco.step_engine`, which writes the stop torques)."""
+    placements, axes, tip = dynamics[0], dynamics[1], dynamics[2]
     delay, noise_q, noise_dq, plant_step, acting_last = signals
     noisy = noise_q != 0.0 or noise_dq != 0.0
     n = q.shape[0]
+    plan_q, plan_dq, plan_ddq, plan_p, plan_dp, plan_ddp, plan_R, plan_w, plan_dw = plan
     X = np.empty((4, 4))
-    J = np.empty((6, n))
-    G = np.full(n, np.nan)  # stays NaN for a kernel that does not read it
-    tau = np.empty(n)
-    acting = np.empty(n)
-    tau_engine = np.empty(n)
+    # J and M column-major, as Pinocchio gives them to the default loop: the law then runs on
+    # the same array types (one compiled law for both loops) and the same BLAS calls
+    J = np.empty((n, 6)).T
+    # the terms the law does not read stay NaN (as the default loop's control.base.unread)
+    G, M, h, bias = (
+        np.full(n, np.nan),
+        np.full((n, n), np.nan).T,
+        np.full(n, np.nan),
+        np.full(6, np.nan),
+    )
     f = np.zeros(3)
     X_true = np.empty((4, 4))
     J_true = np.zeros((6, n))
     pushed = forces.shape[0] > 0
-    p = np.empty(3)
-    R = np.empty((3, 3))
-    v = np.empty(3)
-    w = np.empty(3)
+    has_armature = armature.shape[0] == n
+    h_true, M_true = np.empty(n), np.empty((n, n))
     for i in range(start, stop):
-        fk_jacobian(qm, placements, axes, tip, X, J)
-        for r in range(3):
-            p[r] = X[r, 3]
-            for c in range(3):
-                R[r, c] = X[r, c]
-            vr = 0.0
-            wr = 0.0
-            for k in range(n):
-                vr += J[r, k] * dqm[k]
-                wr += J[3 + r, k] * dqm[k]
-            v[r] = vr
-            w[r] = wr
+        x = chain_state(times[i], qm, dqm, dynamics, reads, X, J, G, M, h, bias)
         out_q[i] = qm
         out_dq[i] = dqm
         out_qt[i] = q
         out_dqt[i] = dq
-        out_x[i] = p
-        out_dx[i] = v
-        out_R[i] = R
-        out_w[i] = w
-        if reads_g:
-            gravity_torque(qm, placements, axes, masses, coms, g_W, G)
-        _torque(kind, gains, i, qm, dqm, p, R, v, w, J, G, dynamics, plan, tau)
-        if rate_step > 0.0:  # TorqueRateLimited: the first tick of a run passes unchanged
-            for k in range(n):
-                if i > 0:
-                    tau[k] = last[k] + min(max(tau[k] - last[k], -rate_step), rate_step)
-                last[k] = tau[k]
-        total = 0.0
-        for k in range(n):
-            total += tau[k]
-        if not np.isfinite(total):  # NaN in the state shows up here too
+        out_x[i] = x.p_WE
+        out_dx[i] = x.v_WE
+        out_R[i] = x.R_WE
+        out_w[i] = x.w_WE
+        ddp = plan_ddp[i] if plan_ddp.shape[0] > i else np.full(3, np.nan)
+        dw = plan_dw[i] if plan_dw.shape[0] > i else np.full(3, np.nan)
+        r = Reference(plan_q[i], plan_dq[i], plan_ddq[i], plan_p[i], plan_dp[i], ddp, plan_R[i],
+                      plan_w[i], dw)  # fmt: skip
+        # the law, the controller's torque-rate limit (the first tick passes unchanged)
+        tau = control_law(packed, x, r)
+        if rate_step > 0.0:
+            if i > 0:
+                tau = rate_limited(tau, last, rate_step)
+            last[:] = tau
+        if not np.isfinite(tau.sum()):  # NaN in the state shows up here too
             return i, 1
         out_cmd[i] = tau
         # the signal path: the command of tick i − delay acts (the first one until then),
         # changing by at most plant_step per tick
-        acting[:] = out_cmd[max(i - delay, 0)]
+        acting = out_cmd[max(i - delay, 0)].copy()
         if plant_step > 0.0:
-            for k in range(n):
-                if i > 0:
-                    acting[k] = acting_last[k] + min(
-                        max(acting[k] - acting_last[k], -plant_step), plant_step
-                    )
-                acting_last[k] = acting[k]
+            if i > 0:
+                acting = rate_limited(acting, acting_last, plant_step)
+            acting_last[:] = acting
         if pushed:
-            for r in range(3):
-                f[r] = forces[i, r]
+            f[:] = forces[i]
+        # the torque path, at the engine's true state
+        motor = motor_torque(acting, effort)
+        applied = joint_torque(motor, b, dq, friction)
+        out_mot[i] = motor
+        out_app[i] = applied
+        tau_engine = applied
+        if has_armature or pushed:
             if noisy:  # the force acts where the hand is, not where it is measured
                 fk_jacobian(q, placements, axes, tip, X_true, J_true)
             else:
-                X_true[:] = X
                 J_true[:] = J
-        _engine_torque(
-            i, q, dq, acting, effort, b, joint_model, dynamics, J_true, f, out_mot, out_app,
-            tau_engine,
-        )  # fmt: skip
+        if has_armature:
+            rnea(q, dq, np.zeros(n), dynamics, g_engine, h_true)
+            mass_matrix(q, dynamics, M_true)
+            tau_engine = armature_engine_torque(applied, h_true, M_true, J_true[:3], f, armature)
         push = pushed and (f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0)
         if engine == 0:
-            step_engine(bullet, tau_engine, f, push, q, dq)
+            bullet_step(bullet, tau_engine, f, push, q, dq)
         else:
-            _mujoco_step(mj, tau_engine, f, push, q, dq, out_lim[i])
+            mujoco_step(mj, tau_engine, f, push, q, dq, out_lim[i])
         if noisy:  # as the realistic plant's state(): q's noise, then q̇'s
-            zq = rng.standard_normal(n)
-            zdq = rng.standard_normal(n)
-            for k in range(n):
-                qm[k] = q[k] + noise_q * zq[k]
-                dqm[k] = dq[k] + noise_dq * zdq[k]
+            z_q = rng.standard_normal(n)
+            z_dq = rng.standard_normal(n)
+            qm[:] = measured(q, noise_q, z_q)
+            dqm[:] = measured(dq, noise_dq, z_dq)
         else:
             qm[:] = q
             dqm[:] = dq
     return stop, 0
 
 
-def loop_cached() -> bool:
-    """Whether numba's on-disk cache holds the compiled loop (else its first run compiles it,
-    ~30 s of CPU)."""
-    return is_cached(_loop)
+#: The loop for the built-in laws, cached on disk; a user's law gets :func:`_loop_for` its own.
+_loop = jit(_tick_loop)
+
+
+def _loop_for(law: Any) -> Any:
+    """The compiled loop to run ``law`` in: the cached one for a built-in, else a copy built in
+    this process (numba would otherwise cache a user's law under kinodyn's stamp)."""
+    if law in BUILTIN_LAWS:
+        return _loop
+    if _uncached[0] is None:
+        _uncached[0] = nb.njit(fastmath=False)(_tick_loop)
+    return _uncached[0]
+
+
+_uncached: list[Any] = [None]
 
 
 class CompiledRun:
@@ -308,7 +326,8 @@ class CompiledRun:
     Args:
         plant: a plant whose ``compiled_engine()`` gives a
             :class:`~kinodyn.plants.base.LoopAccess`.
-        controller: a controller whose ``compiled()`` gives (kernel, gains).
+        controller: a controller that declares its law (``law``, ``packed``, ``reads``),
+            possibly inside a torque-rate limit.
         plan: the references.
         arrays: the trace's arrays to fill (``q``, ``dq``, ``x``, ``dx``, ``w``, ``tau_*``).
         R_out: (n_ticks, 3, 3) for the hand's orientation.
@@ -332,8 +351,10 @@ class CompiledRun:
         if isinstance(engine, str):
             raise ValueError(engine)
         inner, rate_step = _unwrapped(controller)
-        kernel, gains = inner.compiled()
-        chain = KinematicChain.from_model(controller.robot)
+        law = type(inner).law
+        declare_law(type(inner.packed), law)
+        self._loop = _loop_for(law)
+        chain = KinematicChain.from_model(inner.robot)
         n_ticks, nq = len(plan), plant.nq
         self._q, self._dq = engine.q.copy(), engine.dq.copy()  # the engine's
         self._qm, self._dqm = np.array(q0, dtype=float), np.array(dq0, dtype=float)  # measured
@@ -350,8 +371,6 @@ class CompiledRun:
         def rows(x: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
             return np.empty((0, *shape)) if x is None else np.ascontiguousarray(x, np.float64)
 
-        from ..plants.c_api.mujoco import MuJoCoEngine
-
         bullet = (np.zeros(10, np.int64), 0, 0, np.zeros(0, np.int32), np.zeros(0, np.int32),
                   np.zeros(16), 0)  # fmt: skip
         mj = (np.zeros(3, np.int64), 0, 0, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0),
@@ -359,20 +378,18 @@ class CompiledRun:
         h = e.engine  # the engine's handles; the other engine's slot keeps its typed dummy
         if isinstance(h, MuJoCoEngine):
             kind_of_engine = 1
-            mj = (h.addresses, int(h.model), int(h.data), h.qpos, h.qvel, h.qfrc_applied,
-                  h.qfrc_constraint, h.xpos, h.qadr, h.dadr, int(h.ee_body))  # fmt: skip
+            mj = tuple(h)  # type: ignore[assignment]
         else:
             kind_of_engine = 0
-            bullet = engine_tuple(h)
+            bullet = engine_tuple(h)  # type: ignore[assignment]
         self._args = (
             kind_of_engine,
             bullet,
             mj,
-            KERNELS.index(kernel),
-            kernel in READS_G,
-            np.ascontiguousarray(gains, dtype=np.float64),
+            inner.packed,
+            _reads(getattr(inner, "reads", ())),
             rate_step,
-            np.zeros(plant.nq),  # the last command, kept between calls (torque-rate limit)
+            np.zeros(nq),  # the last command, kept between calls (torque-rate limit)
             self._q,
             self._dq,
             self._qm,
@@ -380,18 +397,17 @@ class CompiledRun:
             chain.dynamics,
             np.ascontiguousarray(e.effort_limit, dtype=np.float64),
             np.ascontiguousarray(e.joint_damping, dtype=np.float64),
-            (
-                np.ascontiguousarray(e.armature, dtype=np.float64),
-                np.ascontiguousarray(e.friction, dtype=np.float64),
-                np.ascontiguousarray(e.gravity_W, dtype=np.float64),
-            ),
+            np.ascontiguousarray(e.armature, dtype=np.float64),
+            np.ascontiguousarray(e.friction, dtype=np.float64),
+            np.ascontiguousarray(e.gravity_W, dtype=np.float64),
             signals,
             rng,
             np.zeros((0, 3)) if forces_W is None else np.ascontiguousarray(forces_W, np.float64),
+            np.ascontiguousarray(plan.t, dtype=np.float64),
             (
-                rows(plan.q, (plant.nq,)),
-                rows(plan.dq, (plant.nq,)),
-                rows(plan.ddq, (plant.nq,)),
+                rows(plan.q, (nq,)),
+                rows(plan.dq, (nq,)),
+                rows(plan.ddq, (nq,)),
                 rows(plan.p, (3,)),
                 rows(plan.dp, (3,)),
                 rows(plan.ddp, (3,)),
@@ -416,7 +432,7 @@ class CompiledRun:
     def run(self, start: int, stop: int) -> tuple[int, bool]:
         """Ticks ``start`` to ``stop`` (exclusive); (ticks done in all, whether the torque or
         state became non-finite at the last one)."""
-        done, status = _loop(*self._args, start, stop)  # type: ignore[call-arg]
+        done, status = self._loop(*self._args, start, stop)
         return int(done), bool(status)
 
     def steps(self, done: int) -> StepsTaken:

@@ -110,10 +110,12 @@ def run_closed_loop(
                 if f is not None:
                     forces[i] = fext[i] = f
         return _run_compiled(plant, controller, plan, trace, R_arr, state, bar, forces)
+    reads = frozenset(getattr(controller, "reads", ()))  # the dynamics terms its law reads
+    data = robot.model.createData() if reads else None
     try:
         with bar:
             for i in range(n_ticks):
-                s = ArmState.measure(robot, plan.t[i], state.q, state.dq)
+                s = ArmState.measure(robot, plan.t[i], state.q, state.dq, reads, data)
                 q_arr[i], dq_arr[i], x_arr[i], dx_arr[i] = s.q, s.dq, s.p_WE, s.v_WE
                 R_arr[i], w_arr[i] = s.R_WE, s.w_WE
                 tau = controller.torque(s, plan.at(i))

@@ -33,22 +33,24 @@ def symmetric_from_upper(M_upper: np.ndarray) -> np.ndarray:
     return S
 
 
+@jit
 def damped_pinv(J: np.ndarray, damping: float) -> np.ndarray:
     """J† = Jᵀ(JJᵀ + λI)⁻¹, the Tikhonov-regularised pseudo-inverse.
 
     Args:
-        J: a (m, n) matrix with m <= n (a task Jacobian).
+        J: a (m, n) float64 matrix with m <= n (a task Jacobian).
         damping: λ >= 0, in the squared units of J's rows (m² for a translational Jacobian).
 
     Returns:
         J†, shape (n, m).
     """
-    J = np.ascontiguousarray(J, dtype=np.float64)
-    out = np.empty((J.shape[1], J.shape[0]))
-    damped_pinv_into(J, float(damping), out)
+    Jc = np.ascontiguousarray(J)
+    out = np.empty((Jc.shape[1], Jc.shape[0]))
+    damped_pinv_into(Jc, damping, out)
     return out
 
 
+@jit
 def nullspace_projector(J: np.ndarray, J_pinv: np.ndarray) -> np.ndarray:
     """N = I − J†J, shape (n, n): maps joint motions to ones that (nearly) leave the task still.
 
@@ -56,7 +58,8 @@ def nullspace_projector(J: np.ndarray, J_pinv: np.ndarray) -> np.ndarray:
     """
     n = J.shape[1]
     N = -J_pinv @ J
-    N.flat[:: n + 1] += 1.0
+    for k in range(n):
+        N[k, k] += 1.0
     return N
 
 

@@ -178,6 +178,15 @@ def geodesic(R_start: np.ndarray, R_goal: np.ndarray, s: np.ndarray) -> np.ndarr
 
 # ---------------------------------------------------------------- compiled, one item at a time
 @jit
+def log3(R: np.ndarray) -> np.ndarray:
+    """The rotation vector θ·u [rad] of one rotation matrix R (3, 3), as a new (3,) array
+    (:func:`log3_into`)."""
+    out = np.empty(3)
+    log3_into(R, out)
+    return out
+
+
+@jit
 def log3_into(R: np.ndarray, out: np.ndarray) -> None:
     """Rotation vector (axis·angle) [rad] of the rotation matrix R, written to ``out`` (3,):
     :func:`log_so3` for one matrix, compiled (for the IK kernels and the compiled loop)."""

@@ -34,7 +34,9 @@ import numpy as np
 
 from .._validation import check_array, check_positive_int, check_scalar, is_finite_vector
 from ..errors import InvalidInputError
+from ..model.signals import measured, rate_limited
 from .base import LoopAccess, PlantProbe, PlantState, StepResult, StepsTaken
+from .torque_path import friction_torque
 
 #: Gaz et al. (IEEE RA-L 2019) friction coefficients of the Panda's joints 1-7: φ1 [N·m],
 #: φ2 [s/rad], φ3 [rad/s] (their code repository, ``franka_model.h``).
@@ -45,12 +47,6 @@ GAZ_2019_FRICTION: dict[str, tuple[float, ...]] = {
 }
 #: Reflected rotor inertia of each joint [kg·m²] (MuJoCo Menagerie's Panda; not identified).
 MENAGERIE_ARMATURE = (0.1,) * 7
-
-
-def friction_torque(dq: np.ndarray, phi1: Any, phi2: Any, phi3: Any) -> np.ndarray:
-    """Gaz et al.'s sigmoid friction τ_f(q̇) [N·m], shape (n,), zero at rest."""
-    phi1, phi2, phi3 = (np.asarray(p, dtype=float) for p in (phi1, phi2, phi3))
-    return phi1 / (1.0 + np.exp(-phi2 * (dq + phi3))) - phi1 / (1.0 + np.exp(-phi2 * phi3))
 
 
 @dataclass(frozen=True)
@@ -76,7 +72,7 @@ class JointModel:
 
     def loop_arrays(self, nq: int) -> tuple[np.ndarray, np.ndarray]:
         """(armature (nq,) or (0,), friction φ1, φ2, φ3 as rows (3, nq) or (0, nq)): this
-        model as the compiled loop takes it (``LoopAccess``)."""
+        model as the torque path (:mod:`kinodyn.plants.torque_path`) takes it."""
         armature = np.zeros(0) if self.armature is None else np.asarray(self.armature, float)
         friction = np.zeros((0, nq))
         if self.friction is not None:
@@ -84,12 +80,10 @@ class JointModel:
         return armature, friction
 
     def joint_friction(self, dq: np.ndarray) -> np.ndarray:
-        """τ_f(q̇) [N·m] (zeros without friction)."""
+        """τ_f(q̇) [N·m] (zeros without friction), by :func:`~kinodyn.plants.torque_path.friction_torque`."""
         if self.friction is None:
             return np.zeros_like(dq)
-        return friction_torque(
-            dq, self.friction["phi1"], self.friction["phi2"], self.friction["phi3"]
-        )
+        return friction_torque(np.asarray(dq, float), self.loop_arrays(len(dq))[1])  # type: ignore[no-any-return]
 
 
 class FrankaPlant:
@@ -139,10 +133,10 @@ class FrankaPlant:
         s = self.inner.state()
         if self.noise_q == 0.0 and self.noise_dq == 0.0:
             return s
+        z_q = self._rng.standard_normal(self.nq)  # q's noise, then q̇'s, as the compiled loop
+        z_dq = self._rng.standard_normal(self.nq)
         return PlantState(
-            s.t,
-            s.q + self.noise_q * self._rng.standard_normal(self.nq),
-            s.dq + self.noise_dq * self._rng.standard_normal(self.nq),
+            s.t, measured(s.q, self.noise_q, z_q), measured(s.dq, self.noise_dq, z_dq)
         )
 
     def step(self, tau: np.ndarray) -> StepResult:
@@ -156,8 +150,7 @@ class FrankaPlant:
         else:
             acting = tau
         if self.max_torque_rate > 0 and self._last is not None:
-            step = self.max_torque_rate * self.time_step
-            acting = self._last + np.clip(acting - self._last, -step, step)
+            acting = rate_limited(acting, self._last, self.max_torque_rate * self.time_step)
         self._last = acting
         res = self.inner.step(acting)
         return StepResult(tau, res.tau_motor, res.tau_applied, res.tau_limit)

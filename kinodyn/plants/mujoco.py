@@ -35,7 +35,7 @@ import numpy as np
 
 from .._validation import check_array, check_scalar, is_finite_vector
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
-from ..model.robot import resolve_urdf
+from ..model.robot import RobotModel, resolve_urdf
 from .base import (
     LoopAccess,
     PlantProbe,
@@ -44,7 +44,8 @@ from .base import (
     StepsTaken,
     joint_damping_property,
 )
-from .torque_path import motor_and_joint_torques
+from .c_api.mujoco import MuJoCoEngine, addresses, step_engine
+from .torque_path import joint_torque, motor_torque
 
 
 def mujoco_urdf(urdf: Path, arm_joints: Sequence[str]) -> str:
@@ -118,8 +119,6 @@ class MuJoCoPlant:
         self._mj = mujoco
         self.urdf_path = resolve_urdf(urdf_path)
         if arm_joints is None or ee_frame is None:
-            from ..model.robot import RobotModel
-
             m = RobotModel(self.urdf_path, ee_frame=ee_frame, arm_joints=arm_joints)
             arm_joints, ee_frame = m.joint_names, m.ee_frame
         if joint_limits not in ("hard", "off"):
@@ -179,6 +178,14 @@ class MuJoCoPlant:
             model.dof_armature[self._dadr] = np.asarray(self.joints.armature, dtype=float)
         self.joint_damping = joint_damping  # validated by the setter
         self._force: np.ndarray | None = None
+        self._friction = (
+            self.joints.loop_arrays(self.nq)[1]
+            if self.joints is not None
+            else np.zeros((0, self.nq))
+        )  # Gaz et al.'s φ rows for the torque path, or none
+        self._no_force = np.zeros(3)
+        self._mj_engine: MuJoCoEngine | str | None = None
+        self._mj_tuple: tuple[Any, ...] = ()
         self._closed = False
         self.reset(np.clip(np.zeros(self.nq), lower, np.maximum(lower, upper)))
 
@@ -219,9 +226,15 @@ class MuJoCoPlant:
         )
         model, d = self.model, self.data
         dq = d.qvel[self._dq_at].copy() if dq is None else dq
-        tau_motor, tau_applied = motor_and_joint_torques(
-            tau_cmd, self.effort_limit, self._neg_limit, self._b, dq, self.joints
-        )
+        tau_motor = motor_torque(tau_cmd, self.effort_limit)
+        tau_applied = joint_torque(tau_motor, self._b, dq, self._friction)
+        engine = self._engine()
+        if not isinstance(engine, str):  # the one MuJoCo step, compiled
+            q, dq_after, tau_limit = np.empty(self.nq), np.empty(self.nq), np.empty(self.nq)
+            force = self._no_force if self._force is None else self._force
+            step_engine(self._mj_tuple, tau_applied, force, self._force is not None, q,
+                        dq_after, tau_limit)  # fmt: skip
+            return StepResult(tau_cmd, tau_motor, tau_applied, tau_limit)
         d.qfrc_applied[:] = 0.0
         d.qfrc_applied[self._dq_at] = tau_applied
         if self._force is not None:
@@ -254,20 +267,10 @@ class MuJoCoPlant:
                 "a force set with set_external_force is applied (the compiled loop takes "
                 "forces as a schedule: run_closed_loop's external_force)"
             )
-        from .c_api.mujoco import MuJoCoEngine, addresses
-
-        found = addresses()
-        if isinstance(found, str):
-            return found
-        d, state = self.data, self.state()
-        engine = MuJoCoEngine(
-            found, self.model._address, d._address, d.qpos, d.qvel, d.qfrc_applied,
-            d.qfrc_constraint, d.xpos, self._qadr.astype(np.int64), self._dadr.astype(np.int64),
-            int(self._ee_body),
-        )  # fmt: skip
-        friction = np.zeros((0, self.nq))
-        if self.joints is not None:  # its armature is MuJoCo's own dof_armature
-            friction = self.joints.loop_arrays(self.nq)[1]
+        engine = self._engine()
+        if isinstance(engine, str):
+            return engine
+        state = self.state()
         return LoopAccess(
             engine,
             np.array(self.effort_limit),
@@ -276,9 +279,31 @@ class MuJoCoPlant:
             state.q,
             state.dq,
             np.array([0.0, 0.0, self.gravity_z]),
-            np.zeros(0),
-            friction,
+            np.zeros(0),  # its armature is MuJoCo's own dof_armature
+            self._friction,
         )
+
+    def _engine(self) -> MuJoCoEngine | str:
+        """This plant's handles for :func:`~kinodyn.plants.c_api.mujoco.step_engine` (made
+        once), or why there are none (then :meth:`step` calls the bindings)."""
+        if self._mj_engine is None:
+            found = addresses()
+            if isinstance(found, str) or not self.C_API_STEPS:
+                self._mj_engine = found if isinstance(found, str) else "C_API_STEPS is off"
+            else:
+                d = self.data
+                self._mj_engine = MuJoCoEngine(
+                    found, self.model._address, d._address, d.qpos, d.qvel, d.qfrc_applied,
+                    d.qfrc_constraint, d.xpos, self._qadr.astype(np.int64),
+                    self._dadr.astype(np.int64), int(self._ee_body),
+                )  # fmt: skip
+                self._mj_tuple = tuple(self._mj_engine)
+        return self._mj_engine
+
+    #: Step through MuJoCo's C functions from compiled code (:func:`step_engine`: the same calls
+    #: as the bindings' ``mj_kinematics``, ``mj_applyFT`` and ``mj_step``); ``False``: the
+    #: bindings (the fallback where ``libmujoco`` cannot be found).
+    C_API_STEPS = True
 
     def advanced_by(self, steps: StepsTaken) -> tuple[PlantState, None]:
         """After a compiled loop stepped this plant's data: the state it is in, and ``None``

@@ -34,11 +34,13 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+import pinocchio as pin
 
 from .._paths import DATA_DIR
 from .._validation import check_array, check_positive_int, check_scalar, is_finite_vector
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
-from ..model.robot import find_share_dir, resolve_urdf
+from ..model.linalg import symmetric_from_upper
+from ..model.robot import RobotModel, find_share_dir, resolve_urdf
 from .base import (
     LoopAccess,
     PlantProbe,
@@ -47,8 +49,14 @@ from .base import (
     StepsTaken,
     joint_damping_property,
 )
+from .c_api.bullet import (
+    BulletEngine,
+    client_handle,
+    engine_tuple,
+    step_and_find_stops,
+)
 from .quiet import bullet_client, pybullet, quiet_c_output
-from .torque_path import armature_engine_torque, motor_and_joint_torques
+from .torque_path import armature_engine_torque, joint_torque, motor_torque
 
 #: Folder of the URDFs this project owns (floor, goal marker).
 URDF_DIR = DATA_DIR / "urdf"
@@ -154,8 +162,6 @@ class PyBulletPlant:
     ) -> None:
         self.urdf_path = resolve_urdf(urdf_path)
         if arm_joints is None or ee_frame is None:
-            from ..model.robot import RobotModel
-
             model = RobotModel(self.urdf_path, ee_frame=ee_frame, arm_joints=arm_joints)
             arm_joints, ee_frame = model.joint_names, model.ee_frame
         self.ee_frame = ee_frame
@@ -272,9 +278,15 @@ class PyBulletPlant:
         self._ee_link = self.link_index(self.ee_frame)
         self.joints = joint_model.check(self.nq) if joint_model is not None else None
         self._rigid: Any = None  # the Pinocchio model of the armature correction
+        self._friction = (
+            self.joints.loop_arrays(self.nq)[1]
+            if self.joints is not None
+            else np.zeros((0, self.nq))
+        )  # Gaz et al.'s φ rows for the torque path, (3, nq), or none
+        self._no_force = np.zeros(3)
+        self._no_jacobian = np.zeros((3, self.nq))
+        self._link_names = {index: name for name, index in self._links.items()}
         if self.joints is not None and self.joints.armature is not None:
-            from ..model.robot import RobotModel
-
             self._rigid = RobotModel(
                 self.urdf_path, ee_frame=self.ee_frame, arm_joints=self.joint_names
             )
@@ -303,8 +315,9 @@ class PyBulletPlant:
     #: calls as ``setJointMotorControlArray``, ``stepSimulation`` and ``getJointStates``, so the
     #: same numbers bit for bit (tested), without their Python argument handling (a quarter of
     #: an impedance tick of the Python loop: docs/benchmarks.md, sixth stop). ``False`` (on the
-    #: class or a plant): always the Python API.
-    #: A step with an external force set takes the Python API either way.
+    #: class or a plant): always the Python API — the fallback where the bridge is missing, and
+    #: for a force on a link other than the end-effector's. The compiled loop steps the engine
+    #: with the same function.
     C_API_STEPS = True
 
     @property
@@ -317,8 +330,6 @@ class PyBulletPlant:
         if not self.C_API_STEPS:
             return "C_API_STEPS is off"
         if self._c_engine is None:
-            from .c_api.bullet import engine_tuple, step_and_find_stops
-
             engine = self._bullet_engine()
             self._c_engine = engine if isinstance(engine, str) else engine_tuple(engine)
             self._c_step = step_and_find_stops
@@ -326,8 +337,6 @@ class PyBulletPlant:
 
     def _bullet_engine(self) -> Any:
         """This plant's :class:`~kinodyn.plants.c_api.bullet.BulletEngine`, or why there is none."""
-        from .c_api.bullet import BulletEngine, client_handle
-
         access = client_handle(self._p._client, self.body)
         if isinstance(access, str):
             return access
@@ -414,20 +423,22 @@ class PyBulletPlant:
         return self._step(tau, dq)  # type: ignore[arg-type]
 
     def _step(self, tau_cmd: np.ndarray, dq: np.ndarray) -> StepResult:
-        tau_motor, tau_applied = motor_and_joint_torques(
-            tau_cmd, self.effort_limit, self._neg_limit, self._b, dq, self.joints
-        )
+        tau_motor = motor_torque(tau_cmd, self.effort_limit)
+        tau_applied = joint_torque(tau_motor, self._b, dq, self._friction)
         q_before = self._q if self._q is not None else self.state().q
         tau_engine = tau_applied
         if self._rigid is not None:
             tau_engine = self._with_armature(q_before, dq, tau_applied)
         self._limit_thresholds()  # for the stop check of either path
-        engine = self._c_engine_access() if self._force is None else "a force is set"
-        if not isinstance(engine, str):  # the same engine calls, from compiled code
+        engine = self._c_engine_access()
+        pushes_hand = self._force is None or self._force[0] == self._ee_link
+        if not isinstance(engine, str) and pushes_hand:  # the engine calls, compiled
             q, dq_after = np.empty(self.nq), np.empty(self.nq)
+            force = self._no_force if self._force is None else self._force[1]
             at_stop = bool(
-                self._c_step(engine, tau_engine, q, dq_after, self._lo_tol, self._hi_tol)
-            )
+                self._c_step(engine, tau_engine, force, self._force is not None, q, dq_after,
+                             self._lo_tol, self._hi_tol)
+            )  # fmt: skip
             self._t += self.time_step
             self._q, self._dq = q, dq_after
             after = PlantState(self._t, q, dq_after)
@@ -453,16 +464,22 @@ class PyBulletPlant:
         return StepResult(tau_cmd, tau_motor, tau_applied, tau_limit)
 
     def _with_armature(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """The engine torque that makes the rigid bodies move as if the joints had armature."""
-        import pinocchio as pin
-
+        """The engine torque that makes the rigid bodies move as if the joints had armature
+        (:func:`~kinodyn.plants.torque_path.armature_engine_torque`, with this URDF's M and h
+        from Pinocchio)."""
         model, data, A = self._rigid.model, self._rigid_data, self._armature
-        rhs = tau - pin.nonLinearEffects(model, data, q, dq)
-        if self._force is not None:
-            _, force = self._force
-            _, J = self._rigid.ee_position_jacobian(q)
-            rhs = rhs + J.T @ force
-        return armature_engine_torque(tau, rhs, pin.crba(model, data, q), A)
+        h = pin.nonLinearEffects(model, data, q, dq).copy()
+        M = symmetric_from_upper(pin.crba(model, data, q))
+        if self._force is None:
+            J, force = self._no_jacobian, self._no_force
+        else:
+            link, force = self._force
+            J = (
+                self._rigid.ee_position_jacobian(q)[1]
+                if link == self._ee_link
+                else self._rigid.translational_jacobian(q, self._link_names[link])
+            )
+        return armature_engine_torque(tau, h, M, J, force, A)  # type: ignore[no-any-return]
 
     #: A joint within this distance of a limit [rad or m] counts as at its stop.
     LIMIT_TOLERANCE = 1e-6

@@ -34,17 +34,19 @@ from .execution import execute, terminate_as_interrupt, terminated
 EXIT_USAGE = 2
 
 
-def _announce_compiled_loop() -> None:
-    """Say on the terminal that the compiled loop will be compiled, if it is not cached."""
-    from ..loop.compiled import loop_cached
+def _announce_compiled_loop(configs: list[Any]) -> None:
+    """Say on the terminal, once per controller, what ``--compiled`` will do with it: compile
+    the closed loop (a built-in's, when not cached), build it in this process (a user's law),
+    or keep the default loop (a controller that declares no law)."""
+    from ..loop.compiled import compile_note
 
-    if not loop_cached():
-        print(
-            "note: compiling the closed loop (first use after an install: ~30 s of CPU, "
-            "cached for the next runs) ...",
-            file=sys.stderr,
-            flush=True,
-        )
+    specs: dict[str, Any] = {}
+    for cfg in configs:
+        if "controller" in cfg.tables:
+            spec = cfg.controller.spec
+            specs.setdefault(spec.name, spec)
+    for line in dict.fromkeys(filter(None, (compile_note(s) for s in specs.values()))):
+        print(f"note: {line}", file=sys.stderr, flush=True)
 
 
 def _positive_int(text: str) -> int:
@@ -377,7 +379,7 @@ def _run(args: argparse.Namespace) -> int:
                 flush=True,
             )
         if args.compiled:
-            _announce_compiled_loop()
+            _announce_compiled_loop(configs)
     seen: dict[str, str] = {}
     for cfg in configs:
         if cfg.name in seen:
@@ -529,7 +531,13 @@ def _sweep(args: argparse.Namespace) -> int:
             raise KinodynError("kinodyn sweep: name an experiment, or give --file SWEEP.toml")
         spec = SweepSpec((args.experiment,), **{k: v for k, v in cli.items() if v is not None})
     if spec.compiled and not args.quiet:
-        _announce_compiled_loop()
+        from .config import find_experiment, load_config
+
+        try:  # what the sweep's experiments run with --compiled (run_sweep checks them itself)
+            bases = [load_config(find_experiment(n), robot=args.robot) for n in spec.experiments]
+        except KinodynError:
+            bases = []
+        _announce_compiled_loop(bases)
     result = run_sweep(spec, Path(args.out), quiet=args.quiet, robot=args.robot)
     print(
         f"sweep: {result['points']} points ({result['ran']} run, {result['skipped']} resumed, "

@@ -233,10 +233,11 @@ def step_engine(bullet, tau_engine, f, push, q, dq):  # type: ignore[no-untyped-
 
 
 @jit
-def step_and_find_stops(bullet, tau_engine, q, dq, lower, upper):  # type: ignore[no-untyped-def]
-    """:func:`step_engine` without an external force, then whether any joint ends the step at
-    or beyond ``lower`` or ``upper`` [rad], (n,) each (the plant's stop thresholds)."""
-    step_engine(bullet, tau_engine, np.zeros(3), False, q, dq)
+def step_and_find_stops(bullet, tau_engine, f, push, q, dq, lower, upper):  # type: ignore[no-untyped-def]
+    """:func:`step_engine` (the force ``f`` [N] on the end-effector link if ``push``), then
+    whether any joint ends the step at or beyond ``lower`` or ``upper`` [rad], (n,) each (the
+    plant's stop thresholds)."""
+    step_engine(bullet, tau_engine, f, push, q, dq)
     for k in range(q.shape[0]):
         if q[k] <= lower[k] or q[k] >= upper[k]:
             return True

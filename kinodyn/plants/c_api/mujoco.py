@@ -3,8 +3,9 @@
 The mujoco package ships ``libmujoco``; its ``mj_step``, ``mj_kinematics`` and ``mj_applyFT``
 are called with the plant's own ``mjModel*`` and ``mjData*`` (the bindings' ``_address``), and
 the state is read and the applied forces written through the bindings' arrays, which are views
-of that ``mjData``: the same model, data and physics as the plant's Python calls.
-:mod:`kinodyn.loop.compiled` is the one user.
+of that ``mjData``: the same model, data and physics as the bindings' calls. :func:`step_engine`
+is the one MuJoCo step, which :class:`~kinodyn.plants.mujoco.MuJoCoPlant` and
+:mod:`kinodyn.loop.compiled` both call.
 """
 
 from __future__ import annotations
@@ -15,6 +16,9 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+
+from ..._numba_cache import jit
+from .ccall import call_v_pp, call_v_pppppip
 
 #: Indices into :func:`addresses`.
 MJ_STEP, MJ_KINEMATICS, MJ_APPLY_FT = range(3)
@@ -61,3 +65,30 @@ def addresses() -> np.ndarray | str:
     except (OSError, AttributeError) as exc:
         return f"could not load {libraries[0]}: {exc}"
     return np.array(found, dtype=np.int64)
+
+
+@jit
+def step_engine(mj, tau_engine, f, push, q, dq, tau_limit):  # type: ignore[no-untyped-def]
+    """One MuJoCo step (:meth:`~kinodyn.plants.mujoco.MuJoCoPlant.step` and the compiled loop): ``tau_engine`` [N·m] into
+    qfrc_applied, the force ``f`` [N] at the end-effector body's origin if ``push``,
+    ``mj_step``, then the state into (q, dq) and the stop torques (qfrc_constraint) into
+    ``tau_limit``. ``mj`` = (addresses, model, data, qpos, qvel, qfrc_applied,
+    qfrc_constraint, xpos, qadr, dadr, end-effector body)."""
+    fns, m, d, qpos, qvel, qfrc_applied, qfrc_constraint, xpos, qadr, dadr, ee_body = mj
+    n = q.shape[0]
+    qfrc_applied[:] = 0.0
+    for k in range(n):
+        qfrc_applied[dadr[k]] = tau_engine[k]
+    if push:
+        call_v_pp(fns[MJ_KINEMATICS], m, d)
+        point = xpos[ee_body].copy()
+        zero = np.zeros(3)
+        call_v_pppppip(
+            fns[MJ_APPLY_FT], m, d, f.ctypes.data, zero.ctypes.data, point.ctypes.data,
+            ee_body, qfrc_applied.ctypes.data,
+        )  # fmt: skip
+    call_v_pp(fns[MJ_STEP], m, d)
+    for k in range(n):
+        q[k] = qpos[qadr[k]]
+        dq[k] = qvel[dadr[k]]
+        tau_limit[k] = qfrc_constraint[dadr[k]]

@@ -14,7 +14,7 @@ import numpy as np
 
 from .._numba_cache import jit
 from ..model.linalg import damped_pinv
-from ..model.rotations import log3, matrix_to_quaternion_into
+from ..model.rotations import cross3, log3, matrix_to_quaternion_into
 
 
 @jit
@@ -51,7 +51,7 @@ def orientation_error(R: np.ndarray, R_d: np.ndarray, quaternion: bool) -> np.nd
     v, w, v_d, w_d = q[:3], q[3], q_d[:3], q_d[3]
     # the vector part of q⁻¹ ⊗ q_d (the rotation from the actual to the desired orientation,
     # hand axes), with q⁻¹ = (−v, w); then in world axes, with the sign of an error
-    err = w * v_d - w_d * v - np.cross(v, v_d)
+    err = w * v_d - w_d * v - cross3(v, v_d)
     return -(R @ err)
 
 

@@ -128,7 +128,7 @@ def loop_cached(law: Any) -> bool:
     module = law.py_func.__module__
 
     def for_this_law(signature: tuple[Any, ...]) -> bool:
-        packed = getattr(signature[3], "instance_class", None) if len(signature) > 3 else None
+        packed = getattr(signature[0], "instance_class", None) if signature else None
         return getattr(packed, "__module__", None) == module
 
     return is_cached(_loop, for_this_law)
@@ -194,52 +194,104 @@ def work_arrays(n):  # type: ignore[no-untyped-def]
             np.full(n, np.nan), np.full(6, np.nan))  # fmt: skip
 
 
+@jit
+def reference_at(plan, i):  # type: ignore[no-untyped-def]
+    """The plan's reference at tick ``i`` (``plan`` as :func:`_tick_loop` takes it; a p̈_d or
+    ω̇_d without rows is NaN)."""
+    plan_q, plan_dq, plan_ddq, plan_p, plan_dp, plan_ddp, plan_R, plan_w, plan_dw = plan
+    ddp = plan_ddp[i] if plan_ddp.shape[0] > i else np.full(3, np.nan)
+    dw = plan_dw[i] if plan_dw.shape[0] > i else np.full(3, np.nan)
+    return Reference(plan_q[i], plan_dq[i], plan_ddq[i], plan_p[i], plan_dp[i], ddp, plan_R[i],
+                     plan_w[i], dw)  # fmt: skip
+
+
+@jit
+def plant_tick(i, plant, work, forces, out_cmd, out_mot, out_app, out_lim, q, dq, qm, dqm, J):  # type: ignore[no-untyped-def]
+    """Tick ``i`` of the plant, after the command ``out_cmd[i]``: the realistic Panda's signal
+    path (the command of tick i − delay acts, the first one until then, changing by at most
+    its largest step per tick), the torque path at the engine's true state (q, dq), the engine
+    step, and the measured state (qm, dqm) for the next tick (with the encoder noise).
+
+    ``plant`` = (engine: 0 PyBullet or 1 MuJoCo, its handles ``bullet`` and ``mj``, τ_max,
+    b, armature, friction rows, the engine's gravity, ``signals`` = (delay ticks, noise_q
+    [rad], noise_dq [rad/s], the largest command change per tick [N·m], the last command that
+    acted), the noise generator, the chain's ``dynamics``); ``work`` = (f, X, J, h, M) work
+    arrays; ``J`` the hand's Jacobian at the measured state; ``forces`` (n_ticks, 3) the force
+    [N] on the end-effector frame in each tick (world axes; no rows: none)."""
+    engine, bullet, mj, effort, b, armature, friction, g_engine, signals, rng, dynamics = plant
+    f, X_true, J_true, h_true, M_true = work
+    delay, noise_q, noise_dq, plant_step, acting_last = signals
+    n = q.shape[0]
+    noisy = noise_q != 0.0 or noise_dq != 0.0
+    pushed = forces.shape[0] > 0
+    has_armature = armature.shape[0] == n
+    acting = out_cmd[max(i - delay, 0)].copy()
+    if plant_step > 0.0:
+        if i > 0:
+            acting = rate_limited(acting, acting_last, plant_step)
+        acting_last[:] = acting
+    if pushed:
+        f[:] = forces[i]
+    motor = motor_torque(acting, effort)
+    applied = joint_torque(motor, b, dq, friction)
+    out_mot[i] = motor
+    out_app[i] = applied
+    tau_engine = applied
+    if has_armature or pushed:
+        if noisy:  # the force acts where the hand is, not where it is measured
+            fk_jacobian(q, dynamics[0], dynamics[1], dynamics[2], X_true, J_true)
+        else:
+            J_true[:] = J
+    if has_armature:
+        rnea(q, dq, np.zeros(n), dynamics, g_engine, h_true)
+        mass_matrix(q, dynamics, M_true)
+        tau_engine = armature_engine_torque(applied, h_true, M_true, J_true[:3], f, armature)
+    push = pushed and (f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0)
+    if engine == 0:
+        bullet_step(bullet, tau_engine, f, push, q, dq)
+    else:
+        mujoco_step(mj, tau_engine, f, push, q, dq, out_lim[i])
+    if noisy:  # as the realistic plant's state(): q's noise, then q̇'s
+        z_q = rng.standard_normal(n)
+        z_dq = rng.standard_normal(n)
+        qm[:] = measured(q, noise_q, z_q)
+        dqm[:] = measured(dq, noise_dq, z_dq)
+    else:
+        qm[:] = q
+        dqm[:] = dq
+
+
 def _tick_loop(  # type: ignore[no-untyped-def]
-    engine, bullet, mj,
-    packed, reads, rate_step, last,
-    q, dq, qm, dqm,
-    dynamics,
-    effort, b, armature, friction, g_engine, signals, rng,
-    forces,
-    times, plan,
-    out_q, out_dq, out_x, out_dx, out_R, out_w, out_cmd, out_mot, out_app, out_lim,
-    out_qt, out_dqt,
+    packed, reads, rate_step, last, plant, forces, times, plan, q, dq, qm, dqm, outputs,
     start, stop,
 ):  # fmt: skip
     """Ticks ``start`` to ``stop`` of a run (see the module docstring); returns (ticks done,
     1 if the torque or state became non-finite at the last one else 0).
 
-    (q, dq) is the engine's state, (qm, dqm) the measured one the controller sees (with the
-    signal path's noise). ``reads`` = the flags of :func:`_reads`; ``signals`` = (delay ticks,
-    noise_q [rad], noise_dq [rad/s], the plant's largest command change per tick [N·m], the
-    last command that acted); ``forces`` (n_ticks, 3) the force [N] on the end-effector frame
-    in each tick (world axes, at its origin; no rows: none); ``times`` the ticks' t [s] and
-    ``plan`` the plan's arrays (q_d, q̇_d, q̈_d, p_d, ṗ_d, p̈_d, R_d, ω_d, ω̇_d; p̈_d and ω̇_d
-    may have no rows). ``engine`` is 0 for PyBullet
-    (``bullet``: :func:`~kinodyn.plants.c_api.bullet.step_engine`) or 1 for MuJoCo (``mj``:
-    :func:`~kinodyn.plants.c_api.mujoco.step_engine`, which writes the stop torques)."""
-    placements, axes, tip = dynamics[0], dynamics[1], dynamics[2]
-    delay, noise_q, noise_dq, plant_step, acting_last = signals
-    noisy = noise_q != 0.0 or noise_dq != 0.0
+    Each tick: the measured state (qm, dqm) from the chain (:func:`chain_state`, the terms
+    ``reads`` asks for), the reference (:func:`reference_at`), the law (:func:`control_law`),
+    the controller's torque-rate limit (``rate_step`` [N·m] per tick; the first tick passes
+    unchanged; ``last`` keeps the last command), then the plant (:func:`plant_tick`, which
+    steps the engine's state (q, dq)). ``outputs`` = the trace's arrays (q, q̇, x, ẋ, R, ω,
+    τ_cmd, τ_motor, τ_applied, τ_limit) and the engine's true q, q̇."""
+    (
+        out_q,
+        out_dq,
+        out_x,
+        out_dx,
+        out_R,
+        out_w,
+        out_cmd,
+        out_mot,
+        out_app,
+        out_lim,
+        out_qt,
+        out_dqt,
+    ) = outputs
     n = q.shape[0]
-    plan_q, plan_dq, plan_ddq, plan_p, plan_dp, plan_ddp, plan_R, plan_w, plan_dw = plan
-    X = np.empty((4, 4))
-    # J and M column-major, as Pinocchio gives them to the default loop: the law then runs on
-    # the same array types (one compiled law for both loops) and the same BLAS calls
-    J = np.empty((n, 6)).T
-    # the terms the law does not read stay NaN (as the default loop's control.base.unread)
-    G, M, h, bias = (
-        np.full(n, np.nan),
-        np.full((n, n), np.nan).T,
-        np.full(n, np.nan),
-        np.full(6, np.nan),
-    )
-    f = np.zeros(3)
-    X_true = np.empty((4, 4))
-    J_true = np.zeros((6, n))
-    pushed = forces.shape[0] > 0
-    has_armature = armature.shape[0] == n
-    h_true, M_true = np.empty(n), np.empty((n, n))
+    X, J, G, M, h, bias = work_arrays(n)
+    work = (np.zeros(3), np.empty((4, 4)), np.zeros((6, n)), np.empty(n), np.empty((n, n)))
+    dynamics = plant[10]
     for i in range(start, stop):
         x = chain_state(times[i], qm, dqm, dynamics, reads, X, J, G, M, h, bias)
         out_q[i] = qm
@@ -250,12 +302,7 @@ def _tick_loop(  # type: ignore[no-untyped-def]
         out_dx[i] = x.v_WE
         out_R[i] = x.R_WE
         out_w[i] = x.w_WE
-        ddp = plan_ddp[i] if plan_ddp.shape[0] > i else np.full(3, np.nan)
-        dw = plan_dw[i] if plan_dw.shape[0] > i else np.full(3, np.nan)
-        r = Reference(plan_q[i], plan_dq[i], plan_ddq[i], plan_p[i], plan_dp[i], ddp, plan_R[i],
-                      plan_w[i], dw)  # fmt: skip
-        # the law, the controller's torque-rate limit (the first tick passes unchanged)
-        tau = control_law(packed, x, r)
+        tau = control_law(packed, x, reference_at(plan, i))
         if rate_step > 0.0:
             if i > 0:
                 tau = rate_limited(tau, last, rate_step)
@@ -263,43 +310,7 @@ def _tick_loop(  # type: ignore[no-untyped-def]
         if not np.isfinite(tau.sum()):  # NaN in the state shows up here too
             return i, 1
         out_cmd[i] = tau
-        # the signal path: the command of tick i − delay acts (the first one until then),
-        # changing by at most plant_step per tick
-        acting = out_cmd[max(i - delay, 0)].copy()
-        if plant_step > 0.0:
-            if i > 0:
-                acting = rate_limited(acting, acting_last, plant_step)
-            acting_last[:] = acting
-        if pushed:
-            f[:] = forces[i]
-        # the torque path, at the engine's true state
-        motor = motor_torque(acting, effort)
-        applied = joint_torque(motor, b, dq, friction)
-        out_mot[i] = motor
-        out_app[i] = applied
-        tau_engine = applied
-        if has_armature or pushed:
-            if noisy:  # the force acts where the hand is, not where it is measured
-                fk_jacobian(q, placements, axes, tip, X_true, J_true)
-            else:
-                J_true[:] = J
-        if has_armature:
-            rnea(q, dq, np.zeros(n), dynamics, g_engine, h_true)
-            mass_matrix(q, dynamics, M_true)
-            tau_engine = armature_engine_torque(applied, h_true, M_true, J_true[:3], f, armature)
-        push = pushed and (f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0)
-        if engine == 0:
-            bullet_step(bullet, tau_engine, f, push, q, dq)
-        else:
-            mujoco_step(mj, tau_engine, f, push, q, dq, out_lim[i])
-        if noisy:  # as the realistic plant's state(): q's noise, then q̇'s
-            z_q = rng.standard_normal(n)
-            z_dq = rng.standard_normal(n)
-            qm[:] = measured(q, noise_q, z_q)
-            dqm[:] = measured(dq, noise_dq, z_dq)
-        else:
-            qm[:] = q
-            dqm[:] = dq
+        plant_tick(i, plant, work, forces, out_cmd, out_mot, out_app, out_lim, q, dq, qm, dqm, J)
     return stop, 0
 
 
@@ -382,19 +393,10 @@ class CompiledRun:
         else:
             kind_of_engine = 0
             bullet = engine_tuple(h)  # type: ignore[assignment]
-        self._args = (
+        plant_args = (
             kind_of_engine,
             bullet,
             mj,
-            inner.packed,
-            _reads(getattr(inner, "reads", ())),
-            rate_step,
-            np.zeros(nq),  # the last command, kept between calls (torque-rate limit)
-            self._q,
-            self._dq,
-            self._qm,
-            self._dqm,
-            chain.dynamics,
             np.ascontiguousarray(e.effort_limit, dtype=np.float64),
             np.ascontiguousarray(e.joint_damping, dtype=np.float64),
             np.ascontiguousarray(e.armature, dtype=np.float64),
@@ -402,6 +404,14 @@ class CompiledRun:
             np.ascontiguousarray(e.gravity_W, dtype=np.float64),
             signals,
             rng,
+            chain.dynamics,
+        )
+        self._args = (
+            inner.packed,
+            _reads(getattr(inner, "reads", ())),
+            rate_step,
+            np.zeros(nq),  # the last command, kept between calls (torque-rate limit)
+            plant_args,
             np.zeros((0, 3)) if forces_W is None else np.ascontiguousarray(forces_W, np.float64),
             np.ascontiguousarray(plan.t, dtype=np.float64),
             (
@@ -415,19 +425,13 @@ class CompiledRun:
                 rows(plan.w, (3,)),
                 rows(plan.dw, (3,)),
             ),
-            a["q"],
-            a["dq"],
-            a["x"],
-            a["dx"],
-            R_out,
-            a["w"],
-            a["tau_cmd"],
-            a["tau_motor"],
-            a["tau_applied"],
-            a["tau_limit"],
-            self.q_true,
-            self.dq_true,
-        )
+            self._q,
+            self._dq,
+            self._qm,
+            self._dqm,
+            (a["q"], a["dq"], a["x"], a["dx"], R_out, a["w"], a["tau_cmd"], a["tau_motor"],
+             a["tau_applied"], a["tau_limit"], self.q_true, self.dq_true),
+        )  # fmt: skip
 
     def run(self, start: int, stop: int) -> tuple[int, bool]:
         """Ticks ``start`` to ``stop`` (exclusive); (ticks done in all, whether the torque or

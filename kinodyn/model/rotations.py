@@ -178,6 +178,17 @@ def geodesic(R_start: np.ndarray, R_goal: np.ndarray, s: np.ndarray) -> np.ndarr
 
 # ---------------------------------------------------------------- compiled, one item at a time
 @jit
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of two 3-vectors, as a new (3,) array (numba's general ``np.cross`` takes seconds
+    to compile; this is the three-term formula)."""
+    out = np.empty(3)
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+    return out
+
+
+@jit
 def log3(R: np.ndarray) -> np.ndarray:
     """The rotation vector θ·u [rad] of one rotation matrix R (3, 3), as a new (3,) array
     (:func:`log3_into`)."""

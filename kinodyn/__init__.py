@@ -43,6 +43,8 @@ _EXPORTS = {
     "ImpedanceController": "control.impedance",
     "PoseImpedanceController": "control.pose_impedance",
     "OperationalSpaceController": "control.osc",
+    "LawController": "control.base",
+    "jit": "_numba_cache",
     "run_closed_loop": "loop.runner",
     "Trace": "loop.trace",
     "load_trace": "loop.trace",

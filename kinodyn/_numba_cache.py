@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -52,6 +53,11 @@ def library_digest(package: Path = PACKAGE) -> str:
         digest.update(path.read_bytes())
     return digest.hexdigest()
 
+
+# The laws read Pinocchio's arrays as Pinocchio gives them (column-major J and M, and slices of
+# them): numba then makes the same BLAS calls as numpy would, which keeps the default loop's
+# numbers, and says once per compilation that contiguous arrays would be faster. Not news here.
+warnings.filterwarnings("ignore", message=r"('@'|np\.dot\(\)) is faster on contiguous arrays")
 
 #: The digest of this installation's library sources, taken once per process.
 LIBRARY_DIGEST = library_digest()

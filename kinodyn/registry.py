@@ -16,7 +16,9 @@ turns it into the kind's spec), so a user's component is checked exactly as a bu
 from __future__ import annotations
 
 import importlib
+import os
 import re
+import sys
 from collections.abc import Callable, Iterator
 from importlib import metadata
 from typing import Any, Generic, TypeVar
@@ -30,7 +32,10 @@ CODE_REFERENCE = re.compile(r"[A-Za-z_][\w.]*:[A-Za-z_][\w.]*")
 
 
 def import_reference(reference: str) -> Any:
-    """The object a ``"package.module:Name"`` string names.
+    """The object a ``"package.module:Name"`` string names. The working folder is searched
+    too, after the installed packages (as ``python`` searches it for a script's imports: the
+    ``kinodyn`` console script would not), so that a module beside the experiment file one runs
+    from is found.
 
     Raises:
         ConfigError: the string is malformed, the module does not import, or has no such name.
@@ -38,12 +43,15 @@ def import_reference(reference: str) -> Any:
     if not CODE_REFERENCE.fullmatch(reference):
         raise ConfigError(f"{reference!r} is not of the form 'package.module:Name'")
     module_name, _, attr = reference.partition(":")
+    here = os.getcwd()
+    if here not in sys.path and "" not in sys.path:
+        sys.path.append(here)
     try:
         obj: Any = importlib.import_module(module_name)
     except ImportError as exc:
         raise ConfigError(
             f"cannot import module {module_name!r} for {reference!r}: {exc} "
-            "(is it installed, or on PYTHONPATH?)"
+            "(is it installed, on PYTHONPATH, or in the folder you run from?)"
         ) from None
     except Exception as exc:  # the user's module failed while importing
         raise ConfigError(

@@ -17,11 +17,13 @@ SHORT = ["--quiet", "--set", "trajectory.segment_duration=0.4", "--set", "trajec
 USER_MODULE = '''
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 import json
 
 import numpy as np
 
+from kinodyn import LawController, jit
+from kinodyn.plants.pybullet import PyBulletPlant
 from kinodyn.study.config import COMMON_TABLES
 from kinodyn.study.experiments import ExperimentKind
 from kinodyn.study.rundir import RunFolder
@@ -47,6 +49,43 @@ class ComputedTorque:
         h = self.robot.nonlinear_effects(state.q, state.dq)
         e, de = ref.q - state.q, ref.dq - state.dq
         return M @ (ref.ddq + self.gains.kp * e + self.gains.kd * de) + h
+
+
+class PDPacked(NamedTuple):
+    kp: float
+    kd: float
+
+
+@dataclass(frozen=True)
+class PDGains:
+    """kp [N·m/rad], kd [N·m·s/rad] (stable on the Panda's light wrist: Δt·kd/I < 2)."""
+    kp: float = 50.0
+    kd: float = 1.0
+    reads = ("G",)
+
+    def pack(self, robot):
+        return PDPacked(float(self.kp), float(self.kd))
+
+
+@jit
+def pd_law(g, x, r):
+    return g.kp * (r.q - x.q) + g.kd * (r.dq - x.dq) + x.G
+
+
+class JointPD(LawController):
+    """A user's joint PD with its law declared: it runs compiled."""
+    reference = "joint"
+    Gains = PDGains
+    law = pd_law
+
+
+class CountingBullet(PyBulletPlant):
+    """PyBullet, counting its steps: a user's engine."""
+    steps = 0
+
+    def step(self, tau, dq=None):
+        type(self).steps += 1
+        return super().step(tau, dq)
 
 
 @dataclass(frozen=True)
@@ -127,6 +166,68 @@ def test_a_users_controller_named_in_a_toml_is_a_first_class_run(tmp_path, user_
     cfg.write_text(cfg.read_text().replace("kd = 60.0", "kdd = 60.0"))
     assert main(["run", "--config", str(cfg), "--out", str(out), *SHORT]) == 2
     assert "controller: unknown key 'kdd'; valid keys: kd, kp" in capsys.readouterr().err
+
+
+def test_a_users_law_runs_compiled_and_a_plain_controller_says_it_keeps_the_default_loop(
+    tmp_path, user_module, capsys
+):
+    """--compiled: a user's controller that declares its law runs in the compiled loop (built in
+    this process, announced), equal to its default-loop run to rounding; one without a law keeps
+    the default loop, and the terminal says so in one line."""
+    from kinodyn.loop.trace import load_trace
+
+    for name, ctype in (("mine-law", "JointPD"), ("mine-plain", "ComputedTorque")):
+        (tmp_path / f"{name}.toml").write_text(
+            f'kind = "tracking"\n[goals]\npositions = [[0.45, 0.25, 0.45]]\n'
+            f'[controller]\ntype = "{user_module}:{ctype}"\n'
+        )
+    configs = [
+        "--config",
+        str(tmp_path / "mine-law.toml"),
+        "--config",
+        str(tmp_path / "mine-plain.toml"),
+    ]
+    short = SHORT[1:]  # the notes are printed without --quiet
+    assert (
+        main(["run", *configs, "--compiled", "--no-figures", "--out", str(tmp_path / "c"), *short])
+        == 0
+    )
+    err = capsys.readouterr().err
+    law_note = [line for line in err.splitlines() if f"{user_module}:JointPD" in line]
+    plain_note = [line for line in err.splitlines() if f"{user_module}:ComputedTorque" in line]
+    assert (
+        len(law_note) == 1
+        and "building the compiled loop around its law in this process" in law_note[0]
+    )
+    assert len(plain_note) == 1 and "declares no compiled law" in plain_note[0]
+    assert "compiling the closed loop" not in err  # nothing cached is being compiled for them
+    assert main(["run", "--config", str(tmp_path / "mine-law.toml"), "--no-figures",
+                 "--out", str(tmp_path / "p"), "--quiet", *short]) == 0  # fmt: skip
+    fast, slow = load_trace(tmp_path / "c" / "mine-law"), load_trace(tmp_path / "p" / "mine-law")
+    assert fast.meta["loop"] == "compiled" and slow.meta["loop"] == "python"
+    assert fast.complete and np.abs(fast.q - slow.q).max() < 1e-9
+    plain = load_trace(tmp_path / "c" / "mine-plain")
+    assert plain.meta["loop"] == "python" and "declares no compiled law" in plain.meta["loop_note"]
+
+
+def test_a_users_plant_engine_named_in_a_config_runs(tmp_path, user_module):
+    import importlib
+
+    from kinodyn.loop.trace import load_trace
+
+    out = tmp_path / "runs"
+    args = ["run", "joint-space", "--set", f'plant.engine="{user_module}:CountingBullet"',
+            "--no-figures", "--out", str(out), *SHORT]  # fmt: skip
+    assert main(args) == 0
+    trace = load_trace(out / "joint-space")
+    assert trace.complete and len(trace) > 100
+    assert importlib.import_module(user_module).CountingBullet.steps == len(trace)
+    with pytest.raises(
+        ConfigError, match=r"plant.engine: unknown plant engine 'bullet'; known: pybullet, mujoco"
+    ):
+        from kinodyn.study.config import find_experiment, load_config
+
+        load_config(find_experiment("joint-space"), ["plant.engine='bullet'"])
 
 
 def test_a_users_experiment_kind_runs_and_reports(tmp_path, user_module, capsys):

@@ -19,16 +19,21 @@ A plant the compiled loop (:mod:`kinodyn.loop.compiled`) can step also has
 ``compiled_engine() -> LoopAccess | str`` (what the loop needs, or why it cannot) and
 ``advanced_by(StepsTaken) -> (PlantState, τ_limit or None)`` (the loop stepped its engine).
 
-The runner (:mod:`kinodyn.loop.runner`) talks to plants only through this protocol.
+The runner (:mod:`kinodyn.loop.runner`) talks to plants only through this protocol. Engines are
+found by name in :data:`PLANTS`, as controllers are: a user's engine named in a config as
+``plant.engine = "package.module:Name"`` is built like a built-in.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..errors import BackendError
+from ..errors import BackendError, ConfigError
+from ..registry import Registry
 
 
 class PlantState(NamedTuple):
@@ -147,6 +152,62 @@ class Plant(Protocol):
     def set_external_force(self, force_W: object | None) -> None: ...
 
     def close(self) -> None: ...
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """A plant engine as the registry knows it (``plant.engine = "<name>"`` in a config).
+
+    Attributes:
+        name: the name configs use (``"pybullet"``, or ``"package.module:Name"``).
+        factory: ``(urdf_path, *, arm_joints, ee_frame, time_step, joint_damping, gravity,
+            joint_limits, joint_model, **options) -> Plant``: a :class:`Plant` of that URDF
+            (the model's), its joints and end-effector frame; ``options`` those below.
+        description: one line for ``kinodyn list``.
+        window: it takes ``mode="gui"`` (a live window) and ``floor``.
+        pictures: its plants have ``camera_image`` (videos).
+    """
+
+    name: str
+    factory: Callable[..., Any]
+    description: str = ""
+    window: bool = False
+    pictures: bool = False
+
+    def build(self, urdf_path: Any, **kwargs: Any) -> Any:
+        """The plant of ``urdf_path`` (the keyword arguments as :attr:`factory` takes them)."""
+        return self.factory(urdf_path, **kwargs)
+
+
+def plant_spec(name: str, obj: Any) -> PlantSpec:
+    """Turn what an engine name points at (a :class:`PlantSpec`, or a plant class or factory
+    taking the arguments of :attr:`PlantSpec.factory`) into a spec.
+
+    Raises:
+        ConfigError: ``obj`` is not callable.
+    """
+    if isinstance(obj, PlantSpec):
+        return obj
+    if not callable(obj):
+        raise ConfigError(
+            f"plant engine {name!r}: expected a plant class or factory, received {obj!r}"[:300]
+        )
+    doc = (getattr(obj, "__doc__", None) or "").strip().splitlines()
+    return PlantSpec(name, obj, doc[0] if doc else "",
+                     window=bool(getattr(obj, "window", False)),
+                     pictures=callable(getattr(obj, "camera_image", None)))  # fmt: skip
+
+
+#: The plant engines by name: the built-ins (registered by :mod:`kinodyn.plants`), anything
+#: passed to :func:`register_plant`, ``"package.module:Name"`` and the ``kinodyn.plants``
+#: entry-point group.
+PLANTS: Registry[PlantSpec] = Registry("plant engine", "kinodyn.plants", plant_spec)
+
+
+def register_plant(name: str, obj: Any, *, replace: bool = False) -> PlantSpec:
+    """Make ``obj`` (a plant class or factory, or a :class:`PlantSpec`) available as
+    ``plant.engine = "<name>"`` in experiment configs."""
+    return PLANTS.register(name, obj, replace=replace)
 
 
 def check_joint_damping(value: Any, nq: int) -> np.ndarray:

@@ -318,6 +318,11 @@ def _list(args: argparse.Namespace) -> int:
     for name in CONTROLLERS.names():
         spec = CONTROLLERS.get(name)
         print(f"  {name:<26} follows the {spec.reference} reference; {spec.description}")
+    from ..plants import PLANTS
+
+    print("plant engines (--set plant.engine=NAME):")
+    for name in PLANTS.names():
+        print(f"  {name:<26} {PLANTS.get(name).description}")
     print("robots (kinodyn run ... --robot NAME):")
     for name in preset_names():
         print(f"  {name:<26} {load_preset(name).description}")

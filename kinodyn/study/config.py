@@ -19,6 +19,7 @@ from typing import Any, Literal
 
 from .._paths import DATA_DIR
 from ..errors import ConfigError, InvalidInputError
+from ..plants import PLANTS
 from .presets import load_preset
 
 if sys.version_info >= (3, 11):
@@ -132,7 +133,8 @@ class PlantConfig:
             armature, friction, delay, encoder noise, torque-rate limit, as ``franka`` says;
             the controllers keep the URDF model, so the mismatch is real).
         franka: the realistic Panda's effects (``[plant.franka]``).
-        engine: the physics engine: ``"pybullet"`` (default) or ``"mujoco"``.
+        engine: the plant engine: ``"pybullet"`` (default), ``"mujoco"``, or a registered or
+            ``"package.module:Name"`` engine (:data:`~kinodyn.plants.base.PLANTS`).
     """
 
     time_step: float = 1e-3
@@ -140,7 +142,7 @@ class PlantConfig:
     gravity: float = -9.81
     joint_limits: Literal["hard", "off"] = "hard"
     model: Literal["ideal", "franka"] = "ideal"
-    engine: Literal["pybullet", "mujoco"] = "pybullet"
+    engine: str = "pybullet"
     franka: FrankaConfig = field(default_factory=FrankaConfig)
 
 
@@ -337,6 +339,10 @@ def _check_values(cfg: ExperimentConfig) -> None:
         if dt > 0.01:
             raise ConfigError(f"plant.time_step: at most 0.01 s for a torque loop, received {dt} s")
         non_negative("plant.joint_damping", cfg.plant.joint_damping)
+        try:
+            PLANTS.get(cfg.plant.engine)
+        except ConfigError as exc:
+            raise ConfigError(f"plant.engine: {exc}") from None
         fr = cfg.plant.franka
         for key in ("noise_q", "noise_dq", "max_torque_rate"):
             non_negative(f"plant.franka.{key}", getattr(fr, key))

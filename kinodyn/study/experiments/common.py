@@ -7,9 +7,13 @@ from typing import Any
 
 import numpy as np
 
-from ...errors import ConfigError, RunStoppedError
+from ...errors import ConfigError, NotApplicableError, RunStoppedError
 from ...ik.solver import IKBatchResult, IKSolver
+from ...loop.compiled import why_not_compiled
+from ...model.arms import interface_limits_for
 from ...model.robot import RobotModel
+from ...plants import PLANTS, check_plant_matches_model
+from ...plants.franka import GAZ_2019_FRICTION, MENAGERIE_ARMATURE, FrankaPlant, JointModel
 from ..config import ExperimentConfig
 from ..goals import load_goals, split_goals
 from ..rundir import versions
@@ -45,9 +49,6 @@ def solve_goals(robot: RobotModel, cfg: ExperimentConfig, goals: np.ndarray) -> 
 def check_plant_applies(cfg: ExperimentConfig, robot: RobotModel) -> None:
     """Raise :class:`~kinodyn.errors.NotApplicableError` for a realistic-Panda plant on
     another arm."""
-    from ...errors import NotApplicableError
-    from ...model.arms import interface_limits_for
-
     if cfg.plant.model == "franka" and interface_limits_for(robot.joint_names) is None:
         raise NotApplicableError(
             f"{cfg.name}: plant.model = 'franka' is the realistic Panda (its armature, friction "
@@ -62,23 +63,16 @@ def make_plant(cfg: ExperimentConfig, robot: RobotModel, **kwargs: Any) -> Any:
     Raises:
         BackendError: the plant's FK, G or M differ from the model's (the numbers are quoted).
     """
-    from ...plants import check_plant_matches_model
-
     pc = cfg.plant
-    if pc.engine == "mujoco":
-        from ...plants.mujoco import MuJoCoPlant as Engine
-    else:
-        from ...plants.pybullet import PyBulletPlant as Engine  # type: ignore[assignment]
+    engine = PLANTS.get(pc.engine)
     realistic = pc.model == "franka"
     if realistic:
-        from ...plants.franka import GAZ_2019_FRICTION, MENAGERIE_ARMATURE, JointModel
-
         check_plant_applies(cfg, robot)
         kwargs["joint_model"] = JointModel(
             MENAGERIE_ARMATURE if pc.franka.armature else None,
             GAZ_2019_FRICTION if pc.franka.friction else None,
         )
-    plant: Any = Engine(
+    plant: Any = engine.build(
         robot.urdf_path,
         arm_joints=robot.joint_names,
         ee_frame=robot.ee_frame,
@@ -95,8 +89,6 @@ def make_plant(cfg: ExperimentConfig, robot: RobotModel, **kwargs: Any) -> Any:
         plant.close()
         raise
     if realistic:
-        from ...plants.franka import FrankaPlant
-
         f = pc.franka
         plant = FrankaPlant(
             plant,
@@ -117,8 +109,6 @@ def loop_choice(
     not, why."""
     if not getattr(opts, "compiled", False):
         return False, {"loop": "python"}
-    from ...loop.compiled import why_not_compiled
-
     why = why_not_compiled(plant, controller, on_tick)
     if why is None:
         return True, {"loop": "compiled", "loop_note": ""}

@@ -17,6 +17,7 @@ from ...errors import ConfigError
 from ...loop.plan import Plan
 from ...loop.runner import RunInterrupted, run_closed_loop
 from ...loop.trace import Trace, load_trace
+from ...plants import PLANTS
 from ..config import COMMON_TABLES, ExperimentConfig
 from ..goals import split_goals
 from ..kinds import ExperimentKind, RunOptions
@@ -75,16 +76,18 @@ def check(cfg: ExperimentConfig, opts: RunOptions) -> None:
     """Robot, goals, reachability, memory and the controller's gains against the robot."""
     robot = cfg.build_robot()
     check_plant_applies(cfg, robot)
-    if opts.gui and cfg.plant.engine != "pybullet":
+    engine = PLANTS.get(cfg.plant.engine)
+    if opts.gui and not engine.window:
         raise ConfigError(
-            f"{cfg.name}: the live view is PyBullet's window; use plant.engine = 'pybullet' "
-            "with --gui (or watch any run afterwards: kinodyn replay RUN_DIR)"
+            f"{cfg.name}: the live view is PyBullet's window; plant.engine = {engine.name!r} "
+            "has none: use plant.engine = 'pybullet' with --gui (or watch any run afterwards: "
+            "kinodyn replay RUN_DIR)"
         )
-    if (opts.video or cfg.video.enabled) and cfg.plant.engine != "pybullet":
+    if (opts.video or cfg.video.enabled) and not engine.pictures:
         raise ConfigError(
-            f"{cfg.name}: videos are rendered by PyBullet; the MuJoCo plant carries no geometry "
-            "to draw (it strips the meshes MuJoCo cannot read): use plant.engine = 'pybullet' "
-            "for --video"
+            f"{cfg.name}: videos are rendered by PyBullet; plant.engine = {engine.name!r} "
+            "draws no pictures (the MuJoCo plant strips the meshes MuJoCo cannot read): use "
+            "plant.engine = 'pybullet' for --video"
         )
     _goals(cfg, robot, opts)
     cfg.controller.build(robot)

@@ -65,6 +65,9 @@ LIBRARY_DIGEST = library_digest()
 #: Functions of a user's module declared through :func:`jit` (their code may call
 #: kinodyn's kernels, so kinodyn's sources count for their freshness too).
 _FOLLOWERS: set[Any] = set()
+#: Functions whose compiled code holds code of other files (a loop built around a user's law):
+#: function -> a digest of those files, added to its freshness stamp (:func:`jit`'s ``also``).
+_ALSO: dict[Any, str] = {}
 
 
 def _caching() -> Any:
@@ -93,8 +96,9 @@ def _make_locator(caching: Any, impl: Any, base: Any) -> type:
     class _LibraryLocator(base):  # type: ignore[misc,valid-type]
         """numba's own choice of place, with the library's digest in the freshness stamp."""
 
-        def __init__(self, inner: Any) -> None:
+        def __init__(self, inner: Any, also: str | None) -> None:
             self._inner = inner
+            self._also = also
 
         def ensure_cache_path(self) -> None:
             self._inner.ensure_cache_path()
@@ -103,7 +107,8 @@ def _make_locator(caching: Any, impl: Any, base: Any) -> type:
             return str(self._inner.get_cache_path())
 
         def get_source_stamp(self) -> Any:
-            return (LIBRARY_DIGEST, self._inner.get_source_stamp())
+            stamp = (LIBRARY_DIGEST, self._inner.get_source_stamp())
+            return stamp if self._also is None else (*stamp, self._also)
 
         def get_disambiguator(self) -> str:
             return str(self._inner.get_disambiguator())
@@ -117,7 +122,7 @@ def _make_locator(caching: Any, impl: Any, base: Any) -> type:
                     continue
                 inner = other.from_function(py_func, py_file)
                 if inner is not None:
-                    return cls(inner)
+                    return cls(inner, _ALSO.get(py_func))
             return None
 
     return _LibraryLocator
@@ -138,15 +143,27 @@ def _install() -> str:
 FRESHNESS = _install()
 
 
-def jit(fn: Callable[..., Any] | None = None, **options: Any) -> Any:
+def file_digest(*paths: Any) -> str:
+    """SHA-256 of the files at ``paths`` (for :func:`jit`'s ``also``)."""
+    digest = hashlib.sha256()
+    for path in paths:
+        digest.update(str(path).encode() + b"\0" + Path(path).read_bytes())
+    return digest.hexdigest()
+
+
+def jit(fn: Callable[..., Any] | None = None, *, also: str | None = None, **options: Any) -> Any:
     """``numba.njit`` with kinodyn's cache: on disk, fresh against the library's sources.
 
     Use it as ``@jit`` (or ``@jit(parallel=True)``) on any kernel, a user's
     included: a kernel of a user's module then counts kinodyn's sources as well as its own file
-    for its freshness. ``fastmath`` stays off (the numbers follow IEEE arithmetic).
+    for its freshness. ``also`` (a :func:`file_digest`) adds other files that the compiled
+    code holds (a loop built around a user's law: that law's file). ``fastmath`` stays off
+    (the numbers follow IEEE arithmetic).
     """
 
     def wrap(f: Callable[..., Any]) -> Any:
+        if also is not None:
+            _ALSO[f] = also
         if not _in_library(getattr(f, "__code__", None) and f.__code__.co_filename or ""):
             _FOLLOWERS.add(f)
         cache = FRESHNESS == "library digest"

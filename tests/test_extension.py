@@ -171,9 +171,10 @@ def test_a_users_controller_named_in_a_toml_is_a_first_class_run(tmp_path, user_
 def test_a_users_law_runs_compiled_and_a_plain_controller_says_it_keeps_the_default_loop(
     tmp_path, user_module, capsys
 ):
-    """--compiled: a user's controller that declares its law runs in the compiled loop (built in
-    this process, announced), equal to its default-loop run to rounding; one without a law keeps
-    the default loop, and the terminal says so in one line."""
+    """--compiled: a user's controller that declares its law runs in the compiled loop (built
+    around its law, announced, cached while its file is unchanged), equal to its default-loop
+    run to rounding; one without a law keeps the default loop, and the terminal says so in one
+    line."""
     from kinodyn.loop.trace import load_trace
 
     for name, ctype in (("mine-law", "JointPD"), ("mine-plain", "ComputedTorque")):
@@ -195,10 +196,7 @@ def test_a_users_law_runs_compiled_and_a_plain_controller_says_it_keeps_the_defa
     err = capsys.readouterr().err
     law_note = [line for line in err.splitlines() if f"{user_module}:JointPD" in line]
     plain_note = [line for line in err.splitlines() if f"{user_module}:ComputedTorque" in line]
-    assert (
-        len(law_note) == 1
-        and "building the compiled loop around its law in this process" in law_note[0]
-    )
+    assert len(law_note) == 1 and "building the compiled loop around its law" in law_note[0]
     assert len(plain_note) == 1 and "declares no compiled law" in plain_note[0]
     assert "compiling the closed loop" not in err  # nothing cached is being compiled for them
     assert main(["run", "--config", str(tmp_path / "mine-law.toml"), "--no-figures",
@@ -208,6 +206,26 @@ def test_a_users_law_runs_compiled_and_a_plain_controller_says_it_keeps_the_defa
     assert fast.complete and np.abs(fast.q - slow.q).max() < 1e-9
     plain = load_trace(tmp_path / "c" / "mine-plain")
     assert plain.meta["loop"] == "python" and "declares no compiled law" in plain.meta["loop_note"]
+    # the loop built around the law is cached with the law's file in its stamp: the next
+    # process finds it (and says nothing), an edit of the file makes it stale again
+    again = ["run", "--config", str(tmp_path / "mine-law.toml"), "--compiled", "--no-figures",
+             "--out", str(tmp_path / "c2"), *short]  # fmt: skip
+    code = f"import sys; from kinodyn.study.cli import main; sys.exit(main({again!r}))"
+    import subprocess
+    import sys
+
+    env = {**__import__("os").environ, "PYTHONPATH": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "building the compiled loop" not in out.stderr
+    import importlib
+
+    from kinodyn._numba_cache import file_digest
+    from kinodyn.loop.compiled import _loop_for
+
+    law = importlib.import_module(user_module).pd_law
+    stamp = _loop_for(law)._cache._impl.locator.get_source_stamp()
+    assert stamp[-1] == file_digest(tmp_path / f"{user_module}.py")  # an edit: stale
 
 
 def test_a_users_plant_engine_named_in_a_config_runs(tmp_path, user_module):

@@ -199,6 +199,15 @@ ONE_PLACE = {
 }
 
 
+def test_the_reference_page_lists_each_law_where_it_lives():
+    import re
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "reference.md").read_text()
+    rows = dict(re.findall(r"^\| ([^|]+?) \| `([\w.:]+)` \|$", page, re.M))
+    assert rows == ONE_PLACE
+
+
 def test_each_law_and_formula_lives_in_one_place():
     """Each is a compiled function of its module, and its defining line occurs once in the
     package (no second implementation under another name: the old numpy mirrors are gone)."""

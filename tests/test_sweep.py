@@ -173,8 +173,19 @@ def test_two_grid_keys_draw_a_heatmap_and_bad_sweep_files_are_one_line(tmp_path,
     ]
     bad = tmp_path / "bad.toml"
     for text, message in (
-        ('experiment = "impedance"\nsamples = 3\n', "unknown keys ['samples']"),
-        ('experiment = "impedance"\n[random]\nsample = 3\n', "unknown keys in [random]"),
+        (
+            'experiment = "impedance"\nsamples = 3\n',
+            "bad.toml: unknown key 'samples'; valid keys: address",
+        ),
+        (
+            'experiment = "impedance"\n[random]\nsample = 3\n',
+            "bad.toml: random: unknown key 'sample'; valid keys: goals, ranges, samples, seed",
+        ),
+        ('experiment = "impedance"\nmetrics = 5\n', "metrics: expected list of str, received 5"),
+        (
+            'experiment = "impedance"\nmetrics = "abc"\n',
+            "metrics: expected list of str, received 'abc'",
+        ),
         (
             'experiment = "impedance"\n[random]\nsamples = 2\n[random.ranges]\n"a.b" = [2, 1]\n',
             "expected [low, high]",
@@ -182,7 +193,7 @@ def test_two_grid_keys_draw_a_heatmap_and_bad_sweep_files_are_one_line(tmp_path,
         ('experiment = "impedance"\n', "needs something to vary"),
         (
             'experiment = "impedance"\ncompiled = "yes"\n[grid]\n"controller.damping" = [5.0]\n',
-            "compiled: expected true or false, received 'yes'",
+            "bad.toml: compiled: expected bool, received 'yes'",
         ),  # fmt: skip
     ):
         bad.write_text(text)

@@ -23,13 +23,15 @@ Runs with it are deterministic run to run. :func:`why_not_compiled` says when it
 
 from __future__ import annotations
 
+import inspect
+import types
 from typing import Any
 
 import numba as nb
 import numpy as np
 from numba.extending import overload
 
-from .._numba_cache import is_cached, jit
+from .._numba_cache import file_digest, is_cached, jit
 from ..control import BUILTINS, ArmState, Reference, TorqueRateLimited
 from ..errors import SimulationError
 from ..model.chain import (
@@ -143,9 +145,11 @@ def compile_note(spec: Any) -> str:
             "its trace says loop: python"
         )
     if spec.law not in BUILTIN_LAWS:
+        if user_loop_cached(spec.law):
+            return ""
         return (
-            f"{spec.name}: building the compiled loop around its law in this process (~30 s "
-            "of CPU; a user's law is not cached) ..."
+            f"{spec.name}: building the compiled loop around its law (~30 s of CPU, cached "
+            "while its file is unchanged) ..."
         )
     if loop_cached(spec.law):
         return ""
@@ -319,16 +323,33 @@ _loop = jit(_tick_loop)
 
 
 def _loop_for(law: Any) -> Any:
-    """The compiled loop to run ``law`` in: the cached one for a built-in, else a copy built in
-    this process (numba would otherwise cache a user's law under kinodyn's stamp)."""
+    """The compiled loop to run ``law`` in: the cached one for a built-in; for a user's law a
+    loop of its own, cached on disk with the law's source file in its freshness stamp (the
+    built-ins' loop is fresh against kinodyn's sources only). Without a source file (a law
+    typed into a shell) the loop is built in this process, uncached."""
     if law in BUILTIN_LAWS:
         return _loop
-    if _uncached[0] is None:
-        _uncached[0] = nb.njit(fastmath=False)(_tick_loop)
-    return _uncached[0]
+    try:
+        source = inspect.getsourcefile(law.py_func)
+        also = file_digest(source) if source else None
+    except (OSError, TypeError):
+        also = None
+    key = also or f"uncached-{id(law)}"
+    if key not in _user_loops:
+        fn = types.FunctionType(_tick_loop.__code__, _tick_loop.__globals__, "_tick_loop")
+        fn.__qualname__ = f"_tick_loop_for_{key[:12]}"  # its own cache files
+        fn.__doc__ = _tick_loop.__doc__
+        _user_loops[key] = jit(fn, also=also) if also else nb.njit(fastmath=False)(fn)
+    return _user_loops[key]
 
 
-_uncached: list[Any] = [None]
+#: The loops built for users' laws in this process, by their laws' file digest.
+_user_loops: dict[str, Any] = {}
+
+
+def user_loop_cached(law: Any) -> bool:
+    """Whether numba's disk cache holds the loop for a user's ``law`` (see :func:`_loop_for`)."""
+    return is_cached(_loop_for(law))
 
 
 class CompiledRun:

@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import sys
-import types
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -21,6 +20,7 @@ from .._paths import DATA_DIR
 from ..errors import ConfigError, InvalidInputError
 from ..plants import PLANTS
 from .presets import load_preset
+from .schema import build_table, coerce
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -371,90 +371,6 @@ def _check_values(cfg: ExperimentConfig) -> None:
                 raise ConfigError(f"video.{key}: expected {low} to {high}, received {value}")
 
 
-def _type_name(tp: Any) -> str:
-    origin = typing.get_origin(tp)
-    if origin is Literal:
-        return " | ".join(repr(a) for a in typing.get_args(tp))
-    if origin is tuple:
-        args = typing.get_args(tp)
-        inner = _type_name(args[0])
-        return f"list of {inner}" if args[-1] is Ellipsis else f"list of {len(args)} {inner}"
-    return getattr(tp, "__name__", str(tp))
-
-
-def _coerce(key: str, value: Any, tp: Any) -> Any:
-    origin = typing.get_origin(tp)
-    bad = ConfigError(f"{key}: expected {_type_name(tp)}, received {value!r}"[:300])
-    if origin is Literal:
-        if value not in typing.get_args(tp):
-            raise bad
-        return value
-    if origin is tuple:
-        if not isinstance(value, (list, tuple)):
-            raise bad
-        args = typing.get_args(tp)
-        if args[-1] is Ellipsis:
-            return tuple(_coerce(f"{key}[{i}]", v, args[0]) for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise bad
-        return tuple(_coerce(f"{key}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args)))
-    if origin in (typing.Union, types.UnionType):
-        for a in typing.get_args(tp):
-            try:
-                return _coerce(key, value, a)
-            except ConfigError:
-                continue
-        raise bad
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise bad
-        if value != value or value in (float("inf"), float("-inf")):
-            raise ConfigError(f"{key}: expected a finite number, received {value}")
-        return float(value)
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise bad
-        return value
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise bad
-        return value
-    if tp is str:
-        if not isinstance(value, str):
-            raise bad
-        return value
-    if dataclasses.is_dataclass(tp):
-        return _build(tp, value, key)
-    return value
-
-
-def _build(cls: Any, data: Any, prefix: str = "") -> Any:
-    where = prefix or "config"
-    if not isinstance(data, dict):
-        raise ConfigError(f"{where}: expected a table, received {data!r}"[:300])
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - set(fields))
-    if unknown:
-        raise ConfigError(
-            f"{where}: unknown key{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}; "
-            f"valid keys: {', '.join(sorted(fields))}"
-        )
-    kwargs = {}
-    for name, value in data.items():
-        kwargs[name] = _coerce(f"{prefix}.{name}" if prefix else name, value, hints[name])
-    missing = [
-        n
-        for n, f in fields.items()
-        if n not in kwargs
-        and f.default is dataclasses.MISSING
-        and f.default_factory is dataclasses.MISSING
-    ]
-    if missing:
-        raise ConfigError(f"{where}: missing required key(s) {missing}")
-    return cls(**kwargs)
-
-
 def _controller(table: Any) -> ControllerConfig:
     """The ``[controller]`` table: ``type`` picks the controller, the rest are its gains."""
     from ..control import CONTROLLERS
@@ -463,7 +379,7 @@ def _controller(table: Any) -> ControllerConfig:
         raise ConfigError(f"controller: expected a table, received {table!r}"[:300])
     table = dict(table)
     ctype = table.pop("type", DEFAULT_CONTROLLER)
-    rate = _coerce("controller.max_torque_rate", table.pop("max_torque_rate", 0.0), float)
+    rate = coerce("controller.max_torque_rate", table.pop("max_torque_rate", 0.0), float)
     non_negative("controller.max_torque_rate", rate)
     if not isinstance(ctype, str):
         raise ConfigError(f"controller.type: expected a name, received {ctype!r}")
@@ -472,7 +388,7 @@ def _controller(table: Any) -> ControllerConfig:
     except ConfigError as exc:
         raise ConfigError(f"controller.type: {exc}") from None
     try:
-        gains = _build(spec.gains, table, "controller")
+        gains = build_table(spec.gains, table, "controller")
     except InvalidInputError as exc:
         if isinstance(exc, ConfigError):
             raise
@@ -518,11 +434,11 @@ def config_from_dict(
     top_types: dict[str, Any] = {"name": str, "description": str, "seed": int}
     for key, tp in top_types.items():
         if key in top:
-            top[key] = _coerce(key, top[key], tp)
+            top[key] = coerce(key, top[key], tp)
     built: dict[str, Any] = {}
     for name, tp in tables.items():
         value = data.get(name, {})
-        built[name] = _controller(value) if tp is ControllerConfig else _build(tp, value, name)
+        built[name] = _controller(value) if tp is ControllerConfig else build_table(tp, value, name)
     cfg = ExperimentConfig(**top, tables=built, overrides=tuple(overrides), source=source)
     _check_values(cfg)
     from .kinds import KINDS

@@ -31,6 +31,7 @@ from typing import Any
 from .._paths import DATA_DIR
 from .._validation import read_text_file
 from ..errors import ConfigError, InvalidInputError
+from .schema import build_table
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -41,6 +42,26 @@ else:  # pragma: no cover
 ROBOTS_DIR = DATA_DIR / "robots"
 #: The robot an experiment runs on when its config names none.
 DEFAULT_ROBOT = "panda"
+
+
+@dataclass(frozen=True)
+class PresetFile:
+    """The schema of a preset file (:func:`~kinodyn.study.schema.build_table`): each table is
+    merged into the experiments' own, whose strict loading then checks its keys and values.
+
+    Attributes:
+        description: one line for ``kinodyn list``.
+        robot: the experiments' ``[robot]`` table (urdf, ee_frame, arm_joints, ready).
+        goals: their ``[goals]`` table.
+        experiments: per experiment, per table, values: ``[experiments.NAME.TABLE]``.
+        controllers: per controller type, gains: ``[controllers.TYPE]``.
+    """
+
+    description: str = ""
+    robot: dict[str, Any] = field(default_factory=dict)
+    goals: dict[str, Any] = field(default_factory=dict)
+    experiments: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
+    controllers: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -115,31 +136,18 @@ def load_preset(name_or_path: str | Path) -> RobotPreset:
         raise ConfigError(str(exc)) from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-    unknown = sorted(set(data) - {"description", "robot", "goals", "experiments", "controllers"})
-    if unknown:
-        raise ConfigError(
-            f"{path}: unknown key(s) {unknown}; valid: controllers, description, experiments, "
-            "goals, robot"
-        )
-    robot = dict(data.get("robot", {}))
-    if not isinstance(robot.get("urdf", ""), str):
-        raise ConfigError(f"{path}: robot.urdf must be a path")
+    try:
+        f = build_table(PresetFile, data)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    robot = dict(f.robot)
     urdf = robot.get("urdf", "")
+    if not isinstance(urdf, str):
+        raise ConfigError(f"{path}: robot.urdf must be a path, received {urdf!r}")
     if urdf and not urdf.startswith("package://"):
         robot["urdf"] = str((path.parent / urdf).resolve())
-    goals = dict(data.get("goals", {}))
+    goals = dict(f.goals)
     if isinstance(goals.get("file"), str):
         goals["file"] = str((path.parent / goals["file"]).resolve())
-    experiments = data.get("experiments", {})
-    if not isinstance(experiments, dict) or not all(
-        isinstance(v, dict) for v in experiments.values()
-    ):
-        raise ConfigError(f"{path}: [experiments.NAME] tables expected")
-    controllers = data.get("controllers", {})
-    if not isinstance(controllers, dict) or not all(
-        isinstance(v, dict) for v in controllers.values()
-    ):
-        raise ConfigError(f"{path}: [controllers.TYPE] tables expected")
-    return RobotPreset(
-        path.stem, str(data.get("description", "")), robot, goals, experiments, path, controllers
-    )
+    experiments, controllers, description = f.experiments, f.controllers, f.description
+    return RobotPreset(path.stem, description, robot, goals, experiments, path, controllers)

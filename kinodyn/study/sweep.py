@@ -52,6 +52,7 @@ import numpy as np
 from .._paths import DATA_DIR
 from ..errors import ConfigError
 from .goals import are_pose_goals
+from .schema import build_table
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -131,6 +132,35 @@ def _check_range(key: str, value: Any) -> str:
     if not ok:
         raise ConfigError(f"range {key}: expected [low, high] with low <= high, received {value!r}")
     return key
+
+
+@dataclass(frozen=True)
+class RandomTable:
+    """``[random]`` of a sweep file: random samples per grid point, their seed, the goals of each
+    sample's random goal sequence (0: the experiment's own), uniform ranges ``key = [low, high]``."""
+
+    samples: int = 0
+    seed: int = 0
+    goals: int = 0
+    ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SweepFile:
+    """The schema of a sweep file (:func:`~kinodyn.study.schema.build_table`; the module
+    docstring shows one): the fields of :class:`SweepSpec` as a file writes them."""
+
+    experiment: str = ""
+    experiments: tuple[str, ...] = ()
+    grid: dict[str, tuple[Any, ...]] = field(default_factory=dict)
+    random: RandomTable = field(default_factory=RandomTable)
+    set: tuple[str, ...] = ()
+    metrics: tuple[str, ...] = ()
+    backend: Literal["local", "ray"] = "local"
+    jobs: int = 1
+    address: str | None = None
+    point_figures: bool = False
+    compiled: bool = False
 
 
 @dataclass(frozen=True)
@@ -218,46 +248,36 @@ class SweepSpec:
             data = tomllib.loads(read_text_file(path, "sweep file"))
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-        known = {"experiment", "experiments", "grid", "random", "set", "metrics", "backend",
-                 "jobs", "address", "point_figures", "compiled"}  # fmt: skip
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ConfigError(f"{path}: unknown keys {unknown}; valid keys: {sorted(known)}")
-        exps = data.get("experiments", data.get("experiment"))
-        exps = [exps] if isinstance(exps, str) else exps
-        if not isinstance(exps, list) or not all(isinstance(e, str) for e in exps):
-            raise ConfigError(f"{path}: 'experiment' (a name) or 'experiments' (a list) is needed")
+        try:
+            f = build_table(SweepFile, data)
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: {exc}") from None
+        exps = list(f.experiments) or ([f.experiment] if f.experiment else [])
+        if not exps or (f.experiment and f.experiments):
+            raise ConfigError(
+                f"{path}: 'experiment' (a name) or 'experiments' (a list) is needed, one of them"
+            )
         exps = [str(path.parent / e) if e.endswith(".toml") else e for e in exps]
-        grid = data.get("grid", {})
-        if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
-            raise ConfigError(f"{path}: [grid] holds key = [values, ...] lists")
-        rnd = data.get("random", {})
-        if not isinstance(rnd, dict):
-            raise ConfigError(f"{path}: [random] must be a table")
-        unknown = sorted(set(rnd) - {"samples", "seed", "goals", "ranges"})
-        if unknown:
-            raise ConfigError(f"{path}: unknown keys in [random]: {unknown}")
+        empty = [k for k, v in f.grid.items() if not v]
+        if empty:
+            raise ConfigError(f"{path}: grid.{empty[0]}: expected a non-empty list of values")
         ranges = {
-            _check_range(k, v): (float(v[0]), float(v[1]))
-            for k, v in (rnd.get("ranges") or {}).items()
+            _check_range(k, list(v)): (float(v[0]), float(v[1])) for k, v in f.random.ranges.items()
         }
-        sets = data.get("set", [])
-        if not isinstance(sets, list) or not all(isinstance(s, str) for s in sets):
-            raise ConfigError(f"{path}: 'set' is a list of \"key=value\" strings")
         kwargs: dict[str, Any] = dict(
             experiments=tuple(exps),
-            grid=grid,
-            samples=rnd.get("samples", 0),
-            seed=rnd.get("seed", 0),
-            goals=rnd.get("goals", 0),
+            grid={k: list(v) for k, v in f.grid.items()},
+            samples=f.random.samples,
+            seed=f.random.seed,
+            goals=f.random.goals,
             ranges=ranges,
-            overrides=tuple(sets),
-            metrics=tuple(data.get("metrics", ())),
-            backend=data.get("backend", "local"),
-            jobs=data.get("jobs", 1),
-            address=data.get("address"),
-            point_figures=data.get("point_figures", False),
-            compiled=data.get("compiled", False),
+            overrides=f.set,
+            metrics=f.metrics,
+            backend=f.backend,
+            jobs=f.jobs,
+            address=f.address,
+            point_figures=f.point_figures,
+            compiled=f.compiled,
         )
         kwargs.update({k: v for k, v in changes.items() if v is not None})
         return cls(**kwargs)

@@ -187,3 +187,18 @@ def is_cached(dispatcher: Any, matches: Callable[[tuple[Any, ...]], bool] | None
     if matches is None:
         return bool(index)
     return any(matches(tuple(key[0])) for key in index)
+
+
+def bound(dispatcher: Any, *args: Any) -> Callable[..., Any]:
+    """``dispatcher`` (a compiled function) bound to the types of ``args``: its compiled entry
+    point for exactly those types (numba's ``overloads[signature].entry_point``), which skips
+    the type dispatch of every call (~6 µs for a law's named tuples). Only for callers whose
+    later arguments have the same types (a loop's own states); else, or where this numba has
+    no such entry point, the dispatcher itself (the fallback, tested)."""
+    dispatcher(*args)  # compiled (or loaded) for these types
+    try:
+        signature = tuple(nb.typeof(a) for a in args)
+        entry = dispatcher.overloads[signature].entry_point
+    except Exception:  # another numba, or types the dispatcher saw differently
+        return dispatcher  # type: ignore[no-any-return]
+    return entry if callable(entry) else dispatcher  # type: ignore[no-any-return]

@@ -34,6 +34,7 @@ from typing import Any, ClassVar, Literal, NamedTuple, Protocol
 import numpy as np
 import pinocchio as pin
 
+from .._numba_cache import bound
 from .._validation import check_scalar
 from ..errors import ConfigError
 from ..model.linalg import symmetric_from_upper
@@ -326,6 +327,16 @@ class LawController:
     def check_reference(self, reference: Reference) -> None:
         """Refuse a reference the law cannot follow (a subclass's hook; nothing by default)."""
 
+    def for_loop(
+        self, state: ArmState, reference: Reference
+    ) -> Callable[[ArmState, Reference], np.ndarray]:
+        """``(state, reference) -> τ`` for a loop whose states and references are built as
+        ``state`` and ``reference`` are (complete, the same array types every tick): the law
+        bound to those types (:func:`kinodyn._numba_cache.bound`), what the default loop
+        calls every tick."""
+        law, packed = bound(type(self).law, self.packed, state, reference), self.packed
+        return lambda x, r: law(packed, x, r)  # type: ignore[no-any-return]
+
     def torque(self, state: ArmState, reference: Reference) -> np.ndarray:
         """τ [N·m], (n,): the law at ``state`` (its missing dynamics terms computed here with
         Pinocchio) and ``reference`` (its unplanned parts NaN)."""
@@ -340,10 +351,11 @@ class LawController:
 
 def _complete(state: ArmState, reads: frozenset[str]) -> bool:
     """Whether ``state`` has every part a law reads (a loop's states do; one built by hand may
-    lack the orientation, the 6-row Jacobian or a dynamics term)."""
+    lack the orientation, the 6-row Jacobian or a dynamics term, or hold :func:`unread`'s)."""
     if any(part is None for part in state):
         return False
-    return not any(np.isnan(getattr(state, k)).all() for k in reads)
+    placeholders = dict(zip(QUANTITIES, unread(len(state.q)), strict=True))
+    return not any(getattr(state, k) is placeholders[k] for k in reads)
 
 
 def gains_kwargs(gains: Any) -> dict[str, Any]:
@@ -397,3 +409,23 @@ class TorqueRateLimited:
             tau = rate_limited(tau, self._last, self.max_rate * self.time_step)
         self._last = tau
         return tau
+
+    def for_loop(
+        self, state: ArmState, reference: Reference
+    ) -> Callable[[ArmState, Reference], np.ndarray] | None:
+        """The inner controller's :meth:`LawController.for_loop`, rate-limited (``None`` when
+        the inner controller has none)."""
+        inner = getattr(self.inner, "for_loop", None)
+        if inner is None:
+            return None
+        law = inner(state, reference)
+        step = self.max_rate * self.time_step
+
+        def limited(x: ArmState, r: Reference) -> np.ndarray:
+            tau = law(x, r)
+            if self._last is not None:
+                tau = rate_limited(tau, self._last, step)
+            self._last = tau
+            return tau
+
+        return limited

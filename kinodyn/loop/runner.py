@@ -112,13 +112,20 @@ def run_closed_loop(
         return _run_compiled(plant, controller, plan, trace, R_arr, state, bar, forces)
     reads = frozenset(getattr(controller, "reads", ()))  # the dynamics terms its law reads
     data = robot.model.createData() if reads else None
+    law: Any = None  # the controller's law bound to this loop's states (LawController.for_loop)
     try:
         with bar:
             for i in range(n_ticks):
                 s = ArmState.measure(robot, plan.t[i], state.q, state.dq, reads, data)
                 q_arr[i], dq_arr[i], x_arr[i], dx_arr[i] = s.q, s.dq, s.p_WE, s.v_WE
                 R_arr[i], w_arr[i] = s.R_WE, s.w_WE
-                tau = controller.torque(s, plan.at(i))
+                ref = plan.at(i)
+                if i == 0 and hasattr(controller, "for_loop") and all(p is not None for p in ref):
+                    law = controller.for_loop(s, ref)  # (a plan's references are complete)
+                if law is not None and _as_bound(s.q) and _as_bound(s.dq):
+                    tau = law(s, ref)
+                else:  # a plant's state of other types (or no law): the safe call
+                    tau = controller.torque(s, ref)
                 if not math.isfinite(tau.sum()):  # NaN in the state shows up here too
                     reason = f"non-finite torque or state at t = {plan.t[i]:.3f} s"
                     break
@@ -149,6 +156,12 @@ def run_closed_loop(
         trace = trace.truncated(done)
     trace.meta.update(complete=not reason, stop_reason=reason, ticks=done)
     return trace
+
+
+def _as_bound(x: Any) -> bool:
+    """Whether a plant's state vector has the types a bound law was compiled for (a float64,
+    C-contiguous array: every built-in plant's)."""
+    return type(x) is np.ndarray and x.dtype == np.float64 and x.flags.c_contiguous
 
 
 def _run_compiled(

@@ -329,11 +329,14 @@ class LawController:
 
     def for_loop(
         self, state: ArmState, reference: Reference
-    ) -> Callable[[ArmState, Reference], np.ndarray]:
+    ) -> Callable[[ArmState, Reference], np.ndarray] | None:
         """``(state, reference) -> τ`` for a loop whose states and references are built as
         ``state`` and ``reference`` are (complete, the same array types every tick): the law
         bound to those types (:func:`kinodyn._numba_cache.bound`), what the default loop
-        calls every tick."""
+        calls every tick; ``None`` for a subclass with a ``torque`` of its own (which the
+        loop then calls)."""
+        if type(self).torque is not LawController.torque:
+            return None
         law, packed = bound(type(self).law, self.packed, state, reference), self.packed
         return lambda x, r: law(packed, x, r)  # type: ignore[no-any-return]
 

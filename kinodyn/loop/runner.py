@@ -122,7 +122,9 @@ def run_closed_loop(
                 ref = plan.at(i)
                 if i == 0 and hasattr(controller, "for_loop") and all(p is not None for p in ref):
                     law = controller.for_loop(s, ref)  # (a plan's references are complete)
-                if law is not None and _as_bound(s.q) and _as_bound(s.dq):
+                    if law is None:
+                        law = False  # a torque() of its own: call it
+                if law and _as_bound(s.q) and _as_bound(s.dq):
                     tau = law(s, ref)
                 else:  # a plant's state of other types (or no law): the safe call
                     tau = controller.torque(s, ref)

@@ -18,6 +18,7 @@ nav:
       - Full-pose control: experiments/pose-control.md
   - Watching runs (replay, live, video): watching.md
   - Engines (PyBullet, MuJoCo): engines.md
+  - From simulation to your FR3: real-robot.md
   - Parameter sweeps: sweeps.md
   - Fast runs (the compiled loop): compiled-loop.md
   - Your own components: own-components.md

@@ -111,7 +111,10 @@ def _make_locator(caching: Any, impl: Any, base: Any) -> type:
             return stamp if self._also is None else (*stamp, self._also)
 
         def get_disambiguator(self) -> str:
-            return str(self._inner.get_disambiguator())
+            # a loop built around a user's law has a cache file of its own per law file: two
+            # laws (two processes, or two tests at once) do not overwrite each other's index
+            inner = str(self._inner.get_disambiguator())
+            return inner if self._also is None else f"{inner}-{self._also[:16]}"
 
         @classmethod
         def from_function(cls, py_func: Any, py_file: str) -> Any:
@@ -144,10 +147,12 @@ FRESHNESS = _install()
 
 
 def file_digest(*paths: Any) -> str:
-    """SHA-256 of the files at ``paths`` (for :func:`jit`'s ``also``)."""
+    """SHA-256 of the contents of the files at ``paths`` (for :func:`jit`'s ``also``): a
+    copy of a file elsewhere is the same code, so it finds the same cache entry."""
     digest = hashlib.sha256()
     for path in paths:
-        digest.update(str(path).encode() + b"\0" + Path(path).read_bytes())
+        data = Path(path).read_bytes()
+        digest.update(len(data).to_bytes(8, "little") + data)
     return digest.hexdigest()
 
 

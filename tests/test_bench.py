@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from kinodyn.errors import KinodynError
@@ -77,6 +78,51 @@ def test_bench_control_times_every_controller():
     assert m["impedance_tick_vs_pybullet_tick"] == pytest.approx(
         m["impedance_tick_us"] / out["impedance"]["tick_us"]
     )
+
+
+def test_bench_fci_times_the_robots_tick_of_every_controller_against_the_cycle():
+    pytest.importorskip("pylibfranka")
+    out = bench.run("fci", quick=True)
+    assert out["robot_cycle_us"] == 1000.0
+    for name in ("joint-space", "resolved-rate", "impedance", "pose-impedance", "osc"):
+        r = out[name]
+        assert 0 < r["tick_median_us"] <= r["tick_p99_us"] <= r["tick_p99.9_us"] <= r["tick_max_us"]
+        assert 0.0 <= r["ticks_over_budget_rate"] <= 1.0
+        assert r["median_vs_budget"] == pytest.approx(r["tick_median_us"] / 1000.0)
+        # a tick of the robot's loop computes more than a bare simulator step takes
+        assert r["median_vs_bare_step"] > 1.0
+
+
+def test_the_replayed_robot_receives_what_the_fci_plant_computes():
+    """The benchmark's stand-in session: the plant's tick runs as on a robot, every command
+    rate-limited against what the replay reports as received (the last command)."""
+    pytest.importorskip("pylibfranka")
+    from kinodyn.control import JointSpaceController
+    from kinodyn.loop.plan import Plan
+    from kinodyn.loop.runner import run_closed_loop
+    from kinodyn.model.robot import RobotModel
+    from kinodyn.plants.fci import FciPlant
+    from kinodyn.study.presets import load_preset
+
+    arm = load_preset("fr3").robot
+    robot = RobotModel(arm["urdf"], ee_frame=arm["ee_frame"], arm_joints=arm["arm_joints"])
+    ready = np.asarray(arm["ready"])
+    goal = robot.position(ready) + [0.0, 0.05, 0.0]
+    plan = Plan.build(robot, ready, ready[None] + 0.2, goal[None], space="joint",
+                      time_step=1e-3, segment_duration=0.2, hold=0.0)  # fmt: skip
+    n = len(plan)
+    q = plan.q + 0.01  # states away from the plan, so that the law's torques are not small
+    replay = bench._ReplayRobot(q, np.zeros_like(q), robot.pose(q[0]))
+    plant = FciPlant(arm["urdf"], address="replay", ee_frame=arm["ee_frame"],
+                     arm_joints=arm["arm_joints"])  # fmt: skip
+    plant._robot = replay
+    trace = run_closed_loop(plant, JointSpaceController(robot), plan)
+    plant._robot = None
+    assert trace.complete and len(trace) == n
+    np.testing.assert_allclose(trace.q[1:], q[1:n])  # the states replayed, tick by tick
+    records = plant.records()
+    np.testing.assert_array_equal(records["tau_d_robot"][1:], records["tau_sent"][:-1])
+    assert np.abs(np.diff(records["tau_sent"], axis=0)).max() <= 1.0
 
 
 def test_unknown_benchmark_is_a_kinodyn_error():

@@ -35,7 +35,7 @@ def test_experiment_names_are_in_run_order():
     [
         (
             {"kind": "tracking", "plant": {"dt": 0.001}},
-            "plant: unknown key 'dt'; valid keys: engine, franka, gravity, joint_damping, joint_limits, model",
+            "plant: unknown key 'dt'; valid keys: address, engine, fci, franka, gravity, joint_damping, joint_limits, model",
         ),
         ({"kind": "tracking", "seeed": 1}, "unknown key 'seeed'"),
         (

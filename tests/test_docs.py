@@ -33,6 +33,8 @@ SHORT = [  # short settings so that CLI examples run in seconds
     "--set",
     "push.release=0.1",
 ]
+#: Pages whose examples drive a robot: run against the protocol simulator in tests/test_fci.py.
+ROBOT_PAGES = {ROOT / "docs" / "real-robot.md"}
 SKIP = ("pip ", "python -m pytest", "mkdocs ", "python3 -m venv", ". .venv")
 
 
@@ -55,6 +57,8 @@ def _ids(pages: list[Path]) -> list[str]:
 
 @pytest.mark.parametrize("page", PAGES, ids=_ids(PAGES))
 def test_python_examples_run(page, tmp_path, monkeypatch):
+    if page in ROBOT_PAGES:
+        pytest.skip("runs against franka-sim in tests/test_fci.py")
     blocks = _blocks(page, "python")
     if not blocks:
         pytest.skip("no Python examples")
@@ -131,6 +135,8 @@ def test_cli_examples_run(page, tmp_path, monkeypatch, capsys):
     subprocess in test_cli.py); other lines such as ``cat`` run in a shell."""
     from kinodyn.study.cli import main
 
+    if page in ROBOT_PAGES:
+        pytest.skip("runs against franka-sim in tests/test_fci.py")
     cmds = _commands(page)
     if not cmds:
         pytest.skip("no CLI examples")

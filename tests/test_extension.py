@@ -4,6 +4,7 @@ per kind, the report says what ran, and other arms run every experiment kind."""
 from __future__ import annotations
 
 import json
+import sys
 import textwrap
 
 import numpy as np
@@ -127,8 +128,11 @@ KIND = ExperimentKind(
 
 @pytest.fixture
 def user_module(tmp_path, monkeypatch):
-    (tmp_path / "my_kinodyn_parts.py").write_text(USER_MODULE)
+    # a file of its own per test: a loop built around its law is cached by the file's content,
+    # so another test's (or session's) build must not be found here
+    (tmp_path / "my_kinodyn_parts.py").write_text(f"{USER_MODULE}\n# {tmp_path}\n")
     monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "my_kinodyn_parts", raising=False)  # this test's own file
     return "my_kinodyn_parts"
 
 
@@ -241,7 +245,8 @@ def test_a_users_plant_engine_named_in_a_config_runs(tmp_path, user_module):
     assert trace.complete and len(trace) > 100
     assert importlib.import_module(user_module).CountingBullet.steps == len(trace)
     with pytest.raises(
-        ConfigError, match=r"plant.engine: unknown plant engine 'bullet'; known: pybullet, mujoco"
+        ConfigError,
+        match=r"plant.engine: unknown plant engine 'bullet'; known: pybullet, mujoco, fci",
     ):
         from kinodyn.study.config import find_experiment, load_config
 

@@ -215,20 +215,21 @@ def test_acceleration_and_jerk_are_reported_but_do_not_decide_a_torque_run():
     assert r["peak"]["ddq_max"] == pytest.approx(50.0 / 7.5)
 
 
-def _readiness_by_loops(tr, limits):
-    """check_readiness written again tick by tick (its definitions, not its code)."""
+def _readiness_by_loops(tr, limits, gravity=None):
+    """check_readiness written again tick by tick (its definitions, not its code): τ_d =
+    τ_cmd − G, its rate from τ_d = 0 before tick 0; the first violation among the necessary
+    limits, the first excess of each advisory one."""
     import math
 
     n, nq = tr.q.shape
     dt = float(np.median(np.diff(tr.t)))
-    sig = {"q": tr.q, "dq": tr.dq, "tau": tr.tau_cmd}
+    tau = tr.tau_cmd if gravity is None else tr.tau_cmd - gravity
+    sig = {"q": tr.q, "dq": tr.dq, "tau": tau}
     sig["ddq"] = np.array([[math.nan] * nq] + [(tr.dq[k] - tr.dq[k - 1]) / dt for k in range(1, n)])
     dd = sig["ddq"]
     sig["dddq"] = np.array([[math.nan] * nq] + [(dd[k] - dd[k - 1]) / dt for k in range(1, n)])
-    sig["dtau"] = np.array(
-        [[math.nan] * nq] + [(tr.tau_cmd[k] - tr.tau_cmd[k - 1]) / dt for k in range(1, n)]
-    )
-    counts, peaks, first = {}, {}, None
+    sig["dtau"] = np.array([(tau[k] - (tau[k - 1] if k else 0.0)) / dt for k in range(n)])
+    counts, peaks, first, advisory = {}, {}, None, {}
     for key, name, _unit, _what in CHECKS:
         b = limits[key]
         ticks, peak = 0, -math.inf
@@ -247,18 +248,27 @@ def _readiness_by_loops(tr, limits):
                 peak = max(peak, excess)
                 if over and not hit:
                     hit = True
-                    if key in ("q_min", "q_max", "dq_max", "tau_max", "dtau_max") and (
-                        first is None or k < first[1]
-                    ):
-                        first = (key, k, j + 1, float(x), float(b[j]))
+                    signed = -b[j] if key == "dq_max" and x < 0 else b[j]  # the side crossed
+                    event = (key, k, j + 1, float(x), float(signed))
+                    if key in ("q_min", "q_max", "dq_max", "dtau_max"):
+                        if first is None or k < first[1]:
+                            first = event
+                    elif key not in advisory:
+                        advisory[key] = event
             ticks += hit
         counts[key], peaks[key] = ticks, (peak if peak > -math.inf else 0.0)
-    return counts, peaks, first
+    hand = {"v": [math.hypot(*v) for v in tr.dx], "w": [math.hypot(*w) for w in tr.w]}
+    for key, b in limits.get("cartesian", {}).items():
+        if key in ("v_max", "w_max"):  # the velocities (their derivatives are left out here)
+            xs = hand[key[0]]
+            counts[f"cartesian_{key}"] = sum(x > b for x in xs)
+            peaks[f"cartesian_{key}"] = max(x / b for x in xs)
+    return counts, peaks, first, advisory
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_readiness_agrees_with_a_tick_by_tick_check(seed):
-    from kinodyn.study.readiness import describe
+    from kinodyn.study.readiness import NECESSARY, describe
 
     rng = np.random.default_rng(seed)
     tr = _trace()
@@ -266,21 +276,30 @@ def test_readiness_agrees_with_a_tick_by_tick_check(seed):
     n = len(tr.t)
     for name, scale in (("q", 0.2), ("dq", 0.5), ("tau_cmd", 1.0)):
         tr.arrays[name][:] = tr.arrays[name] + rng.normal(0, scale * 1e-3, tr.arrays[name].shape)
+    gravity = np.tile(rng.normal(0, 5.0, 7), (n, 1))  # G(q) of an arm that hardly moves
+    tr.arrays["tau_cmd"][:] += gravity  # a gravity-compensating law: τ_cmd = τ_d + G
     k1, k2, k3 = rng.choice(np.arange(5, n), 3, replace=False)
     j1, j2, j3 = rng.integers(0, 7, 3)
     tr.arrays["q"][k1:, j1] = lim["q_max"][j1] + 0.01  # above the upper limit from k1 on
     tr.arrays["dq"][k2, j2] = -1.5 * lim["dq_max"][j2]  # a velocity spike (either sign)
-    tr.arrays["tau_cmd"][k3:, j3] = 1.2 * lim["tau_max"][j3]  # a saturating torque step
-    r = check_readiness(tr, lim)
-    counts, peaks, first = _readiness_by_loops(tr, lim)
-    assert r["violating_ticks"] == counts
-    assert r["peak"] == pytest.approx(peaks, rel=1e-12)
+    tr.arrays["tau_cmd"][k3:, j3] = gravity[0, j3] + 1.2 * lim["tau_max"][j3]  # a big τ_d step
+    tr.arrays["dx"][:, 0] = 0.5 * np.sin(np.arange(n))  # the hand at up to 0.5 m/s
+    r = check_readiness(tr, lim, gravity)
+    counts, peaks, first, advisory = _readiness_by_loops(tr, lim, gravity)
+    joints = {k: v for k, v in r["violating_ticks"].items() if k in counts}
+    assert joints == counts
+    assert {k: r["peak"][k] for k in peaks} == pytest.approx(peaks, rel=1e-12)
     v = r["first_violation"]
     assert (v["limit"], v["tick"], v["joint"]) == first[:3]
-    assert v["value"] == first[3] and v["bound"] == first[4]
+    assert v["value"] == pytest.approx(first[3], rel=1e-12) and v["bound"] == first[4]
     assert v["t"] == tr.t[v["tick"]] and not r["accepted"]
-    assert r["deciding"] == ["q_min", "q_max", "dq_max", "tau_max", "dtau_max"]
-    assert r["source"] == lim.get("source", "")
+    joint_advisories = {k: a for k, a in r["advisories"].items() if not k.startswith("cartesian")}
+    assert {k: (a["tick"], a["joint"]) for k, a in joint_advisories.items()} == {
+        k: (a[1], a[2]) for k, a in advisory.items()
+    }
+    assert "tau_max" in r["advisories"]  # the magnitude is advisory, its jump is not
+    assert r["necessary"] == list(NECESSARY) == ["q_min", "q_max", "dq_max", "dtau_max"]
+    assert r["torque"] == "τ_d = τ_cmd − G(q)" and r["source"] == lim.get("source", "")
     unit = {k: u for k, _, u, _ in CHECKS}[v["limit"]]
     what = {k: w for k, _, _, w in CHECKS}[v["limit"]]
     assert v["unit"] == unit and v["what"] == what
@@ -289,6 +308,11 @@ def test_readiness_agrees_with_a_tick_by_tick_check(seed):
         f"({v['value']:.4g} {unit} against {v['bound']:.4g})"
     )
     assert describe({"accepted": True}) == "a real arm would accept it"
+    # judged without G, the same command starts with a jump of G(q) in its first tick
+    raw = check_readiness(tr, lim)
+    assert raw["torque"] == "τ_cmd"
+    jump = np.abs(tr.tau_cmd[0]).max() > lim["dtau_max"][0] * 1e-3
+    assert (raw["first_violation"]["tick"] == 0) == jump
 
 
 def test_a_run_exactly_at_its_limits_is_accepted():
@@ -325,6 +349,4 @@ def test_readiness_of_one_and_two_tick_runs_and_ties():
     tie.arrays["tau_cmd"][40:, 5] = 1.5 * lim["tau_max"][5]  # the same tick: the first check wins
     v = check_readiness(tie, lim)["first_violation"]
     assert (v["limit"], v["tick"], v["joint"]) == ("q_max", 40, 3)
-    assert describe({"accepted": False}) == (
-        "a real arm would stop: None of joint None at t = nan s (nan None against nan)"
-    )
+    assert describe({"accepted": False}) == "a real arm would stop (the verdict names no violation)"

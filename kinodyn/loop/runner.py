@@ -148,16 +148,31 @@ def run_closed_loop(
                     bar.update(i)
     except (Exception, KeyboardInterrupt) as exc:
         a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
+        _add_records(trace, plant)
         partial = trace.truncated(done)
         partial.meta.update(complete=False, stop_reason=f"{type(exc).__name__}: {exc}", ticks=done)
         raise RunInterrupted(partial, exc) from exc
     finally:
         plant.set_external_force(None)
     a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
+    _add_records(trace, plant)
     if reason:
         trace = trace.truncated(done)
     trace.meta.update(complete=not reason, stop_reason=reason, ticks=done)
     return trace
+
+
+def _add_records(trace: Trace, plant: Plant) -> None:
+    """The arrays a plant records per tick beside the loop's (a real robot's measured torques
+    and pose: ``plant.records()``), padded with NaN to the trace's length."""
+    records = getattr(plant, "records", None)
+    if not callable(records):
+        return
+    n = len(trace)
+    for name, values in records().items():
+        full = np.full((n, *values.shape[1:]), np.nan)
+        full[: min(n, len(values))] = values[:n]
+        trace.arrays[name] = full
 
 
 def _as_bound(x: Any) -> bool:

@@ -23,6 +23,12 @@ Array names and units (N ticks, n joints):
 ``w_d``        rad/s        (N, 3) desired hand angular velocity
 =============  ===========  =========================================
 
+A run on a real robot (``plant.engine = "fci"``) also records ``tau_sent`` (N·m, (N, n): τ_d
+sent, the command without gravity), ``tau_d_robot`` (N·m, (N, n): the τ_d the robot reported
+as last received, from which the sent one is rate-limited), ``gravity`` (N·m, (N, n): the model's G(q) subtracted),
+``tau_robot`` (N·m, (N, n): the robot's measured joint torques τ_J), ``x_robot`` (m, (N, 3):
+the position of the robot's O_T_EE) and ``t_robot`` (s, (N, 1): the robot's clock).
+
 Traces written before orientations were recorded have no ``quat``/``quat_d``/``w``/``w_d``;
 readers treat those as absent (:meth:`Trace.has_orientation`).
 """
@@ -60,6 +66,13 @@ UNITS: dict[str, str] = {
     "quat_d": "",
     "w": "rad/s",
     "w_d": "rad/s",
+    # recorded by a real robot's plant (kinodyn.plants.fci)
+    "tau_sent": "N·m",
+    "tau_d_robot": "N·m",
+    "gravity": "N·m",
+    "tau_robot": "N·m",
+    "x_robot": "m",
+    "t_robot": "s",
 }
 JOINT_ARRAYS = ("q", "dq", "q_d", "dq_d", "tau_cmd", "tau_motor", "tau_applied", "tau_limit")
 CARTESIAN_ARRAYS = ("x", "dx", "x_d", "dx_d", "f_ext", "w", "w_d")

@@ -2,7 +2,8 @@
 engine name in :data:`~kinodyn.plants.base.PLANTS`.
 
 The built-in engines, registered here: ``"pybullet"`` (:class:`~kinodyn.plants.pybullet.PyBulletPlant`,
-the default) and ``"mujoco"`` (:class:`~kinodyn.plants.mujoco.MuJoCoPlant`). Their modules are
+the default), ``"mujoco"`` (:class:`~kinodyn.plants.mujoco.MuJoCoPlant`) and ``"fci"``, a real
+Franka (:class:`~kinodyn.plants.fci.FciPlant`). Their modules are
 imported only when a plant is built (deferred: they load PyBullet and MuJoCo), so ``import
 kinodyn`` loads neither.
 """
@@ -41,9 +42,29 @@ PLANTS.register(
     PlantSpec("pybullet", _pybullet, "PyBullet in torque mode (the default)", True, True),
     builtin=True,
 )
+
+
 PLANTS.register(
     "mujoco",
     PlantSpec("mujoco", _mujoco, "MuJoCo, the same URDF compiled by MuJoCo (no geometry)"),
+    builtin=True,
+)
+
+
+def _fci(urdf_path: Any, **kwargs: Any) -> Any:
+    from .fci import FciPlant  # deferred: loads pylibfranka
+
+    return FciPlant(urdf_path, **kwargs)
+
+
+PLANTS.register(
+    "fci",
+    PlantSpec(
+        "fci",
+        _fci,
+        "a real Franka (FR3) through libfranka's torque interface (plant.address)",
+        real=True,
+    ),
     builtin=True,
 )
 

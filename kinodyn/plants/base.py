@@ -166,6 +166,8 @@ class PlantSpec:
         description: one line for ``kinodyn list``.
         window: it takes ``mode="gui"`` (a live window) and ``floor``.
         pictures: its plants have ``camera_image`` (videos).
+        real: a real robot (the factory also takes ``address`` and ``options``; it has no
+            engine to probe, and checks the model against the robot itself).
     """
 
     name: str
@@ -173,6 +175,7 @@ class PlantSpec:
     description: str = ""
     window: bool = False
     pictures: bool = False
+    real: bool = False
 
     def build(self, urdf_path: Any, **kwargs: Any) -> Any:
         """The plant of ``urdf_path`` (the keyword arguments as :attr:`factory` takes them)."""

@@ -1,4 +1,4 @@
-"""Benchmarks: ``kinodyn bench model | ik | control | sweep | outputs``.
+"""Benchmarks: ``kinodyn bench model | ik | control | fci | sweep | outputs``.
 
 Speeds are medians of blocks of calls (µs per call) and are always reported next to a peer
 measured in the same run (PyBullet's own routines), as ratios: shared machines are noisy, and a
@@ -114,7 +114,7 @@ def table(result: dict[str, Any], prefix: str = "") -> str:
 
 
 def run(what: str, quick: bool = False) -> dict[str, Any]:
-    """The benchmark ``what`` (``model``, ``ik``, ``control``, ``sweep`` or ``outputs``).
+    """The benchmark ``what`` (``model``, ``ik``, ``control``, ``fci``, ``sweep`` or ``outputs``).
 
     Raises:
         InvalidInputError: an unknown benchmark.
@@ -125,6 +125,7 @@ def run(what: str, quick: bool = False) -> dict[str, Any]:
         "model": bench_model,
         "ik": bench_ik,
         "control": bench_control,
+        "fci": bench_fci,
         "sweep": bench_sweep,
         "outputs": bench_outputs,
     }
@@ -480,6 +481,132 @@ def bench_control(quick: bool = False) -> dict[str, Any]:
         m = out["mujoco"]
         m["plant_step_vs_pybullet_plant_step"] = m["plant_step_us"] / _plant_step_us(robot)
         m["impedance_tick_vs_pybullet_tick"] = m["impedance_tick_us"] / out["impedance"]["tick_us"]
+    return out
+
+
+class _ReplayRobot:
+    """The part of pylibfranka's ``Robot`` and its torque-control session that the FCI plant
+    calls, answered in process from a simulated run's states: the plant's own tick (state
+    read, G(q), the two rate limits, the command built, the records) runs as on a robot, with
+    no network between the ticks. A benchmark harness, not a robot: it accepts every command."""
+
+    def __init__(self, q: np.ndarray, dq: np.ndarray, O_T_EE: np.ndarray) -> None:
+        from types import SimpleNamespace
+
+        self._tick = 0
+        self._sent = [0.0] * q.shape[1]
+        pose = O_T_EE.T.reshape(-1).tolist()  # libfranka's column-major 4×4
+        clock = SimpleNamespace(to_sec=lambda: 0.0)
+        self._states = [
+            SimpleNamespace(q=q[i].tolist(), dq=dq[i].tolist(), tau_J=[0.0] * q.shape[1],
+                            O_T_EE=pose, time=clock, robot_mode="kMove", tau_J_d=None)
+            for i in range(len(q))
+        ]  # fmt: skip
+
+    def read_once(self) -> Any:
+        return self._at(0)
+
+    def start_torque_control(self) -> _ReplayRobot:
+        self._tick = 0
+        return self
+
+    def _at(self, i: int) -> Any:
+        state = self._states[min(i, len(self._states) - 1)]
+        state.tau_J_d = self._sent
+        return state
+
+    def readOnce(self) -> tuple[Any, Any]:  # noqa: N802 (pylibfranka's name)
+        """The next state: the session's first read gives the run's first state."""
+        self._tick += 1
+        return self._at(self._tick - 1), None
+
+    def writeOnce(self, torques: Any) -> None:  # noqa: N802 (pylibfranka's name)
+        self._sent = list(torques.tau_J)
+
+
+def bench_fci(quick: bool = False) -> dict[str, Any]:
+    """What one tick of a run on a real FR3 computes on this host, against the robot's 1 ms
+    cycle: the Python loop with the FCI plant (state read, law on Pinocchio's quantities,
+    τ_d = τ − G(q), two rate limits, the records) for each controller, its session answered
+    in process by :class:`_ReplayRobot` from a simulated run's states (the network is not
+    timed). Per tick: median, 99th and 99.9th percentile, the largest and the share of ticks
+    over the budget; the peer is a bare PyBullet step measured in the same run. The compiled
+    loop cannot drive a robot (the plant is outside it): the default loop is the robot's."""
+    import warnings
+
+    from ..control import (
+        ImpedanceController,
+        JointSpaceController,
+        OperationalSpaceController,
+        PoseImpedanceController,
+        ResolvedRateController,
+    )
+    from ..ik.solver import IKSolver
+    from ..loop.plan import Plan
+    from ..loop.runner import run_closed_loop
+    from ..plants.pybullet import PyBulletPlant
+    from .presets import load_preset
+
+    try:
+        from ..plants.fci import FciOptions, FciPlant
+    except ImportError as exc:  # pragma: no cover - the robot extra
+        return {"unavailable": f"the FCI plant needs pylibfranka ({exc})"}
+    arm = load_preset("fr3")
+    urdf, ee, joints = arm.robot["urdf"], arm.robot["ee_frame"], arm.robot["arm_joints"]
+    robot = RobotModel(urdf, ee_frame=ee, arm_joints=joints)
+    ready = np.asarray(arm.robot["ready"], dtype=float)
+    gains = arm.controllers  # the preset's own (the FR3's lighter wrist)
+    seconds = 1.0 if quick else 10.0
+    goals = np.array([[0.45, 0.25, 0.45], [0.55, -0.2, 0.3]])
+    q_goals = IKSolver(robot).solve_batch(goals, q0=ready).q
+    sim = PyBulletPlant(urdf, ee_frame=ee, arm_joints=joints, joint_damping=0.1)
+    step = sim.client.stepSimulation
+    budget_us = 1000.0
+    out: dict[str, Any] = {
+        "unit": "µs of computation per tick of a run on an FR3 (the network not included)",
+        "robot_cycle_us": budget_us,
+        "simulated_s": seconds,
+    }
+    bare = []
+    for name, ctrl, space in (
+        ("joint-space", JointSpaceController(robot, **gains["joint-space"]), "joint"),
+        ("resolved-rate", ResolvedRateController(robot, **gains["resolved-rate"]), "cartesian"),
+        ("impedance", ImpedanceController(robot), "cartesian"),
+        ("pose-impedance", PoseImpedanceController(robot), "cartesian"),
+        ("osc", OperationalSpaceController(robot), "cartesian"),
+    ):
+        plan = Plan.build(robot, ready, q_goals, goals, space=space, time_step=1e-3,
+                          segment_duration=seconds / 2, hold=0.0)  # fmt: skip
+        simulated = run_closed_loop(sim, ctrl, plan)  # the states the robot replays
+        replay = _ReplayRobot(simulated.q, simulated.dq, robot.pose(simulated.q[0]))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            plant = FciPlant(urdf, address="replay", ee_frame=ee, arm_joints=joints,
+                             options=FciOptions())  # fmt: skip
+        plant._robot = replay  # connected: the model check is the robot's, not timed here
+        ticks = []
+        for _ in range(3):
+            stamps = np.empty(len(plan))
+
+            def on_tick(i: int, _plant: Any, stamps: np.ndarray = stamps) -> None:
+                stamps[i] = time.perf_counter()
+
+            run_closed_loop(plant, ctrl, plan, on_tick=on_tick)
+            ticks.append(np.diff(stamps) * 1e6)
+            bare.append(_median_us(step, 2000))
+        plant._robot = None
+        t = np.concatenate(ticks)
+        out[name] = {
+            "tick_median_us": float(np.median(t)),
+            "tick_p99_us": float(np.percentile(t, 99)),
+            "tick_p99.9_us": float(np.percentile(t, 99.9)),
+            "tick_max_us": float(t.max()),
+            "ticks_over_budget_rate": float(np.mean(t > budget_us)),
+            "median_vs_budget": float(np.median(t)) / budget_us,
+            "median_vs_bare_step": float(np.median(t)) / float(np.median(bare[-3:])),
+        }
+    out["bare_pybullet_step_us"] = float(np.median(bare))
+    sim.close()
     return out
 
 

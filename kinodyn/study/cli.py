@@ -225,7 +225,7 @@ def _parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--rtol", type=float, default=0.01, help="relative tolerance (default 0.01)")
     cmp_.add_argument("--json", action="store_true", help="print JSON instead of Markdown")
     bench = sub.add_parser("bench", help="benchmarks (speed as ratios to a peer in the same run)")
-    bench.add_argument("what", choices=["model", "ik", "control", "sweep", "outputs"])
+    bench.add_argument("what", choices=["model", "ik", "control", "fci", "sweep", "outputs"])
     bench.add_argument("--quick", action="store_true", help="fewer calls (for smoke tests)")
     bench.add_argument("--json", action="store_true", help="print JSON instead of a table")
     return p

@@ -19,6 +19,7 @@ from typing import Any, Literal
 from .._paths import DATA_DIR
 from ..errors import ConfigError, InvalidInputError
 from ..plants import PLANTS
+from ..plants.fci import FciOptions
 from .presets import load_preset
 from .schema import build_table, coerce
 
@@ -133,6 +134,10 @@ class PlantConfig:
             armature, friction, delay, encoder noise, torque-rate limit, as ``franka`` says;
             the controllers keep the URDF model, so the mismatch is real).
         franka: the realistic Panda's effects (``[plant.franka]``).
+        address: the robot's IP address, for ``engine = "fci"`` (a real Franka).
+        fci: how a run talks to a real robot (``[plant.fci]``,
+            :class:`~kinodyn.plants.fci.FciOptions`: real-time scheduling, the start, the
+            checks, the preflight simulation).
         engine: the plant engine: ``"pybullet"`` (default), ``"mujoco"``, or a registered or
             ``"package.module:Name"`` engine (:data:`~kinodyn.plants.base.PLANTS`).
     """
@@ -144,6 +149,8 @@ class PlantConfig:
     model: Literal["ideal", "franka"] = "ideal"
     engine: str = "pybullet"
     franka: FrankaConfig = field(default_factory=FrankaConfig)
+    address: str = ""
+    fci: FciOptions = field(default_factory=FciOptions)
 
 
 @dataclass(frozen=True)
@@ -340,9 +347,24 @@ def _check_values(cfg: ExperimentConfig) -> None:
             raise ConfigError(f"plant.time_step: at most 0.01 s for a torque loop, received {dt} s")
         non_negative("plant.joint_damping", cfg.plant.joint_damping)
         try:
-            PLANTS.get(cfg.plant.engine)
+            engine = PLANTS.get(cfg.plant.engine)
         except ConfigError as exc:
             raise ConfigError(f"plant.engine: {exc}") from None
+        if engine.real:
+            if not cfg.plant.address:
+                raise ConfigError(
+                    f"plant.address: plant.engine = {engine.name!r} drives a real robot and "
+                    'needs its address, e.g. --set plant.address="172.16.0.2"'
+                )
+            if cfg.plant.model != "ideal":
+                raise ConfigError(
+                    f"plant.model: a real robot is its own model; plant.engine = "
+                    f"{engine.name!r} takes plant.model = 'ideal', received {cfg.plant.model!r}"
+                )
+            fo = cfg.plant.fci
+            for key in ("start_tolerance", "move_speed", "max_torque_rate", "position_tolerance",
+                        "mass_tolerance"):  # fmt: skip
+                positive(f"plant.fci.{key}", getattr(fo, key))
         fr = cfg.plant.franka
         for key in ("noise_q", "noise_dq", "max_torque_rate"):
             non_negative(f"plant.franka.{key}", getattr(fr, key))

@@ -10,7 +10,7 @@ import numpy as np
 from ...errors import ConfigError, NotApplicableError, RunStoppedError
 from ...ik.solver import IKBatchResult, IKSolver
 from ...loop.compiled import why_not_compiled
-from ...model.arms import interface_limits_for
+from ...model.arms import arm_kind
 from ...model.robot import RobotModel
 from ...plants import PLANTS, check_plant_matches_model
 from ...plants.franka import GAZ_2019_FRICTION, MENAGERIE_ARMATURE, FrankaPlant, JointModel
@@ -47,12 +47,14 @@ def solve_goals(robot: RobotModel, cfg: ExperimentConfig, goals: np.ndarray) -> 
 
 
 def check_plant_applies(cfg: ExperimentConfig, robot: RobotModel) -> None:
-    """Raise :class:`~kinodyn.errors.NotApplicableError` for a realistic-Panda plant on
-    another arm."""
-    if cfg.plant.model == "franka" and interface_limits_for(robot.joint_names) is None:
+    """Raise :class:`~kinodyn.errors.NotApplicableError` for a realistic-Franka plant on an arm
+    that is not a Franka (the Panda or the FR3)."""
+    kind = arm_kind(robot.joint_names, robot.urdf_path.name)
+    if cfg.plant.model == "franka" and kind is None:
         raise NotApplicableError(
-            f"{cfg.name}: plant.model = 'franka' is the realistic Panda (its armature, friction "
-            f"and interface limits); this arm ({robot.urdf_path.name}) is not a Panda"
+            f"{cfg.name}: plant.model = 'franka' is the realistic Franka arm (its armature, "
+            f"friction and interface limits); this arm ({robot.urdf_path.name}) is neither a "
+            "Panda nor an FR3"
         )
 
 
@@ -65,6 +67,16 @@ def make_plant(cfg: ExperimentConfig, robot: RobotModel, **kwargs: Any) -> Any:
     """
     pc = cfg.plant
     engine = PLANTS.get(pc.engine)
+    if engine.real:  # a robot: it checks kinodyn's model against itself when it starts
+        return engine.build(
+            robot.urdf_path,
+            arm_joints=robot.joint_names,
+            ee_frame=robot.ee_frame,
+            time_step=pc.time_step,
+            gravity=pc.gravity,
+            address=pc.address,
+            options=pc.fci,
+        )
     realistic = pc.model == "franka"
     if realistic:
         check_plant_applies(cfg, robot)
@@ -170,11 +182,14 @@ def stopped(name: str, failure: Any, ticks: int, folder: Path) -> RunStoppedErro
         interrupted, why = False, f"stopped: {failure}"
     else:
         interrupted = isinstance(failure.cause, KeyboardInterrupt)
-        why = (
-            "interrupted"
-            if interrupted
-            else f"stopped by {type(failure.cause).__name__}: {failure.cause}"
-        )
+        cause = failure.cause
+        if interrupted:
+            why = "interrupted"
+        elif str(cause).startswith("the robot stopped"):  # a robot's own words (plants.fci)
+            why = f"ended: {cause}"
+        else:
+            why = f"stopped by {type(cause).__name__}: {cause}"
+
     return RunStoppedError(
         f"{name} {why} after {ticks} ticks; the partial trace is kept in {folder} (complete: false)",
         interrupted=interrupted,

@@ -25,6 +25,7 @@ from ...loop.plan import Plan
 from ...loop.runner import RunInterrupted, run_closed_loop
 from ...loop.trace import Trace, load_trace
 from ...model.robot import RobotModel
+from ...plants import PLANTS
 from ..config import COMMON_TABLES, ConfigError, ExperimentConfig, positive
 from ..kinds import ExperimentKind, RunOptions
 from ..rundir import RunFolder
@@ -65,7 +66,13 @@ class PushConfig:
 
 
 def check_config(cfg: ExperimentConfig) -> None:
-    """The push measures impedance compliance: the controller must be impedance."""
+    """The push measures impedance compliance: the controller must be impedance, and the push
+    a simulated force."""
+    if PLANTS.get(cfg.plant.engine).real:
+        raise ConfigError(
+            f"plant.engine: the push experiment applies a simulated force to the hand; a real "
+            f"robot ({cfg.plant.engine!r}) is pushed by hand: run it on a simulated plant"
+        )
     if cfg.controller.type != "impedance":
         raise ConfigError(
             "controller.type: the push experiment measures the compliance F/P of impedance "

@@ -7,21 +7,27 @@ goal positions.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
+import json
+import shutil
+import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ...errors import ConfigError
+from ...errors import ConfigError, RunStoppedError
 from ...loop.plan import Plan
 from ...loop.runner import RunInterrupted, run_closed_loop
 from ...loop.trace import Trace, load_trace
+from ...model.arms import interface_limits_for
 from ...plants import PLANTS
 from ..config import COMMON_TABLES, ExperimentConfig
 from ..goals import split_goals
 from ..kinds import ExperimentKind, RunOptions
 from ..metrics import tracking_metrics
+from ..readiness import check_readiness, describe, not_applicable
 from ..rundir import RunFolder
 from .common import (
     base_meta,
@@ -93,10 +99,57 @@ def check(cfg: ExperimentConfig, opts: RunOptions) -> None:
     cfg.controller.build(robot)
 
 
+def _preflight(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> tuple[Path, dict[str, Any]]:
+    """The same experiment on the realistic simulated arm (``plant.engine = "pybullet"``,
+    ``plant.model = "franka"``), into a hidden folder beside ``out``: (that folder, its
+    metrics, with ``complete`` false and the reason when the simulation itself stopped)."""
+    plant = dataclasses.replace(cfg.plant, engine="pybullet", model="franka")
+    sim = dataclasses.replace(cfg, tables={**cfg.tables, "plant": plant})
+    out.parent.mkdir(parents=True, exist_ok=True)
+    folder = Path(tempfile.mkdtemp(prefix=f".{out.name}.preflight-", dir=out.parent)) / "preflight"
+    quiet = dataclasses.replace(opts, progress=False, figures=False, video=False, gui=False)
+    try:
+        metrics = run(sim, folder, quiet)
+    except RunStoppedError as exc:
+        metrics = {"complete": False, "stop_reason": str(exc)}
+    return folder, metrics
+
+
+def _refusal(verdict: dict[str, Any], metrics: dict[str, Any]) -> str:
+    """Why a preflight refuses the robot run (empty: it does not)."""
+    if not metrics.get("complete"):
+        return f"the simulated run stopped ({metrics.get('stop_reason', 'incomplete')})"
+    if not verdict:
+        return "kinodyn knows no interface limits for this arm"
+    if verdict.get("applicable") is False:
+        return str(verdict.get("reason", "the interface cannot produce this run"))
+    if not verdict.get("accepted"):
+        return describe(verdict).replace("a real arm would", "the robot would")
+    return ""
+
+
 def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
     robot = cfg.build_robot()
     controller = cfg.controller.build_for_loop(robot, cfg.plant.time_step)
     plan, ik, keep = _plan(cfg, robot, opts)
+    engine = PLANTS.get(cfg.plant.engine)
+    preflight: Path | None = None
+    if engine.real and cfg.plant.fci.preflight:  # the gate before a real arm moves
+        preflight, pre = _preflight(cfg, out, opts)
+        refused = _refusal(pre.get("readiness") or {}, pre)
+        if refused:
+            metrics = {"complete": False, "stop_reason": f"refused before anything was sent: "
+                       f"{refused}", "preflight": _summary(pre)}  # fmt: skip
+            with RunFolder(out) as folder:
+                folder.write_json("config.json", cfg.to_dict())
+                folder.write_json("metrics.json", metrics)
+                _keep_preflight(preflight, folder.path)
+                folder.commit()
+            raise RunStoppedError(
+                f"{cfg.name}: refused before anything was sent to the robot: {refused} (the "
+                f"simulated run is kept in {out / 'preflight'})",
+                interrupted=False, folder=str(out),
+            )  # fmt: skip
     meta = {
         **base_meta(cfg, robot),
         "space": plan.space,
@@ -151,12 +204,20 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
         metrics = tracking_metrics(
             trace, cfg.controller.rest_posture(robot), robot.limits.effort, robot.limits
         )
-        metrics |= readiness_of(trace, robot)
         metrics["pose_goals"] = plan.goal_orientations is not None
+        if engine.real:  # the robot judged the run itself: what it received, not a verdict
+            metrics["robot"] = robot_summary(trace, cfg, getattr(plant, "model_check", {}))
+            trace.meta["robot"] = metrics["robot"]
+        else:
+            metrics |= readiness_of(trace, robot, cfg.controller.gains)
+        if preflight is not None:
+            metrics["preflight"] = _summary(json.loads((preflight / "metrics.json").read_text()))
         with RunFolder(out) as folder:
             folder.write_json("config.json", cfg.to_dict())
             trace.save(folder.path / "trace.npz")
             folder.write_json("metrics.json", metrics)
+            if preflight is not None:
+                _keep_preflight(preflight, folder.path)
             if opts.figures:
                 plot(folder.path, folder.path / "figures", trace)
                 from ..replay import write_replay
@@ -172,6 +233,41 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
     if not trace.complete:  # ended on a non-finite torque or state
         raise stopped(cfg.name, trace.meta.get("stop_reason", "incomplete"), len(trace), out)
     return metrics
+
+
+def robot_summary(
+    trace: Trace, cfg: ExperimentConfig, model_check: dict[str, Any]
+) -> dict[str, Any]:
+    """What a run on a robot sent it, from the trace: the ticks on which the torque-rate
+    limiter shaped τ_d (sent ≠ τ_cmd − G), the largest rate sent [N·m/s], the address and the
+    model check made before the arm moved."""
+    n = len(trace)
+    summary: dict[str, Any] = {"address": cfg.plant.address, "model_check": model_check, "ticks": n}
+    if n and "tau_sent" in trace.arrays and "gravity" in trace.arrays:
+        wanted = trace.tau_cmd - trace.gravity
+        shaped = np.abs(trace.tau_sent - wanted).max(axis=1) > 1e-9
+        sent = np.vstack([np.zeros((1, trace.tau_sent.shape[1])), trace.tau_sent])  # from τ_d = 0
+        rate = np.abs(np.diff(sent, axis=0))
+        summary |= {
+            "rate_limited_ticks": int(shaped.sum()),
+            "torque_rate_max_Nm_per_s": float(rate.max() / cfg.plant.time_step),
+            "torque_rate_limit_Nm_per_s": float(cfg.plant.fci.max_torque_rate),
+        }
+    return summary
+
+
+def _summary(metrics: dict[str, Any]) -> dict[str, Any]:
+    """What a run's metrics say in brief (a preflight's, kept in the robot run's metrics)."""
+    keys = ("complete", "stop_reason", "ee_error_rms_m", "ee_error_max_m", "goals_reached",
+            "goals_total", "orientation_error_rms_rad", "readiness")  # fmt: skip
+    return {k: metrics[k] for k in keys if k in metrics}
+
+
+def _keep_preflight(preflight: Path, folder: Path) -> None:
+    """Move the preflight's folder into the run folder being written (as ``preflight/``)."""
+    if (preflight / "metrics.json").is_file():
+        shutil.move(str(preflight), str(folder / "preflight"))
+    shutil.rmtree(preflight.parent, ignore_errors=True)
 
 
 def _both(a: Any, b: Any) -> Any:
@@ -191,20 +287,32 @@ def plot(run_dir: Path, figures_dir: Path | None = None, trace: Trace | None = N
     return tracking_figures(trace if trace is not None else load_trace(run_dir), figures)
 
 
-def readiness_of(trace: Trace, robot: Any) -> dict[str, Any]:
-    """``{"readiness": ...}`` when kinodyn knows the real arm's interface limits, else ``{}``."""
-    from ...model.arms import interface_limits_for
-    from ..readiness import check_readiness
-
-    limits = interface_limits_for(robot.joint_names)
-    return {"readiness": check_readiness(trace, limits)} if limits and len(trace) else {}
+def readiness_of(trace: Trace, robot: Any, gains: Any = None) -> dict[str, Any]:
+    """``{"readiness": ...}`` when kinodyn knows the real arm's interface limits, else ``{}``:
+    the command judged as the interface receives it, τ_d = τ_cmd − G(q) at the measured q
+    (:mod:`kinodyn.study.readiness`); a law without gravity compensation (``gains`` says so)
+    is not applicable."""
+    limits = interface_limits_for(robot.joint_names, robot.urdf_path.name)
+    if not limits or not len(trace):
+        return {}
+    if getattr(gains, "gravity_compensation", True) is False:
+        reason = (
+            "the law does not compensate gravity, and the robot always adds its own "
+            "(τ_c = τ_d + τ_f + τ_g): the interface cannot produce this system"
+        )
+        return {"readiness": not_applicable(reason, limits)}
+    gravity = np.array([robot.gravity(q) for q in trace.q])
+    return {"readiness": check_readiness(trace, limits, gravity)}
 
 
 def headline(m: dict[str, Any]) -> str:
     flag = "" if m.get("complete") else "  INCOMPLETE"
     ready = m.get("readiness")
     verdict = ""
-    if isinstance(ready, dict):
+    on_robot = m.get("robot")
+    if isinstance(on_robot, dict):
+        verdict = f"; on the robot at {on_robot.get('address')}: " + _shaped(on_robot)
+    elif isinstance(ready, dict):
         from ..readiness import describe
 
         verdict = "; " + describe(ready).replace("a real arm", "the real robot")
@@ -346,7 +454,77 @@ def report(r: Any, runs: list[Any]) -> None:
             r.fig(x.folder / "figures" / fname, f"{x.name}: {caption}")
     _pose_goals(r, runs)
     _sim_to_real(r, runs)
+    _on_robot(r, runs)
     _comparisons(r, runs)
+
+
+def _shaped(robot: dict[str, Any]) -> str:
+    """How much the torque-rate limiter shaped what a robot run sent, in words."""
+    n, k = robot.get("ticks", 0), robot.get("rate_limited_ticks")
+    if k is None:
+        return "nothing sent"
+    if not k:
+        return f"sent τ − G(q) unshaped on all {n:,} ticks"
+    return f"the torque-rate limiter shaped {k:,} of {n:,} ticks"
+
+
+def _on_robot(r: Any, runs: list[Any]) -> None:
+    """Runs on a robot (``plant.engine = "fci"``), each beside its simulated preflight."""
+    real = [x for x in runs if isinstance(x.metrics.get("robot"), dict) or
+            isinstance(x.metrics.get("preflight"), dict)]  # fmt: skip
+    if not real:
+        return
+    r.h(3, "Runs on a robot")
+    r.p(
+        "Each run on a robot was first run on the realistic simulated arm (the preflight: "
+        '`plant.engine = "pybullet"`, `plant.model = "franka"`, kept in the run\'s '
+        "`preflight/` folder) and sent to the robot only if the robot's interface would accept "
+        "it there. On the robot, kinodyn sends τ_d = τ − G(q) (the robot adds its own gravity "
+        "model) through a torque-rate limiter."
+    )
+    rows = []
+    for x in real:
+        m, pre = x.metrics, x.metrics.get("preflight") or {}
+        robot = m.get("robot") or {}
+        check = robot.get("model_check") or {}
+        rows.append(
+            [
+                x.name,
+                f"`{robot.get('address') or x.config.get('plant', {}).get('address', '?')}`",
+                f"{fmt(m.get('ee_error_rms_m'), '.2f', 1e3)} / {fmt(pre.get('ee_error_rms_m'), '.2f', 1e3)}",
+                f"{fmt(m.get('ee_error_max_m'), '.2f', 1e3)} / {fmt(pre.get('ee_error_max_m'), '.2f', 1e3)}",
+                f"{m.get('goals_reached', 0)}/{m.get('goals_total', 0)} / "
+                f"{pre.get('goals_reached', 0)}/{pre.get('goals_total', 0)}",
+                _shaped(robot) if robot else "—",
+                fmt(check.get("position_m"), ".1e"),
+                "yes" if m.get("complete") else f"NO: {m.get('stop_reason', '')}",
+            ]
+        )
+    r.table(
+        [
+            "experiment",
+            "robot",
+            "RMS hand error, robot / preflight [mm]",
+            "max hand error, robot / preflight [mm]",
+            "goals reached, robot / preflight",
+            "what was sent",
+            "model check: FK vs the robot's pose [m]",
+            "complete",
+        ],
+        rows,
+    )
+    ratios = [
+        x.metrics["ee_error_rms_m"] / x.metrics["preflight"]["ee_error_rms_m"]
+        for x in real
+        if x.metrics.get("robot") and x.metrics.get("complete")
+        and (x.metrics.get("preflight") or {}).get("ee_error_rms_m")
+    ]  # fmt: skip
+    if ratios:
+        r.p(
+            f"On the robot the RMS hand error is {min(ratios):.2f}–{max(ratios):.2f}× the "
+            f"preflight's over {len(ratios)} complete run(s): the robot's arm is not the "
+            "simulated one, and the difference is what the controller's feedback absorbed."
+        )
 
 
 def _orientation_cell(r: Any, x: Any) -> str:

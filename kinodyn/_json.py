@@ -29,6 +29,23 @@ def dumps_json(data: Any) -> str:
     return json.dumps(finite_or_none(plain), indent=2, allow_nan=False)
 
 
+#: What a JSON text inside an HTML ``<script>`` must not contain as itself: ``<`` and ``>``
+#: (``</script>``, ``<!--``), ``&`` and the two line separators JavaScript once read as line
+#: ends; each becomes the JSON escape of the same character, so the value parsed is unchanged.
+_SCRIPT_UNSAFE = {"<": "\\u003c", ">": "\\u003e", "&": "\\u0026", "\u2028": "\\u2028",
+                  "\u2029": "\\u2029"}  # fmt: skip
+
+
+def script_json(data: Any) -> str:
+    """``data`` as strict JSON that is safe to place inside an HTML ``<script>`` element: no
+    text in it (a run's name, a label) can end the script or open markup."""
+    text = json.dumps(finite_or_none(json.loads(json.dumps(data, default=_jsonable))),
+                      allow_nan=False)  # fmt: skip
+    for char, escaped in _SCRIPT_UNSAFE.items():
+        text = text.replace(char, escaped)
+    return text
+
+
 def _jsonable(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         return value.tolist()

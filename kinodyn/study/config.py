@@ -140,6 +140,10 @@ class PlantConfig:
             checks, the preflight simulation).
         engine: the plant engine: ``"pybullet"`` (default), ``"mujoco"``, or a registered or
             ``"package.module:Name"`` engine (:data:`~kinodyn.plants.base.PLANTS`).
+        stability: what a tracking run does when the controller's damping is unstable in the
+            explicit loop at this time step (Δt·μ_max(M⁻¹B) ≥ 2 along the plan,
+            :mod:`kinodyn.control.stability`): ``"refuse"`` it before it starts (exit 2),
+            ``"warn"`` and run it (the headline says so), or ``"off"`` (not checked).
     """
 
     time_step: float = 1e-3
@@ -151,6 +155,7 @@ class PlantConfig:
     franka: FrankaConfig = field(default_factory=FrankaConfig)
     address: str = ""
     fci: FciOptions = field(default_factory=FciOptions)
+    stability: Literal["refuse", "warn", "off"] = "refuse"
 
 
 @dataclass(frozen=True)

@@ -219,8 +219,18 @@ def render_html(r: ReportBuilder, *, embed: bool = False) -> str:
 def _inline_md(text: str) -> str:
     t = html.escape(text)
     t = re.sub(r"\*\*(.+?)\*\*", r"<strong>\1</strong>", t)
-    t = re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", r"<a href='\2'>\1</a>", t)  # [text](link)
+    t = re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", _link, t)  # [text](link)
     return re.sub(r"`(.+?)`", r"<code>\1</code>", t)
+
+
+def _link(m: re.Match[str]) -> str:
+    """``[text](target)`` as a link when the target is a page's own kind (a relative path, an
+    anchor, http or https); any other scheme (``javascript:``, ``data:``) stays text."""
+    text, target = m.group(1), m.group(2)
+    scheme = re.match(r"([A-Za-z][\w+.-]*):", target)
+    if scheme and scheme.group(1).lower() not in ("http", "https"):
+        return m.group(0)
+    return f"<a href='{target}'>{text}</a>"
 
 
 def anchor(text: str) -> str:

@@ -16,11 +16,13 @@ from __future__ import annotations
 
 import base64
 import json
+from html import escape
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .._json import script_json
 from ..errors import BackendError, InvalidInputError
 
 #: Frames per simulated second kept in the page (the trace is decimated to this).
@@ -186,8 +188,10 @@ def write_replay(
         raise InvalidInputError(
             f"{run_dir}: a replay needs a tracking run's trace.npz or an ik run"
         )
-    html = _PAGE.replace("/*SCENE*/", json.dumps(scene)).replace("/*VIEWER*/", _viewer_js())
-    html = html.replace("<!--TITLE-->", scene["title"])
+    # every text of the run (its name, a config's name) reaches the page escaped: as HTML in
+    # the title, as script-safe JSON in the scene (a received run folder must not run script)
+    html = _PAGE.replace("/*SCENE*/", script_json(scene)).replace("/*VIEWER*/", _viewer_js())
+    html = html.replace("<!--TITLE-->", escape(str(scene["title"])))
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(html, encoding="utf-8")
     tmp.replace(path)
@@ -339,7 +343,12 @@ function markGoal(k) {  // the current goal: larger, in reddish purple
     m.scale.setScalar(i === k ? 1.6 : 1.0); });
 }
 const legend = document.getElementById("legend");
-legend.innerHTML = S.arms.map(a => `<span class="sw" style="background:${a.color};height:10px"></span>${a.label}`).join("<br>")
+S.arms.forEach((a, i) => {  // built from text nodes: a label is never read as markup
+  const sw = document.createElement("span");
+  sw.className = "sw"; sw.style.background = a.color; sw.style.height = "10px";
+  if (i) legend.appendChild(document.createElement("br"));
+  legend.append(sw, document.createTextNode(a.label));
+})
   + (S.hand ? '<br><span class="sw" style="background:#D55E00"></span>actual hand path'
      + '<br><span class="sw" style="background:repeating-linear-gradient(90deg,#000 0 5px,transparent 5px 9px)"></span>desired hand path' : "")
   + '<br><span class="sw" style="background:#009E73;height:10px;width:10px;border-radius:5px"></span>goals'

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ...control.stability import STABLE_BELOW, damping_number
 from ...errors import ConfigError, RunStoppedError
 from ...loop.plan import Plan
 from ...loop.runner import RunInterrupted, run_closed_loop
@@ -95,8 +96,46 @@ def check(cfg: ExperimentConfig, opts: RunOptions) -> None:
             "draws no pictures (the MuJoCo plant strips the meshes MuJoCo cannot read): use "
             "plant.engine = 'pybullet' for --video"
         )
-    _goals(cfg, robot, opts)
     cfg.controller.build(robot)
+    if cfg.plant.stability != "off":
+        plan = _plan(cfg, robot, opts)[0]
+        found = _damping(cfg, robot, plan)
+        if found is not None and not found.stable and cfg.plant.stability == "refuse":
+            raise ConfigError(
+                f"{cfg.name}: the controller's damping is unstable in the {1 / cfg.plant.time_step:g} "
+                f"Hz loop on this arm: Δt·μ_max(M⁻¹B) = {found.value:.3g} at t = "
+                f"{plan.t[found.tick]:.2f} s (B = −∂τ/∂q̇ of the law and the plant's joint damping; {found.joint} dominates; "
+                f"stable below 2): lower its damping more than {1 / found.margin:.3g} times "
+                "(or plant.stability = 'warn' runs it anyway)"
+            )
+    else:
+        _goals(cfg, robot, opts)
+
+
+def _damping(cfg: ExperimentConfig, robot: Any, plan: Plan) -> Any:
+    """The controller's :class:`~kinodyn.control.stability.DampingNumber` along the plan, or
+    ``None`` when its law cannot be differentiated there (it raised, or gave a non-finite
+    torque): the run then shows what the law does, and stops with the reason if it must."""
+    try:
+        found = damping_number(cfg.controller.build(robot), robot, plan, cfg.plant.time_step,
+                               plant_damping=cfg.plant.joint_damping)  # fmt: skip
+    except Exception:  # a user's law that fails on the probe states fails in the run, named
+        return None
+    return found if np.isfinite(found.value) else None
+
+
+def stability_of(cfg: ExperimentConfig, robot: Any, plan: Plan) -> dict[str, Any]:
+    """The controller's damping number along the plan (:mod:`kinodyn.control.stability`)."""
+    found = _damping(cfg, robot, plan)
+    if found is None:
+        return {"checked": False, "reason": "the law gave no finite torque on the probe states"}
+    return {
+        "damping_number": found.value,
+        "stable_below": STABLE_BELOW,
+        "stable": found.stable,
+        "t_s": float(plan.t[found.tick]),
+        "joint": found.joint,
+    }
 
 
 def _preflight(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> tuple[Path, dict[str, Any]]:
@@ -205,6 +244,8 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
             trace, cfg.controller.rest_posture(robot), robot.limits.effort, robot.limits
         )
         metrics["pose_goals"] = plan.goal_orientations is not None
+        if cfg.plant.stability != "off":
+            metrics["stability"] = stability_of(cfg, robot, plan)
         if engine.real:  # the robot judged the run itself: what it received, not a verdict
             metrics["robot"] = robot_summary(trace, cfg, getattr(plant, "model_check", {}))
             trace.meta["robot"] = metrics["robot"]
@@ -323,8 +364,31 @@ def headline(m: dict[str, Any]) -> str:
     )
     return (
         f"RMS hand error {fmt(m.get('ee_error_rms_m'), '.2f', 1e3)} mm{orientation}, "
-        f"goals reached {m.get('goals_reached', 0)}/{m.get('goals_total', 0)}{verdict}{flag}"
+        f"goals reached {m.get('goals_reached', 0)}/{m.get('goals_total', 0)}"
+        f"{_at_limits(m)}{verdict}{flag}"
     )
+
+
+#: The share of ticks with a commanded torque beyond its effort limit that the headline names.
+SATURATION_NAMED = 0.01
+
+
+def _at_limits(m: dict[str, Any]) -> str:
+    """What the headline says when the joints ran at their limits: a command beyond the
+    effort limit on at least 1 % of the ticks, a joint faster than its velocity limit, an
+    unstable damping (the tracking numbers before it are then not the controller's)."""
+    parts = []
+    sat = m.get("torque_saturated_fraction")
+    if isinstance(sat, (int, float)) and sat >= SATURATION_NAMED:
+        parts.append(f"torque at its effort limit on {sat:.0%} of the ticks")
+    peak = m.get("velocity_peak_ratio_to_limit")
+    if isinstance(peak, (int, float)) and peak > 1.0:
+        parts.append(f"a joint at {peak:.0%} of its velocity limit")
+    stability = m.get("stability")
+    if isinstance(stability, dict) and stability.get("stable") is False:
+        parts.append(f"the gains' damping number {stability.get('damping_number', 0.0):.3g} ≥ 2 "
+                     "(unstable in the 1 kHz loop)")  # fmt: skip
+    return "; " + ", ".join(parts) if parts else ""
 
 
 # ---------------------------------------------------------------------- report

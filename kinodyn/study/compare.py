@@ -105,9 +105,20 @@ def compare(
         ]
         bad = [row for row in rows if not row.agrees(rtol, atol)]
         why = ""
-        if bad:
-            worst = max(bad, key=lambda r: r.relative() if math.isfinite(r.relative()) else 1e300)
-            why = f"{worst.label}: {worst.a:.4g} vs {worst.b:.4g} ({100 * worst.relative():.1f} %)"
+        done_a, done_b = bool(ra.metrics.get("complete")), bool(rb.metrics.get("complete"))
+        if done_a != done_b:  # first: numbers of a run cut short are not comparable ones
+            short = rb if done_a else ra
+            why = (f"{'A' if done_a else 'B'} is complete, {'B' if done_a else 'A'} stopped "
+                   f"({short.metrics.get('stop_reason') or 'incomplete'})")  # fmt: skip
+        elif bad:
+            both = [r for r in bad if math.isfinite(r.a) and math.isfinite(r.b)]
+            if both:  # the largest difference between two numbers
+                worst = max(both, key=lambda r: r.relative())
+                why = (f"{worst.label}: {worst.a:.4g} vs {worst.b:.4g} "
+                       f"({100 * worst.relative():.1f} %)")  # fmt: skip
+            else:  # only metrics that one side has (a verdict not given on a robot run)
+                one = bad[0]
+                why = f"{one.label}: {_v(one.a)} vs {_v(one.b)} (given for one side only)"
         from .experiments.tracking import differences
 
         config_differences = {
@@ -116,7 +127,7 @@ def compare(
         if ra.loop != rb.loop:  # not configuration, but what made the numbers
             config_differences["loop"] = [ra.loop, rb.loop]
         out["runs"][name] = {
-            "verdict": "differ" if bad else "agree",
+            "verdict": "differ" if bad or done_a != done_b else "agree",
             "why": why,
             "config_differences": config_differences,
             "rows": [
@@ -165,7 +176,7 @@ def _n(x: float) -> str:
 
 def _v(x: Any) -> str:
     if isinstance(x, float):
-        return f"{x:g}"
+        return "n/a" if math.isnan(x) else f"{x:g}"
     return str(x)
 
 

@@ -836,6 +836,6 @@ KIND = ExperimentKind(
         "position_limit_ticks_any": "ticks at a joint position limit",
         "velocity_peak_ratio_to_limit": "peak joint velocity / limit",
         "orientation_error_rms_rad": "RMS orientation error [rad]",
-        "readiness.accepted": "a real Panda accepts (1 = yes)",
+        "readiness.accepted": "the real arm's interface accepts (1 = yes)",
     },
 )

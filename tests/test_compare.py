@@ -1,0 +1,57 @@
+"""`kinodyn compare`: completeness first, then the largest difference between two numbers."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+
+from kinodyn.study.cli import main
+from kinodyn.study.compare import compare
+
+
+@pytest.fixture(scope="module")
+def one_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("compare") / "runs"
+    assert main(["run", "joint-space", "--out", str(out), "--no-figures", "--quiet",
+                 "--set", "trajectory.segment_duration=0.2", "--set", "trajectory.hold=0.0",
+                 "--set", "goals.positions=[[0.45, 0.15, 0.45]]"]) == 0  # fmt: skip
+    return out
+
+
+def _copy(src, dst, edit):
+    shutil.copytree(src, dst)
+    path = dst / "joint-space" / "metrics.json"
+    metrics = json.loads(path.read_text())
+    edit(metrics)
+    path.write_text(json.dumps(metrics))
+    return dst
+
+
+def test_a_complete_and_an_incomplete_run_differ_whatever_their_numbers(one_run, tmp_path):
+    def cut(m):
+        m["complete"] = False
+        m["stop_reason"] = (
+            "RobotStopped: the robot stopped with a reflex (joint_velocity_violation)"
+        )
+
+    b = _copy(one_run, tmp_path / "b", cut)
+    run = compare(one_run, b)["runs"]["joint-space"]
+    assert run["verdict"] == "differ"
+    assert run["why"].startswith("A is complete, B stopped (RobotStopped: the robot stopped")
+
+
+def test_a_metric_given_on_one_side_only_is_not_the_largest_difference(one_run, tmp_path):
+    def robot_like(m):  # a run on a robot has no readiness verdict, and tracks worse
+        m.pop("readiness", None)
+        m["ee_error_rms_m"] *= 3.0
+
+    b = _copy(one_run, tmp_path / "b", robot_like)
+    run = compare(one_run, b)["runs"]["joint-space"]
+    assert run["verdict"] == "differ" and run["why"].startswith("RMS hand error"), run["why"]
+    # alone, it still makes them differ, and says why
+    c = _copy(one_run, tmp_path / "c", lambda m: m.pop("readiness", None))
+    run = compare(one_run, c)["runs"]["joint-space"]
+    assert run["verdict"] == "differ" and "given for one side only" in run["why"], run["why"]
+    assert compare(one_run, one_run)["runs"]["joint-space"]["verdict"] == "agree"

@@ -82,6 +82,9 @@ class Registry(Generic[T]):
         self.what, self.group, self._coerce = what, group, coerce
         self._items: dict[str, T] = {}
         self._own: set[str] = set()  # registered by this process's code, not built in
+        #: ``module:Name`` look-ups: name -> (the object found, its spec), reused while the
+        #: module gives the same object
+        self._references: dict[str, tuple[Any, T]] = {}
 
     def register(self, name: str, obj: Any, *, replace: bool = False, builtin: bool = False) -> T:
         """Register ``obj`` under ``name`` (validated by the registry's ``coerce``);
@@ -114,8 +117,15 @@ class Registry(Generic[T]):
         if name in self._items:
             return self._items[name]
         if ":" in name:
-            spec = self._coerce(name, import_reference(name))
-            self._items[name] = spec
+            # looked up each time (importlib answers from sys.modules): a module re-imported in
+            # this process, edited in a notebook or another test's file of the same name, gives
+            # its own component, not the first one found under that name
+            obj = import_reference(name)
+            seen = self._references.get(name)
+            if seen is not None and seen[0] is obj:
+                return seen[1]
+            spec = self._coerce(name, obj)
+            self._references[name] = (obj, spec)
             return spec
         for ep in _entry_points(self.group):
             if ep.name == name:

@@ -399,3 +399,20 @@ def test_gains_must_fit_the_arm(tmp_path, capsys):
     status = main(["run", "joint-space", "--robot", "ur5", "--set", "controller.kp=300.0",
                    "--set", "controller.kd=20.0", "--out", str(tmp_path), *SHORT])  # fmt: skip
     assert status == 0  # a scalar gain serves every joint
+
+
+def test_a_module_imported_again_gives_its_own_component_not_the_first_one(tmp_path, monkeypatch):
+    """``module:Name`` is looked up each time: a module re-imported in this process (edited in
+    a notebook and reloaded, or another test's file of the same name) is not shadowed by the
+    class first found under that name."""
+    from kinodyn.control import CONTROLLERS
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    found = []
+    for kp in (1.0, 2.0):
+        (tmp_path / "my_edited_parts.py").write_text(USER_MODULE + f"\nVERSION = {kp}\n")
+        monkeypatch.delitem(sys.modules, "my_edited_parts", raising=False)
+        spec = CONTROLLERS.get("my_edited_parts:ComputedTorque")
+        found.append(sys.modules[spec.gains.__module__].VERSION)  # the spec's own module
+        assert spec is CONTROLLERS.get("my_edited_parts:ComputedTorque")  # same module: reused
+    assert found == [1.0, 2.0]

@@ -647,3 +647,78 @@ def test_a_drawing_process_that_dies_or_cannot_start_loses_no_run(tmp_path, monk
     assert main(["run", *names, "--out", str(out), *SHORT]) == 0
     for name in names:
         assert list((out / name / "figures").glob("*.png"))
+
+
+_TICK0 = """
+import numpy as np
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Gains:
+    pass
+
+
+class Bad:
+    Gains = Gains
+    reference = "joint"
+
+    def __init__(self, robot, gains=None, **values):
+        self.robot = robot
+
+    def torque(self, state, reference):
+        return {value}
+"""
+
+
+@pytest.mark.parametrize(
+    "value, said",
+    [("np.full(self.robot.nq, np.nan)", "non-finite torque"),
+     ("np.zeros(3)", "Bad.torque returned shape (3,), expected shape (7,)"),
+     ("'torque'", "Bad.torque returned str 'torque', expected 7 joint torques"),
+     ("[0.0] * 3", "Bad.torque returned shape (3,), expected shape (7,)")],
+)  # fmt: skip
+def test_case_8_a_stop_at_tick_0_keeps_its_folder_and_draws_nothing(tmp_path, monkeypatch,
+                                                                     capsys, value, said):  # fmt: skip
+    """Red team case 8: a controller whose first torque is NaN, of the wrong shape, a string or
+    a short list stopped the run at tick 0 and crashed the figures (IndexError), leaving no
+    folder. Now: exit 1, the partial folder (0 ticks, complete false), the reason named."""
+    (tmp_path / "tick0_parts.py").write_text(_TICK0.replace("{value}", value))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "tick0_parts", raising=False)
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text('kind = "tracking"\n[goals]\npositions = [[0.45, 0.15, 0.45]]\n'
+                   '[controller]\ntype = "tick0_parts:Bad"\n')  # fmt: skip
+    out = tmp_path / "runs"
+    code = main(["run", "--config", str(cfg), "--out", str(out), "--set",
+                 "trajectory.segment_duration=0.2"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "after 0 ticks" in err and said in err, err
+    metrics = json.loads((out / "bad" / "metrics.json").read_text())
+    assert metrics["complete"] is False and metrics["ticks"] == 0
+    assert not (out / "bad" / "figures").exists() or not list((out / "bad" / "figures").iterdir())
+
+
+@pytest.mark.parametrize("raised", ["SystemExit(0)", "SystemExit('bye')"])
+def test_case_4_a_controller_raising_system_exit_is_an_exception_from_user_code(
+    tmp_path, monkeypatch, capsys, raised
+):
+    """Red team case 4: a controller calling sys.exit() mid-run made kinodyn exit 0 with
+    nothing printed or written. Now: the partial folder, exit 1, the cause named."""
+    body = _TICK0.replace("return {value}", "if state.t > 0.05:\n            raise " + raised
+                          + "\n        return np.zeros(self.robot.nq)")  # fmt: skip
+    (tmp_path / "exit_parts.py").write_text(body)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "exit_parts", raising=False)
+    cfg = tmp_path / "quits.toml"
+    cfg.write_text('kind = "tracking"\n[goals]\npositions = [[0.45, 0.15, 0.45]]\n'
+                   '[controller]\ntype = "exit_parts:Bad"\n')  # fmt: skip
+    out = tmp_path / "runs"
+    code = main(["run", "--config", str(cfg), "--out", str(out), "--no-figures", "--set",
+                 "trajectory.segment_duration=0.2"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "stopped by SystemExit" in err, err
+    metrics = json.loads((out / "quits" / "metrics.json").read_text())
+    assert metrics["complete"] is False and 40 <= metrics["ticks"] <= 60

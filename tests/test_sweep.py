@@ -247,3 +247,56 @@ def test_the_ray_backend_gives_the_local_table(tmp_path, capsys):
     assert len(local) == 2 and local == ray_
     for row in ray_:
         assert row["state"] == "complete"
+
+
+def test_case_2_random_goals_replace_inline_goal_positions(tmp_path, capsys):
+    """Red team case 2: with inline ``goals.positions`` (the experiment's or a --set), every
+    sample ran the same goal while sweep.md said each had its own random sequence. Now the
+    sampled goals replace the inline ones, and each point's config.json says so."""
+    from kinodyn.loop.trace import load_trace
+
+    out = tmp_path / "sweep"
+    assert main(["sweep", "joint-space", "--set", "goals.positions=[[0.45, 0.15, 0.45]]",
+                 "--random-goals", "2", "--samples", "2", "--set", "trajectory.segment_duration=0.2",
+                 "--set", "trajectory.hold=0.0", "--out", str(out), "--quiet"]) == 0  # fmt: skip
+    points = sorted(p for p in out.iterdir() if p.name.startswith("p"))
+    assert len(points) == 2
+    goals = []
+    for p in points:
+        config = json.loads((p / "config.json").read_text())
+        assert config["goals"]["positions"] == [] and "goals" in config["goals"]["file"]
+        goals.append(load_trace(p).meta["goals"])
+    assert goals[0] != goals[1] and [0.45, 0.15, 0.45] not in goals[0] + goals[1]
+
+
+def test_case_3_a_second_sweep_into_a_folder_being_swept_is_refused(tmp_path, capsys):
+    """Red team case 3: two sweeps into one folder at once both exited 0 and the folder kept
+    only the later one's points. The folder is locked while a sweep writes into it: a second
+    one is refused with one line (exit 2), naming the first one's process; once the first
+    is done, the folder is free again."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "sweep"
+    out.mkdir()
+    holder = subprocess.Popen(  # another process holding the lock, as a running sweep does
+        [sys.executable, "-c", "import sys, time; from pathlib import Path; "
+         "from kinodyn.study.rundir import sweep_lock\n"
+         "with sweep_lock(Path(sys.argv[1])):\n    print('held', flush=True); time.sleep(60)",
+         str(out)], stdout=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        args = ["sweep", "joint-space", "--grid", "plant.joint_damping=[0.1]", *SHORT,
+                "--out", str(out)]  # fmt: skip
+        assert main(args) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"another sweep (process {holder.pid})" in err[0], err
+        assert not [p for p in out.iterdir() if p.name.startswith("p")]  # it wrote no point
+    finally:
+        holder.kill()
+        holder.wait()
+    time.sleep(0.1)
+    assert main(args) == 0 and (out / "results.csv").is_file()  # free again: it runs
+    assert os.path.getsize(out / ".sweep.lock") < 32

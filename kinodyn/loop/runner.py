@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..control.base import ArmState, Controller
-from ..errors import SimulationError
+from ..errors import InvalidInputError, SimulationError
 from ..model.rotations import matrix_to_quaternion
 from ..plants.base import Plant
 from .plan import Plan
@@ -128,6 +128,8 @@ def run_closed_loop(
                     tau = law(s, ref)
                 else:  # a plant's state of other types (or no law): the safe call
                     tau = controller.torque(s, ref)
+                    if type(tau) is not np.ndarray or tau.shape != s.q.shape:
+                        tau = _torque_array(controller, tau, s.q.shape)
                 if not math.isfinite(tau.sum()):  # NaN in the state shows up here too
                     reason = f"non-finite torque or state at t = {plan.t[i]:.3f} s"
                     break
@@ -146,7 +148,7 @@ def run_closed_loop(
                 state = plant.state()
                 if i % 200 == 0:
                     bar.update(i)
-    except (Exception, KeyboardInterrupt) as exc:
+    except (Exception, KeyboardInterrupt, SystemExit) as exc:  # SystemExit: from a user's code
         a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
         _add_records(trace, plant)
         partial = trace.truncated(done)
@@ -206,7 +208,7 @@ def _run_compiled(
                 if bad:
                     reason = f"non-finite torque or state at t = {plan.t[done]:.3f} s"
                     break
-    except (Exception, KeyboardInterrupt) as exc:
+    except (Exception, KeyboardInterrupt, SystemExit) as exc:  # SystemExit: from a user's code
         failure = exc
     _, lim = plant.advanced_by(run.steps(done))
     if lim is not None:  # else the loop recorded them
@@ -221,3 +223,21 @@ def _run_compiled(
         trace = trace.truncated(done)
     trace.meta.update(complete=not reason, stop_reason=reason, ticks=done)
     return trace
+
+
+def _torque_array(controller: Any, tau: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """A controller's torque as a float array of ``shape`` [N·m] (a list or tuple of numbers
+    is one), or the error that names what it returned."""
+    name = f"{type(controller).__name__}.torque"
+    try:
+        arr = np.asarray(tau, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInputError(
+            f"{name} returned {type(tau).__name__} {str(tau)[:40]!r}, expected {shape[0]} "
+            "joint torques [N·m]"
+        ) from None
+    if arr.shape != shape:
+        raise InvalidInputError(
+            f"{name} returned shape {arr.shape}, expected shape {shape} (one torque per joint)"
+        )
+    return arr

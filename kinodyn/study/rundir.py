@@ -122,6 +122,42 @@ def _locked(folder: Path) -> Iterator[None]:
         os.close(fd)  # releases the lock
 
 
+#: The file a sweep holds locked while it writes into its folder (left in place, empty but
+#: for the holder's process id: removing it would let a waiting process lock a dead file).
+SWEEP_LOCK = ".sweep.lock"
+
+
+@contextlib.contextmanager
+def sweep_lock(folder: Path) -> Iterator[None]:
+    """Hold ``folder``'s sweep lock for the block, or refuse at once when another process
+    holds it (two sweeps into one folder would each keep only their own points).
+
+    Raises:
+        InvalidInputError: another sweep writes into ``folder`` (its process id named).
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover (Windows)
+        yield
+        return
+    fd = os.open(folder / SWEEP_LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+        os.close(fd)
+        raise InvalidInputError(
+            f"{folder}: another sweep (process {holder}) is writing into this folder; wait "
+            "for it to finish (rerunning then resumes it) or give another --out"
+        ) from None
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
 class RunFolder:
     """``with RunFolder(runs / "ik") as folder: write into folder.path; folder.commit()``.
 

@@ -413,6 +413,8 @@ def sweep_points(spec: SweepSpec, out: Path, robot: str | None = None) -> list[S
                             out / "goals" / f"sample{s:04d}-{tag}.csv", goals
                         )
                     sets.append(f"goals.file={_toml(str(sample_goals[s].resolve()))}")
+                    # the sampled goals replace any inline ones (which a file never overrides)
+                    sets.append("goals.positions=[]")
                     params["goals_file"] = sample_goals[s].name
                 rng = np.random.default_rng([spec.seed, s, 1])
                 for key, (low, high) in spec.ranges.items():
@@ -435,10 +437,16 @@ def run_sweep(
     Returns:
         ``{"points": n, "ran": k, "skipped": s, "failed": f, "table": path, "seconds": t}``.
     """
-    from .experiments import RunOptions, check_experiment
-    from .rundir import check_output_dir
+    from .rundir import check_output_dir, sweep_lock
 
     out = check_output_dir(out)
+    with sweep_lock(out):
+        return _run_sweep(spec, out, quiet=quiet, robot=robot)
+
+
+def _run_sweep(spec: SweepSpec, out: Path, *, quiet: bool, robot: str | None) -> dict[str, Any]:
+    from .experiments import RunOptions, check_experiment
+
     pts = sweep_points(spec, out, robot)
     opts = RunOptions(progress=False, figures=spec.point_figures, compiled=spec.compiled)
     checked: set[str] = set()

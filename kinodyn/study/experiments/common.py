@@ -211,4 +211,10 @@ def replay_page(run_dir: Path) -> list[Path]:
     ``pages`` of the kinds the replay shows."""
     from ..replay import write_replay
 
+    trace = Path(run_dir) / "trace.npz"
+    if trace.is_file():
+        from ...loop.trace import load_trace
+
+        if len(load_trace(run_dir)) == 0:  # stopped at tick 0: nothing to replay
+            return []
     return [write_replay(run_dir)]

@@ -119,7 +119,7 @@ def _damping(cfg: ExperimentConfig, robot: Any, plan: Plan) -> Any:
     try:
         found = damping_number(cfg.controller.build(robot), robot, plan, cfg.plant.time_step,
                                plant_damping=cfg.plant.joint_damping)  # fmt: skip
-    except Exception:  # a user's law that fails on the probe states fails in the run, named
+    except (Exception, SystemExit):  # a law that fails on the probe states fails in the run
         return None
     return found if np.isfinite(found.value) else None
 
@@ -263,7 +263,8 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
                 plot(folder.path, folder.path / "figures", trace)
                 from ..replay import write_replay
 
-                write_replay(folder.path, trace=trace)
+                if len(trace):  # a run stopped at tick 0 has nothing to replay
+                    write_replay(folder.path, trace=trace)
             if recorder is not None and recorder.frames:
                 recorder.save(folder.path / "video")
             folder.commit()
@@ -325,7 +326,10 @@ def plot(run_dir: Path, figures_dir: Path | None = None, trace: Trace | None = N
 
     run_dir = Path(run_dir)
     figures = Path(figures_dir) if figures_dir is not None else run_dir / "figures"
-    return tracking_figures(trace if trace is not None else load_trace(run_dir), figures)
+    trace = trace if trace is not None else load_trace(run_dir)
+    if len(trace) == 0:  # stopped at tick 0: nothing to draw, the folder says why
+        return []
+    return tracking_figures(trace, figures)
 
 
 def readiness_of(trace: Trace, robot: Any, gains: Any = None) -> dict[str, Any]:

@@ -161,12 +161,13 @@ def test_the_pages_runs_on_the_robot_and_in_simulation(server, tmp_path, capsys,
 
 def test_a_run_the_interface_would_refuse_is_refused_before_anything_is_sent(server, tmp_path):
     """The preflight on the realistic simulated FR3: a law whose first tick jumps τ_d by more
-    than 1 N·m (resolved-rate's nullspace term at the Panda's joint damping D = 4, twice the
-    FR3 preset's) is refused; the robot receives no session."""
+    than 1 N·m (resolved-rate's nullspace term at twice the shipped gain k, the preset's
+    D = 2: stable, but too abrupt for the interface) is refused; the robot receives no
+    session."""
     before = server.text().count("Motion started")
     out = tmp_path / "runs"
     proc = _kinodyn(["run", "resolved-rate-nullspace", *_on(server.host), *SHORT, "--set",
-                     "controller.d_gain=4.0", "--out", str(out), "--no-figures"],
+                     "controller.nullspace_gain=2.0", "--out", str(out), "--no-figures"],
                     tmp_path)  # fmt: skip
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 1, err
@@ -176,6 +177,21 @@ def test_a_run_the_interface_would_refuse_is_refused_before_anything_is_sent(ser
     assert not (out / "resolved-rate-nullspace" / "trace.npz").exists()
     assert (out / "resolved-rate-nullspace" / "preflight" / "trace.npz").is_file()
     assert server.text().count("Motion started") == before  # nothing reached the robot
+
+
+def test_gains_the_loop_cannot_damp_are_refused_before_the_preflight(server, tmp_path):
+    """The Panda's resolved-rate D = 4 on the FR3's lighter wrist: the damping number is over
+    2, refused at once (exit 2, nothing written, no simulation, no session)."""
+    before = server.text().count("Motion started")
+    out = tmp_path / "runs"
+    proc = _kinodyn(["run", "resolved-rate-nullspace", *_on(server.host), *SHORT, "--set",
+                     "controller.d_gain=4.0", "--out", str(out), "--no-figures"],
+                    tmp_path)  # fmt: skip
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 2, err
+    assert "damping is unstable in the 1000 Hz loop" in err and "joint7" in err, err
+    assert not out.exists() or not list(out.iterdir())
+    assert server.text().count("Motion started") == before
 
 
 def test_a_motion_too_fast_for_the_arm_trips_its_reflex_and_the_run_ends_incomplete(

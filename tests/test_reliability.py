@@ -722,3 +722,76 @@ def test_case_4_a_controller_raising_system_exit_is_an_exception_from_user_code(
     assert "stopped by SystemExit" in err, err
     metrics = json.loads((out / "quits" / "metrics.json").read_text())
     assert metrics["complete"] is False and 40 <= metrics["ticks"] <= 60
+
+
+def _edited_trace(src, dst, edit):
+    import shutil
+
+    import numpy as np
+
+    shutil.copytree(src, dst)
+    with np.load(dst / "trace.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    edit(arrays)
+    np.savez(dst / "trace.npz", **arrays)
+    return dst
+
+
+@pytest.fixture(scope="module")
+def a_short_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("malformed")
+    assert main(["run", "joint-space", "--out", str(out), "--no-figures", "--quiet",
+                 "--set", "trajectory.segment_duration=0.1", "--set", "trajectory.hold=0.0",
+                 "--set", "goals.positions=[[0.45, 0.15, 0.45]]"]) == 0  # fmt: skip
+    return out / "joint-space"
+
+
+@pytest.mark.parametrize(
+    "edit, said",
+    [(lambda a: a.__setitem__("t", a["t"] * float("nan")), "its time 't' is not finite"),
+     (lambda a: a.__setitem__("t", a["t"] * 0.0), "its time 't' does not increase"),
+     (lambda a: a.__setitem__("q", a["q"][:, :3]), "q has shape"),
+     (lambda a: a.__setitem__("x", a["x"][:, :2]), "x has shape")],
+    ids=["time-nan", "time-zero", "q-narrow", "x-narrow"],
+)  # fmt: skip
+def test_case_9_replay_and_plot_refuse_a_malformed_trace_in_one_line(
+    a_short_run, tmp_path, capsys, edit, said
+):
+    """Red team case 9: replay and plot on a trace whose time is NaN or zero, or whose arrays
+    have the wrong width, ended in tracebacks. Now one line and exit 2."""
+    run = _edited_trace(a_short_run, tmp_path / "run", edit)
+    for command in ("replay", "plot"):
+        assert main([command, str(run)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and said in err[0], err
+
+
+def test_case_9_a_decompression_bomb_is_refused_before_it_is_read(
+    a_short_run, tmp_path, capsys, monkeypatch
+):
+    import numpy as np
+
+    import kinodyn.loop.trace as trace_module
+
+    run = _edited_trace(a_short_run, tmp_path / "run", lambda a: None)
+    arrays = dict(np.load(run / "trace.npz"))
+    arrays["w"] = np.zeros((len(arrays["t"]), 20_000))  # unpacks to ~30 MB, compresses to kB
+    np.savez_compressed(run / "trace.npz", **arrays)
+    assert (run / "trace.npz").stat().st_size < 200_000
+    monkeypatch.setattr(trace_module, "MAX_TRACE_BYTES", 2_000_000)  # the cap, made small
+    assert main(["replay", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert "would unpack to" in err and "GiB" in err, err
+
+
+def test_case_9_a_malformed_ik_table_is_one_line(tmp_path, capsys):
+    out = tmp_path / "runs"
+    assert main(["run", "ik", "--out", str(out), "--no-figures", "--quiet"]) == 0
+    table = out / "ik" / "table.json"
+    rows = json.loads(table.read_text())
+    rows[0].pop("q")
+    table.write_text(json.dumps(rows))
+    for command in ("replay", "plot"):
+        assert main([command, str(out / "ik")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "malformed" in err[0] and "'q'" in err[0], err

@@ -159,6 +159,7 @@ def load_trace(path: str | Path) -> Trace:
         path = path / "trace.npz"
     if not path.is_file():
         raise InvalidInputError(f"no trace at {str(path)!r}: expected a run folder or trace.npz")
+    _check_size(path)
     try:
         with np.load(path, allow_pickle=False) as data:
             if not hasattr(data, "files"):
@@ -185,4 +186,55 @@ def load_trace(path: str | Path) -> Trace:
     missing = [k for k in ("q", "dq", "x", "x_d") if k not in arrays]
     if missing:
         raise InvalidInputError(f"{path} is not a kinodyn trace: missing arrays {missing}")
+    _check_shapes(path, arrays, meta)
     return Trace(arrays, meta)
+
+
+#: The largest trace kinodyn reads [bytes, uncompressed]: a 2 GiB run is ~20 M ticks of a 7-joint
+#: arm, far past the memory cap of a run; more is a malformed or hostile archive.
+MAX_TRACE_BYTES = 8 << 30
+
+
+def _check_size(path: Path) -> None:
+    """Refuse an archive whose members unpack to more than :data:`MAX_TRACE_BYTES` (a
+    decompression bomb: a few kB that would unpack to many GB), before reading any of it."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            total = sum(info.file_size for info in z.infolist())
+    except (zipfile.BadZipFile, OSError, ValueError) as exc:
+        raise InvalidInputError(f"{path} is not a readable kinodyn trace: {exc}") from None
+    if total > MAX_TRACE_BYTES:
+        raise InvalidInputError(
+            f"{path} is not a readable kinodyn trace: it would unpack to {total / 2**30:.1f} GiB "
+            f"(more than {MAX_TRACE_BYTES / 2**30:.0f} GiB)"
+        )
+
+
+def _check_shapes(path: Path, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
+    """Time finite and increasing, joint arrays one column per joint, hand arrays 3 wide."""
+    t = arrays["t"]
+    if t.size and not np.isfinite(t).all():
+        raise InvalidInputError(
+            f"{path} is not a consistent kinodyn trace: its time 't' is not finite"
+        )
+    if t.size > 1 and not (np.diff(t) > 0).all():
+        raise InvalidInputError(
+            f"{path} is not a consistent kinodyn trace: its time 't' does not increase"
+        )
+    joints = meta.get("joints")
+    n = arrays["q"].shape[1] if arrays["q"].ndim == 2 else -1
+    if n < 1 or (isinstance(joints, int) and n != joints):
+        raise InvalidInputError(
+            f"{path} is not a consistent kinodyn trace: q has shape {arrays['q'].shape} for "
+            f"{joints} joints"
+        )
+    for name, width in (("dq", n), ("q_d", n), ("dq_d", n), ("tau_cmd", n), ("x", 3),
+                        ("x_d", 3), ("dx", 3), ("dx_d", 3)):  # fmt: skip
+        arr = arrays.get(name)
+        if arr is not None and (arr.ndim != 2 or arr.shape[1] != width):
+            raise InvalidInputError(
+                f"{path} is not a consistent kinodyn trace: {name} has shape {arr.shape}, "
+                f"expected ({len(t)}, {width})"
+            )

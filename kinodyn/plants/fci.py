@@ -308,7 +308,7 @@ class FciPlant:
         duration = max(1.0, 1.875 * dist / self.options.move_speed)  # quintic peak = 1.875 mean
         kp, kd = np.asarray(MOVE_KP, dtype=float), np.asarray(MOVE_KD, dtype=float)
         step = self._rate_step / 2  # half the rate: this motion is ours and need not be quick
-        last, elapsed, settled = np.zeros(self.nq), 0.0, 0
+        last, elapsed, settled, released = np.zeros(self.nq), 0.0, 0, False
         try:
             ctrl = self._robot.start_torque_control()
             while True:
@@ -318,13 +318,17 @@ class FciPlant:
                 target = q_from + (q_to - q_from) * (10 * s**3 - 15 * s**4 + 6 * s**5)
                 q, dq = np.asarray(state.q, dtype=float), np.asarray(state.dq, dtype=float)
                 base = np.asarray(state.tau_J_d, dtype=float)  # what the robot last received
-                pd = rate_limited(kp * (target - q) - kd * dq, base, step)
+                # once settled, τ_d goes back to 0 (the robot holds the arm against gravity
+                # itself): the run's session then starts where this one ended, at τ_d = 0
+                wanted = kp * (target - q) - kd * dq if settled < 200 else np.zeros(self.nq)
+                pd = rate_limited(wanted, base, step)
                 last = rate_limited(pd, last, step)  # and near what we sent (see step)
                 close = (
                     s >= 1.0 and float(np.abs(q - q_to).max()) < self.options.start_tolerance / 2
                 )
-                settled = settled + 1 if close else 0
-                done = settled >= 200 or elapsed > duration + 5.0
+                settled = settled + 1 if close or settled >= 200 else 0
+                released = settled >= 200 and not last.any()
+                done = released or elapsed > duration + 5.0
                 cmd = pf.Torques(last.tolist())
                 cmd.motion_finished = done
                 ctrl.writeOnce(cmd)
@@ -332,7 +336,7 @@ class FciPlant:
                     break
         except Exception as exc:
             raise self._stopped(exc, "moving to the plan's start") from None
-        if settled < 200:
+        if not released:
             raise BackendError(
                 f"the robot did not settle at the plan's start within 5 s of the motion's end: "
                 f"q = {np.round(np.asarray(state.q), 3).tolist()}"

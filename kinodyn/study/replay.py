@@ -181,9 +181,14 @@ def write_replay(
     config = _run_config(run_dir)
     kind = config.get("kind")
     if kind == "ik":
-        scene = _ik_scene(run_dir, config)
+        try:
+            scene = _ik_scene(run_dir, config)
+        except (KeyError, TypeError, ValueError, IndexError) as exc:  # a malformed table.json
+            raise InvalidInputError(
+                f"{run_dir}: its table.json is malformed ({type(exc).__name__}: {str(exc)[:80]})"
+            ) from None
     elif trace is not None or (run_dir / "trace.npz").is_file():
-        scene = _trace_scene(run_dir, fps, trace)
+        scene = _trace_scene(run_dir, fps, trace)  # load_trace checks the trace's shapes
     else:
         raise InvalidInputError(
             f"{run_dir}: a replay needs a tracking run's trace.npz or an ik run"

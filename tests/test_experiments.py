@@ -16,6 +16,8 @@ from kinodyn.study.config import find_experiment, load_config
 from kinodyn.study.experiments import RunOptions, replot, run_experiment
 
 QUIET = RunOptions(progress=False)
+#: For runs whose numbers are checked, not their pictures (figures cost ~2 s a run).
+DATA = RunOptions(progress=False, figures=False)
 
 
 @pytest.fixture(scope="module")
@@ -101,9 +103,9 @@ def test_figures_regenerate_from_the_folder_alone(joint_space_ff):
 @pytest.fixture(scope="module")
 def rr_runs(runs):
     return {
-        "plain": _run("resolved-rate", runs)[0],
-        "nullspace": _run("resolved-rate-nullspace", runs)[0],
-        "seed": _run("resolved-rate-no-gravity", runs)[0],
+        "plain": _run("resolved-rate", runs, options=DATA)[0],
+        "nullspace": _run("resolved-rate-nullspace", runs, options=DATA)[0],
+        "seed": _run("resolved-rate-no-gravity", runs, options=DATA)[0],
     }
 
 
@@ -127,6 +129,7 @@ def test_resolved_rate_near_an_unreachable_goal_stays_bounded(runs):
         "goals.positions=[[0.45, 0.25, 0.45], [1.10, 0.10, 0.45]]",
         "goals.select='all'",
         out_name="rr-edge",
+        options=DATA,
     )
     trace = load_trace(folder)
     assert m["complete"] and np.all(np.isfinite(trace.q)) and np.all(np.isfinite(trace.tau_cmd))
@@ -141,7 +144,7 @@ def impedance_runs(runs, impedance_study):
 
     metrics, folder = impedance_study  # the same run the MuJoCo comparison uses
     shutil.copytree(folder, runs / "impedance", dirs_exist_ok=True)
-    return {"damped": metrics, "undamped": _run("impedance-no-damping", runs)[0]}
+    return {"damped": metrics, "undamped": _run("impedance-no-damping", runs, options=DATA)[0]}
 
 
 def test_impedance_tracks_within_1mm_with_joint_damping(impedance_runs):
@@ -173,6 +176,7 @@ def test_impedance_at_an_unreachable_goal_settles_at_the_workspace_edge(
         "trajectory.hold=4.0",
         f"controller.nullspace_damping={nullspace_damping}",
         out_name=f"imp-edge-{nullspace_damping}",
+        options=DATA,
     )
     trace = load_trace(folder)
     assert m["complete"] and not m["goals"][0]["reached"]

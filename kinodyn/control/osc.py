@@ -8,6 +8,9 @@ with J = J_WE_W (6 × n; its first 3 rows for ``task = "position"``), e_o = log(
 axes), J̄ = M⁻¹ Jᵀ Λ the dynamically consistent pseudo-inverse (its nullspace torque causes no
 hand acceleration), K_d = 2ζ K_p^½. On the model the hand then obeys ë + K_d ė + K_p e = 0 exactly:
 the gains are accelerations per error [1/s²], not stiffnesses, and the same for every pose.
+
+This is not robosuite's default OSC, which decouples position and orientation (Λ_pos and Λ_ori
+apart, SVD-thresholded) and has no J̇q̇ term; its gains are quoted below only as a scale.
 """
 
 # The laws read ArmState and Reference fields that are Optional for a caller building them by

@@ -55,3 +55,36 @@ def test_a_metric_given_on_one_side_only_is_not_the_largest_difference(one_run, 
     run = compare(one_run, c)["runs"]["joint-space"]
     assert run["verdict"] == "differ" and "given for one side only" in run["why"], run["why"]
     assert compare(one_run, one_run)["runs"]["joint-space"]["verdict"] == "agree"
+
+
+def test_the_sim_to_real_section_computes_each_effects_share_from_ablation_runs(one_run, tmp_path):
+    """Runs that differ from a realistic run only in [plant.franka]: the report tables the
+    share of the ideal → realistic gap each closes, from their metrics, and names the largest
+    single cause (issue 32: the friction, not the delay or the noise)."""
+    from kinodyn.study.report import write_report
+
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    rms = {"ideal": 0.6e-3, "real": 1.1e-3, "no-friction": 0.75e-3, "clean-signals": 1.11e-3}
+    franka_off = {"no-friction": {"friction": False},
+                  "clean-signals": {"delay_ticks": 0, "noise_q": 0.0, "noise_dq": 0.0}}  # fmt: skip
+    for name, value in rms.items():
+        folder = runs / name
+        shutil.copytree(one_run / "joint-space", folder)
+        config = json.loads((folder / "config.json").read_text())
+        config["name"] = name
+        if name != "ideal":
+            config["plant"]["model"] = "franka"
+            config["plant"]["franka"] = {**config["plant"]["franka"], **franka_off.get(name, {})}
+        (folder / "config.json").write_text(json.dumps(config))
+        metrics = json.loads((folder / "metrics.json").read_text())
+        (folder / "metrics.json").write_text(json.dumps({**metrics, "ee_error_rms_m": value}))
+    md, _ = write_report(runs)
+    text = md.read_text()
+    section = text.split("#### What makes real differ from ideal")[1].split("###")[0]
+    gap = rms["real"] - rms["ideal"]
+    for name, label in (("no-friction", "friction"), ("clean-signals", "delay")):
+        share = (rms["real"] - rms[name]) / gap
+        row = next(line for line in section.splitlines() if line.startswith(f"| {name} "))
+        assert label in row and f"{100 * share:.0f} %" in row, row
+    assert "The largest single cause measured is the friction: 70 % of the gap." in section

@@ -727,8 +727,58 @@ def _sim_to_real(r: Any, runs: list[Any]) -> None:
             f"ideal one; it grows for {len(worse)} of {len(pairs)} controllers"
             + (f" ({', '.join(worse)})" if worse else "")
             + ". The friction and the rotor inertia are forces the controllers' model does not "
-            "contain, so what their feedback must absorb; the delay and the rate limit slow the "
-            "loop; the noise enters every derivative term."
+            "contain, so what their feedback must absorb."
+        )
+    _ablation(r, runs, pairs)
+
+
+#: What a ``plant.franka`` setting turns off, for the ablation table.
+_EFFECTS = {
+    "armature": "rotor inertia",
+    "friction": "friction",
+    "delay_ticks": "delay",
+    "noise_q": "encoder noise",
+    "noise_dq": "velocity noise",
+    "max_torque_rate": "rate limit",
+}
+
+
+def _ablation(r: Any, runs: list[Any], pairs: list[tuple[Any, Any]]) -> None:
+    """Each group of the realistic plant's effects, measured: the runs that differ from a
+    realistic run only in ``plant.franka`` settings, and the share of the ideal → realistic
+    gap in RMS hand error that turning those effects off closes."""
+    for a, b in pairs:
+        ablations = []
+        for c in runs:
+            if c is b or set(differences(b.config, c.config)) != {"plant.franka"}:
+                continue
+            fb = b.config.get("plant", {}).get("franka", {})
+            fc = c.config.get("plant", {}).get("franka", {})
+            ablations.append((c, sorted(k for k in fb if fb.get(k) != fc.get(k))))
+        gap = b.metrics["ee_error_rms_m"] - a.metrics["ee_error_rms_m"]
+        if not ablations or not np.isfinite(gap) or gap <= 0:
+            continue
+        r.h(4, f"What makes {b.name} differ from {a.name}: the effects turned off in turn")
+        rows, shares = [], []
+        for c, off in ablations:
+            share = (b.metrics["ee_error_rms_m"] - c.metrics["ee_error_rms_m"]) / gap
+            label = ", ".join(_EFFECTS.get(k, k) for k in off)
+            shares.append((share, label))
+            rows.append([c.name, label, fmt(c.metrics["ee_error_rms_m"], ".3f", 1e3),
+                         f"{100 * share:.0f} %"])  # fmt: skip
+        r.table(["run", "off", "RMS hand error [mm]", "share of the gap closed"], rows)
+        listed = "; ".join(f"{lab} off: {100 * sh:.0f} %" for sh, lab in sorted(shares)[::-1])
+        singles = [(sh, lab) for (sh, lab), (_, off) in zip(shares, ablations) if len(off) == 1]
+        main = ""
+        if singles:
+            sh, lab = max(singles)
+            main = f" The largest single cause measured is the {lab}: {100 * sh:.0f} % of the gap."
+        r.p(
+            f"The realistic plant adds {1e3 * gap:.3f} mm to {a.name}'s RMS hand error "
+            f"({fmt(a.metrics['ee_error_rms_m'], '.3f', 1e3)} → "
+            f"{fmt(b.metrics['ee_error_rms_m'], '.3f', 1e3)} mm). Share of it closed with "
+            f"{listed} (computed from the stored runs above; near 0: an effect this run does "
+            f"not feel).{main}"
         )
 
 

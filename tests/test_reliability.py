@@ -795,3 +795,36 @@ def test_case_9_a_malformed_ik_table_is_one_line(tmp_path, capsys):
         assert main([command, str(out / "ik")]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "malformed" in err[0] and "'q'" in err[0], err
+
+
+@pytest.mark.parametrize(
+    "edit, said",
+    [(('<mass value="4.970684"/>', '<mass value="-4.97"/>'), "has mass = '-4.97'"),
+     (('<mass value="4.970684"/>', '<mass value="nan"/>'), "has mass = 'nan'"),
+     (('ixx="0.70337"', 'ixx="9.0"'), "not a rigid body's")],
+    ids=["negative-mass", "nan-mass", "triangle"],
+)  # fmt: skip
+def test_case_12_a_preset_whose_inertias_are_not_physical_is_refused_before_any_engine(
+    tmp_path, capsys, edit, said
+):
+    """Red team case 12: a negative mass ended in a PyBullet traceback, a NaN mass ran and
+    stopped at tick 1. Every body's mass and inertia are checked when the model loads: one
+    line, exit 2, nothing written."""
+    from kinodyn.model.robot import resolve_urdf
+
+    text = resolve_urdf(None).read_text()
+    assert edit[0] in text
+    urdf = tmp_path / "panda.urdf"
+    urdf.write_text(text.replace(edit[0], edit[1], 1))
+    preset = tmp_path / "bad-arm.toml"
+    preset.write_text(
+        f'[robot]\nurdf = "{urdf}"\nee_frame = "panda_hand_tcp"\n'
+        'arm_joints = ["panda_joint1", "panda_joint2", "panda_joint3", "panda_joint4", '
+        '"panda_joint5", "panda_joint6", "panda_joint7"]\n'
+    )
+    out = tmp_path / "runs"
+    assert main(["run", "joint-space", "--robot", str(preset), "--out", str(out)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()  # (urdfdom's own lines go to fd 2)
+    err = [line for line in lines if not line.startswith("note:")]  # a compile note
+    assert len(err) == 1 and said in err[0], err
+    assert not out.exists() or not list(out.iterdir())

@@ -8,18 +8,20 @@ rows 0-2 linear velocity [m/s per rad/s], rows 3-5 angular velocity [rad/s per r
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from .._validation import check_array, check_scalar
-from ..errors import BackendError, FrameNotFoundError, InvalidInputError, URDFNotFoundError
+from ..errors import FrameNotFoundError, InvalidInputError, URDFNotFoundError
 from .arms import PANDA_ARM_JOINTS, PANDA_EE_FRAME, PANDA_READY_Q
 
 #: Default end-effector frame (the default robot's).
@@ -173,7 +175,12 @@ class RobotModel:
         try:
             full = pin.buildModelFromUrdf(str(self.urdf_path))
         except Exception as exc:  # Pinocchio raises plain RuntimeError / ValueError
-            raise BackendError(f"Pinocchio could not parse {self.urdf_path}: {exc}") from exc
+            # a URDF that does not parse is bad input (urdfdom also prints its reasons, such
+            # as a mass that is not a number, on stderr above this line)
+            raise InvalidInputError(
+                f"Pinocchio could not parse {self.urdf_path}: {str(exc).strip()[:200]}"
+            ) from None
+        _check_inertias(full, self.urdf_path)
         if ee_frame is None:
             ee_frame = (
                 DEFAULT_EE_FRAME if full.existFrame(DEFAULT_EE_FRAME) else full.frames[-1].name
@@ -381,3 +388,66 @@ class RobotModel:
 
     def __repr__(self) -> str:
         return f"RobotModel({self.urdf_path.name!r}, nq={self.nq}, ee_frame={self.ee_frame!r})"
+
+
+def _check_inertias(model: Any, urdf: Path) -> None:
+    """Every body a physical one before any engine sees it: a finite mass ≥ 0 [kg] and, for a
+    body with mass, a finite rotational inertia about its centre of mass [kg·m²] that is
+    positive definite with principal moments obeying the triangle inequality (I₁ ≤ I₂ + I₃).
+    A merged body's inertia (Pinocchio merges fixed links) is checked as merged.
+
+    Raises:
+        InvalidInputError: the first body that is not, named with its numbers.
+    """
+    _check_urdf_numbers(urdf)
+    for joint_id in range(1, model.njoints):
+        inertia = model.inertias[joint_id]
+        name = model.names[joint_id]
+        mass = float(inertia.mass)
+        I_c = np.asarray(inertia.inertia, dtype=float)
+        if not math.isfinite(mass) or mass < 0.0:
+            raise InvalidInputError(
+                f"{urdf}: the body moved by joint {name!r} has mass {mass} kg (expected a "
+                "finite mass >= 0)"
+            )
+        if mass == 0.0:
+            continue
+        if not np.isfinite(I_c).all():
+            raise InvalidInputError(
+                f"{urdf}: the body moved by joint {name!r} has a non-finite inertia {I_c.tolist()}"
+            )
+        moments = np.linalg.eigvalsh((I_c + I_c.T) / 2.0)
+        scale = max(float(np.abs(moments).max()), 1e-12)
+        if moments[0] <= -1e-9 * scale or moments[2] > moments[0] + moments[1] + 1e-9 * scale:
+            raise InvalidInputError(
+                f"{urdf}: the body moved by joint {name!r} has principal moments "
+                f"{np.round(moments, 9).tolist()} kg·m²: not a rigid body's (each must be >= 0 "
+                "and at most the sum of the other two)"
+            )
+
+
+def _check_urdf_numbers(urdf: Path) -> None:
+    """The URDF's own ``<inertial>`` numbers, as an engine reads them: urdfdom drops an inertial
+    it cannot parse (a mass of "nan": Pinocchio then sees a massless link) where PyBullet reads
+    NaN, so the text is checked too: every mass and inertia entry a finite number, masses ≥ 0."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(urdf).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise InvalidInputError(f"{urdf}: not a readable URDF ({exc})") from None
+    for link in root.iter("link"):
+        for inertial in link.findall("inertial"):
+            entries = [("mass", m.get("value")) for m in inertial.findall("mass")]
+            for tensor in inertial.findall("inertia"):
+                entries += [(k, tensor.get(k)) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")]
+            for key, text in entries:
+                try:
+                    value = float(text or "")
+                except ValueError:
+                    value = math.nan
+                if not math.isfinite(value) or (key == "mass" and value < 0.0):
+                    raise InvalidInputError(
+                        f"{urdf}: link {link.get('name')!r} has {key} = {text!r} (expected a "
+                        f"finite number{', >= 0' if key == 'mass' else ''})"
+                    )

@@ -197,9 +197,12 @@ def test_gains_the_loop_cannot_damp_are_refused_before_the_preflight(server, tmp
 def test_a_motion_too_fast_for_the_arm_trips_its_reflex_and_the_run_ends_incomplete(
     server, tmp_path
 ):
-    """Without the preflight, goals 0.6 m apart in 0.3 s: the wrist passes the robot's joint
-    velocity envelope, the robot stops with a reflex, named on the last line; exit 1, the
+    """Without the preflight, goals 0.6 m apart in 0.3 s: the arm passes the robot's joint
+    velocity envelope (or, on a loaded host where ticks bunch, its torque range first), the
+    robot stops with a reflex, named on the last line as the robot named it; exit 1, the
     partial run written."""
+    import re
+
     out = tmp_path / "runs"
     fast = ["--set", "goals.positions=[[0.45, 0.25, 0.45], [0.35, -0.35, 0.30]]",
             "--set", "trajectory.segment_duration=0.3", "--set", "plant.fci.preflight=false"]  # fmt: skip
@@ -208,8 +211,10 @@ def test_a_motion_too_fast_for_the_arm_trips_its_reflex_and_the_run_ends_incompl
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 1, err
     last = err.strip().splitlines()[-1]
-    assert last.startswith("kinodyn: joint-space ended: the robot stopped with a reflex "
-                           "(joint_velocity_violation"), err  # fmt: skip
+    said = re.match(r"kinodyn: joint-space ended: the robot stopped with a reflex \((\w+);", last)
+    assert said and said.group(1) in ("joint_velocity_violation", "tau_J_range_violation"), err
+    ended = re.findall(r"Control session ended \((\w+)", server.text())
+    assert ended and ended[-1] == said.group(1)  # the reflex the robot itself reported
     assert "Traceback" not in err, err
     trace = load_trace(out / "joint-space")
     assert not trace.complete and 0 < len(trace) < 1000

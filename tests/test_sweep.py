@@ -300,3 +300,35 @@ def test_case_3_a_second_sweep_into_a_folder_being_swept_is_refused(tmp_path, ca
     time.sleep(0.1)
     assert main(args) == 0 and (out / "results.csv").is_file()  # free again: it runs
     assert os.path.getsize(out / ".sweep.lock") < 32
+
+
+def test_case_6_ctrl_c_during_a_local_sweep_starts_no_queued_point(tmp_path):
+    """Red team case 6: after Ctrl-C a local sweep let its queued points start and finish,
+    then said nothing unfinished was committed. Now the workers take nothing new: of 8 short
+    points interrupted after the first, at most the two in flight get a folder."""
+    import csv
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    exe = Path(sys.executable).parent / "kinodyn"
+    out = tmp_path / "sweep"
+    stiffness = ",".join(f"{300.0 + 100 * i}" for i in range(8))
+    proc = subprocess.Popen([str(exe), "sweep", "impedance", "--grid",
+                             f"controller.stiffness=[{stiffness}]", "--set",
+                             "trajectory.segment_duration=0.3", "--set", "trajectory.hold=0.0",
+                             "--out", str(out), "--jobs", "2"], stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)  # fmt: skip
+    seen = ""
+    while "1/8 done" not in seen:  # the event: the first point is done
+        line = proc.stderr.readline()
+        assert line, seen
+        seen += line
+    os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    states = [row["state"] for row in csv.DictReader((out / "results.csv").open())]
+    assert len(states) == 8 and states.count("missing") >= 5, states

@@ -119,6 +119,14 @@ def _massless_links_explicit(text: str) -> str:
     return _LINK_BODY.sub(body, text)
 
 
+class _Client(bullet_client.BulletClient):  # type: ignore[misc]
+    """pybullet_utils' ``BulletClient``, not connected until its ``__init__`` says so: its
+    ``__del__`` reads ``self._client``, which a connection interrupted by Ctrl-C never set, and
+    printed an AttributeError traceback at exit."""
+
+    _client = -1
+
+
 class PyBulletPlant:
     """An arm simulated by PyBullet, driven by joint torques (a :class:`~kinodyn.plants.Plant`).
 
@@ -186,9 +194,7 @@ class PyBulletPlant:
         self.nq = len(arm_joints)
         self.joint_damping = joint_damping  # validated by the setter
         with quiet_c_output():
-            self._p = bullet_client.BulletClient(
-                connection_mode=pybullet.GUI if mode == "gui" else pybullet.DIRECT
-            )
+            self._p = _Client(connection_mode=pybullet.GUI if mode == "gui" else pybullet.DIRECT)
         p = self._p
         p.setGravity(0.0, 0.0, self.gravity_z)
         p.setTimeStep(self.time_step)
@@ -715,7 +721,7 @@ class PyBulletPlant:
         self._check_open()
         if self._view is None:
             with quiet_c_output():
-                view = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+                view = _Client(connection_mode=pybullet.DIRECT)
             body = self._load_arm(view, pybullet.URDF_IGNORE_COLLISION_SHAPES)
             if self._floor:
                 view.loadURDF(str(URDF_DIR / "floor.urdf"), useFixedBase=True)

@@ -448,15 +448,18 @@ def _run(args: argparse.Namespace) -> int:
     start, cpu_start = time.perf_counter(), time.process_time()
     stopped: list[RunStoppedError] = []
     usage: dict[str, float] = {}
-    for cfg, outcome, seconds in execute(configs, out, opts, args.jobs, args.quiet, usage):
-        if isinstance(outcome, RunStoppedError):  # its partial folder is kept; the others run
-            if outcome.interrupted or len(configs) == 1:
-                raise outcome
-            print(f"kinodyn: {outcome}; going on with the others", file=sys.stderr)
-            stopped.append(outcome)
-            continue
-        headline = KINDS.get(cfg.kind).headline(outcome)
-        print(f"{cfg.name:<26} {headline}  ({seconds:.1f} s) -> {out / cfg.name}")
+    # closed on the way out, so that an interruption stops the workers at once (a suspended
+    # generator's cleanup would otherwise wait for the garbage collector)
+    with contextlib.closing(execute(configs, out, opts, args.jobs, args.quiet, usage)) as runs:
+        for cfg, outcome, seconds in runs:
+            if isinstance(outcome, RunStoppedError):  # its partial folder is kept; others run
+                if outcome.interrupted or len(configs) == 1:
+                    raise outcome
+                print(f"kinodyn: {outcome}; going on with the others", file=sys.stderr)
+                stopped.append(outcome)
+                continue
+            headline = KINDS.get(cfg.kind).headline(outcome)
+            print(f"{cfg.name:<26} {headline}  ({seconds:.1f} s) -> {out / cfg.name}")
     if run_all and not args.no_report:
         from .report import write_report
 

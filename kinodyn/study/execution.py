@@ -15,7 +15,7 @@ import json
 import os
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +29,7 @@ def execute(
     jobs: int,
     quiet: bool,
     usage: dict[str, float] | None = None,
-) -> Iterator[tuple[Any, Any, float]]:
+) -> Generator[tuple[Any, Any, float], None, None]:
     """Run the experiments, one by one or in ``jobs`` local processes; yield (config, metrics or
     the RunStoppedError, seconds) as each finishes. Other errors propagate.
 
@@ -340,7 +340,10 @@ def _worker(tasks: Any, results: Any, out: Path, opts: Any) -> None:
     terminate_as_interrupt()
     try:
         while True:
-            item = tasks.get()
+            try:
+                item = tasks.get()
+            except (EOFError, OSError):  # the parent stopped and closed the queue: nothing left
+                return
             if item is None:
                 return
             i, cfg = item
@@ -353,9 +356,11 @@ def _worker(tasks: Any, results: Any, out: Path, opts: Any) -> None:
             except KinodynError as exc:
                 outcome = ("error", str(exc))
             except KeyboardInterrupt:  # stopped before the run loop: nothing was written
-                outcome = ("error", f"{cfg.name} interrupted")
+                results.put(("done", i, "error", f"{cfg.name} interrupted",
+                             time.perf_counter() - t0))  # fmt: skip
+                return  # and take nothing new (this was what let queued points run on)
             results.put(("done", i, *outcome, time.perf_counter() - t0))
-            if outcome[0] == "stopped" and outcome[1][1]:  # interrupted: take nothing new
+            if (outcome[0] == "stopped" and outcome[1][1]) or _TERMINATED:  # take nothing new
                 return
     except KeyboardInterrupt:  # SIGTERM while waiting for a task
         return

@@ -462,8 +462,9 @@ def _run_sweep(spec: SweepSpec, out: Path, *, quiet: bool, robot: str | None) ->
     failed = done = 0
     t0 = time.perf_counter()
     by_name = {p.name: p for p in todo}
+    outcomes = _execute(spec, [p.config for p in todo], out, opts)
     try:
-        for cfg, outcome, seconds in _execute(spec, [p.config for p in todo], out, opts):
+        for cfg, outcome, seconds in outcomes:
             done += 1
             bad = not isinstance(outcome, dict)
             failed += bad
@@ -473,7 +474,13 @@ def _run_sweep(spec: SweepSpec, out: Path, *, quiet: bool, robot: str | None) ->
                 f"remaining, ~{_duration(left)} left] {cfg.name} "
                 f"{'FAILED' if bad else 'done'} ({seconds:.1f} s)")  # fmt: skip
             by_name.pop(cfg.name, None)
-    finally:  # the table describes what is on disk, also after Ctrl-C
+    finally:
+        # the workers stopped first (closing the generator runs its cleanup now, not when it
+        # is collected: until then the queued points would go on starting), then the table
+        # describes what is on disk, also after Ctrl-C
+        close = getattr(outcomes, "close", None)
+        if close is not None:
+            close()
         table = results_table(out, pts, spec)
     if not quiet:
         say(f"sweep: figures and page in {out}")

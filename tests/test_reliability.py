@@ -828,3 +828,32 @@ def test_case_12_a_preset_whose_inertias_are_not_physical_is_refused_before_any_
     err = [line for line in lines if not line.startswith("note:")]  # a compile note
     assert len(err) == 1 and said in err[0], err
     assert not out.exists() or not list(out.iterdir())
+
+
+def test_case_14_a_full_disk_while_writing_the_report_keeps_the_previous_one(
+    a_short_run, tmp_path, capsys, monkeypatch
+):
+    """Red team case 14: report wrote report.html in place, so a full disk left a truncated
+    page where a complete one was. Each output is written whole or not at all: the previous
+    report stays, no hidden file is left, one line and exit 1."""
+    import errno
+    import shutil
+
+    import kinodyn.study.rundir as rundir
+
+    runs = tmp_path / "runs"
+    shutil.copytree(a_short_run, runs / "joint-space")
+    assert main(["report", str(runs)]) == 0
+    before = {name: (runs / name).read_bytes() for name in ("report.md", "report.html")}
+
+    def half_then_full(fh, text):
+        fh.write(text[: len(text) // 2])
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(rundir, "_write_all", half_then_full)
+    capsys.readouterr()
+    assert main(["report", str(runs)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "No space left on device" in err[0], err
+    assert {name: (runs / name).read_bytes() for name in before} == before
+    assert not [p.name for p in runs.iterdir() if p.name.startswith(".")]

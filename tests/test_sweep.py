@@ -332,3 +332,23 @@ def test_case_6_ctrl_c_during_a_local_sweep_starts_no_queued_point(tmp_path):
     assert "Traceback" not in err, err
     states = [row["state"] for row in csv.DictReader((out / "results.csv").open())]
     assert len(states) == 8 and states.count("missing") >= 5, states
+
+
+def test_case_7_a_large_grid_says_how_far_its_set_up_is(tmp_path, monkeypatch):
+    """Red team case 7: a large grid printed nothing while every point was set up (~50 ms a
+    point; 10⁴ points silent for minutes). The set-up reports its progress every 2 s."""
+    import itertools
+    from pathlib import Path
+
+    from kinodyn.study import sweep as sweep_module
+    from kinodyn.study.sweep import SweepSpec, sweep_points
+
+    clock = itertools.count(0.0, 1.5)  # each reading 1.5 s later: a slow machine
+    monkeypatch.setattr(sweep_module.time, "perf_counter", lambda: next(clock))
+    heard: list[str] = []
+    spec = SweepSpec(
+        ("impedance",), grid={"controller.stiffness": tuple(300.0 + i for i in range(6))}
+    )
+    points = sweep_points(spec, Path(tmp_path), say=heard.append)
+    assert len(points) == 6
+    assert heard and all("setting up the points" in m and "of 6" in m for m in heard), heard

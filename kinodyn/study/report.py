@@ -15,7 +15,7 @@ from .compare import compare, section
 from .document import ReportBuilder, RunRecord, _html, _md, collect_runs
 from .kinds import KINDS
 from .presets import DEFAULT_ROBOT, load_preset
-from .rundir import dumps_json
+from .rundir import dumps_json, write_text_atomic
 
 
 def _default_urdf() -> str:
@@ -112,7 +112,8 @@ def write_report(
             f"{str(exc)[:120]}); re-run it or move it out of the way"
         ) from None
     md, page = runs / "report.md", runs / "report.html"
-    md.write_text(_md(r, md))
-    page.write_text(_html(r, embed))
-    (runs / "report.json").write_text(dumps_json(r.numbers) + "\n")
+    # each whole or not at all: a full disk leaves the previous complete report in place
+    write_text_atomic(md, _md(r, md))
+    write_text_atomic(page, _html(r, embed))
+    write_text_atomic(runs / "report.json", dumps_json(r.numbers) + "\n")
     return md, page

@@ -122,6 +122,30 @@ def _locked(folder: Path) -> Iterator[None]:
         os.close(fd)  # releases the lock
 
 
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` whole or not at all: into a hidden file beside it, then
+    renamed over it, so that a full disk or a kill mid-write leaves the previous complete file
+    (and no partial one) where it was.
+
+    Raises:
+        OSError: the write failed (the hidden file is removed; ``path`` is untouched).
+    """
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            _write_all(fh, text)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+def _write_all(fh: Any, text: str) -> None:
+    fh.write(text)
+    fh.flush()
+
+
 #: The file a sweep holds locked while it writes into its folder (left in place, empty but
 #: for the holder's process id: removing it would let a waiting process lock a dead file).
 SWEEP_LOCK = ".sweep.lock"

@@ -379,9 +379,12 @@ class SweepPoint:
     config: Any
 
 
-def sweep_points(spec: SweepSpec, out: Path, robot: str | None = None) -> list[SweepPoint]:
+def sweep_points(
+    spec: SweepSpec, out: Path, robot: str | None = None, say: Any = None
+) -> list[SweepPoint]:
     """Every point of the sweep, with its configuration (sampled goal files are written to
-    ``out/goals``)."""
+    ``out/goals``); ``say(message)``, if given, hears how far the set-up is every 2 s (a
+    point takes ~50 ms: a large grid is minutes of it)."""
     from .config import find_experiment, load_config
     from .experiments.common import goals_of
 
@@ -389,6 +392,8 @@ def sweep_points(spec: SweepSpec, out: Path, robot: str | None = None) -> list[S
     combos = points(spec.grid) if spec.grid else [{}]
     samples = range(spec.samples) if spec.samples else [None]
     index = 0
+    total = len(spec.experiments) * len(combos) * len(samples)
+    last_said = time.perf_counter()
     for exp in spec.experiments:
         path = Path(exp) if exp.endswith(".toml") else find_experiment(exp)
         base = load_config(path, list(spec.overrides), robot=robot)
@@ -425,6 +430,9 @@ def sweep_points(spec: SweepSpec, out: Path, robot: str | None = None) -> list[S
             sets.append(f"name={_toml(name)}")
             result.append(SweepPoint(name, params, load_config(path, sets, robot=robot)))
             index += 1
+            if say is not None and time.perf_counter() - last_said > 2.0:
+                say(f"sweep: setting up the points, {index:,} of {total:,} ...")
+                last_said = time.perf_counter()
     return result
 
 
@@ -447,16 +455,20 @@ def run_sweep(
 def _run_sweep(spec: SweepSpec, out: Path, *, quiet: bool, robot: str | None) -> dict[str, Any]:
     from .experiments import RunOptions, check_experiment
 
-    pts = sweep_points(spec, out, robot)
+    say = (lambda *a: None) if quiet else (lambda m: print(m, file=sys.stderr, flush=True))
+    pts = sweep_points(spec, out, robot, say=say)
     opts = RunOptions(progress=False, figures=spec.point_figures, compiled=spec.compiled)
     checked: set[str] = set()
-    for p in pts:  # every experiment (and its first point's settings) before anything runs
+    last_said = time.perf_counter()
+    for n, p in enumerate(pts, 1):  # every experiment (and its first point's settings) first
         if p.config.kind not in checked or not spec.samples:
-            check_experiment(p.config, opts)
+            check_experiment(p.config, opts)  # goals, memory, the gains' stability
             checked.add(p.config.kind)
+            if time.perf_counter() - last_said > 2.0:
+                say(f"sweep: checking the points before any runs, {n:,} of {len(pts):,} ...")
+                last_said = time.perf_counter()
     todo = [p for p in pts if not _finished(out / p.name, p.config)]
     skipped = len(pts) - len(todo)
-    say = (lambda *a: None) if quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     say(f"sweep: {len(pts)} points, {skipped} already done, {len(todo)} to run "
         f"({spec.backend}, {spec.jobs} {'job' if spec.jobs == 1 else 'jobs'})")  # fmt: skip
     failed = done = 0
@@ -548,10 +560,12 @@ def results_table(out: Path, pts: list[SweepPoint], spec: SweepSpec) -> Path:
         writer = csv.DictWriter(fh, fieldnames=columns)
         writer.writeheader()
         writer.writerows(rows)
-    from .rundir import dumps_json
+    from .rundir import dumps_json, write_text_atomic
 
     description = {k: v for k, v in dataclasses.asdict(spec).items() if k != "address"}
-    (out / "results.json").write_text(dumps_json({"sweep": description, "points": rows}) + "\n")
+    write_text_atomic(
+        out / "results.json", dumps_json({"sweep": description, "points": rows}) + "\n"
+    )
     _write_npz(out / "results.npz", rows, columns)
     sweep_page(out, rows, spec)
     return out / "results.csv"
@@ -592,6 +606,7 @@ def sweep_page(out: Path, rows: list[dict[str, Any]], spec: SweepSpec) -> list[P
     figures), from the table's rows alone."""
     from .document import ReportBuilder, render_html, render_markdown
     from .plots import sweep_figures
+    from .rundir import write_text_atomic
 
     metrics = _metrics_to_show(rows, spec)
     figures = sweep_figures(rows, spec.grid, bool(spec.samples), metrics, out / "figures")
@@ -630,8 +645,8 @@ def sweep_page(out: Path, rows: list[dict[str, Any]], spec: SweepSpec) -> list[P
         r.table(header, table)
     for path in figures:
         r.fig(path, path.stem.replace("_", " "))
-    (out / "sweep.md").write_text(render_markdown(r, out / "sweep.md"))
-    (out / "sweep.html").write_text(render_html(r))
+    write_text_atomic(out / "sweep.md", render_markdown(r, out / "sweep.md"))
+    write_text_atomic(out / "sweep.html", render_html(r))
     return figures
 
 

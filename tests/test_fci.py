@@ -62,11 +62,16 @@ def _kinodyn(args: list[str], cwd: Path, **kwargs):
                             stderr=subprocess.PIPE, text=True, **kwargs)  # fmt: skip
 
 
-def _await_motions(server, n: int, before: int = 0, timeout: float = 120.0) -> None:
+def _await_motions(server, n: int, before: int = 0, timeout: float = 240.0, proc=None) -> None:
     """Wait until the server has started ``n`` motions (libfranka Move commands) since
-    ``before`` of them (its log's "Motion started with ID")."""
+    ``before`` of them (its log's "Motion started with ID"); with ``proc`` (the kinodyn
+    process), fail at once with its output if it ends first. The timeout guards a hang only
+    (a cold process compiles its kernels first, slowly on a loaded host)."""
     deadline = time.monotonic() + timeout
     while server.text().count("Motion started") < before + n:
+        if proc is not None and proc.poll() is not None:
+            out, err = proc.communicate()
+            raise AssertionError(f"kinodyn ended (exit {proc.returncode}) first: {err[-2000:]}")
         assert time.monotonic() < deadline, server.text()[-2000:]
         time.sleep(0.05)
 
@@ -231,7 +236,7 @@ def test_a_robot_that_vanishes_mid_run_ends_it_with_exit_1_not_a_hang(env, tmp_p
         out = tmp_path / "runs"
         proc = _kinodyn(["run", "joint-space", *_on(host, "--set", "plant.fci.preflight=false"),
                          *SHORT, "--out", str(out), "--no-figures"], tmp_path)  # fmt: skip
-        _await_motions(robot, 2)  # the move to the start, then the run
+        _await_motions(robot, 2, proc=proc)  # the move to the start, then the run
         time.sleep(0.5)
         robot.kill()
         t0 = time.monotonic()
@@ -254,7 +259,7 @@ def test_ctrl_c_stops_the_robot_cleanly_and_keeps_the_folder(server, tmp_path):
     proc = _kinodyn(["run", "joint-space", *_on(server.host, "--set", "plant.fci.preflight=false"),
                      *SHORT, "--out", str(out), "--no-figures"], tmp_path,
                     start_new_session=True)  # fmt: skip
-    _await_motions(server, 2, started)  # the move to the start, then the run
+    _await_motions(server, 2, started, proc=proc)  # the move to the start, then the run
     time.sleep(0.5)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)

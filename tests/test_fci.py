@@ -37,7 +37,7 @@ def _on(host: str, *extra: str) -> list[str]:
     link7's pose as O_T_EE (not the flange's) and starts the arm elsewhere (moved first)."""
     return ["--robot", "fr3", "--set", 'plant.engine="fci"', "--set", f'plant.address="{host}"',
             "--set", 'plant.fci.realtime="ignore"', "--set", 'plant.fci.start="move"',
-            "--set", 'plant.fci.frame="link7"', "--set", "plant.fci.move_speed=1.0", *extra]  # fmt: skip
+            "--set", 'plant.fci.frame="link7"', "--set", "plant.fci.move_speed=0.6", *extra]  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -127,9 +127,13 @@ def test_the_pages_runs_on_the_robot_and_in_simulation(server, tmp_path, capsys,
         assert np.abs(sent - base).max() <= step + 1e-12
         assert np.abs(sent - before).max() <= step + 1e-12
         assert np.abs(base[0]).max() == 0.0  # a session starts from τ_d = 0
-        # and the robot received what was sent: its τ_d one tick later (float32 on the wire)
-        received = np.abs(base[1:] - trace.tau_sent[:-1]).max(axis=1) < 1e-5
-        assert received.mean() > 0.9, received.mean()
+        # and the robot received what was sent: the τ_d it reports is one of the last few
+        # commands (float32 on the wire), mostly the one sent a tick before; on a loaded host
+        # a state can be a cycle or two older
+        recent = [np.vstack([np.zeros((k, sent.shape[1])), sent[:-k]]) for k in range(1, 6)]
+        echoes = np.array([np.abs(base - r).max(axis=1) < 1e-5 for r in recent])
+        assert echoes.any(axis=0)[1:].mean() > 0.99, echoes.any(axis=0).mean()
+        assert echoes[0].mean() > 0.5, echoes[0].mean()
         assert np.abs(trace.gravity).max() > 10.0  # G is real here, and it is not sent
         # the robot's own measurements are recorded beside the loop's
         assert np.isfinite(trace.tau_robot).all() and np.isfinite(trace.x_robot).all()

@@ -43,7 +43,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._validation import check_array
-from ..errors import BackendError, InvalidInputError
+from ..errors import BackendError, InvalidInputError, RunStoppedError
 from ..model.arms import MOVE_KD, MOVE_KP, bare_arm
 from ..model.robot import RobotModel
 from ..model.signals import rate_limited
@@ -55,9 +55,14 @@ LIMIT_EPS = 1e-3
 RECORDS = ("tau_sent", "tau_d_robot", "gravity", "tau_robot", "x_robot", "t_robot")
 
 
-class RobotStopped(BackendError):
+class RobotStopped(RunStoppedError):
     """The robot stopped the motion (a reflex, a collision, a late or lost packet); the message
-    names its errors."""
+    names its errors. A stopped run, not bad input: raised inside a run it ends the run with
+    its partial folder; raised while moving to the plan's start, before any tick, it ends the
+    command with exit 1 and no folder."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message, interrupted=False, folder="")
 
 
 @dataclass(frozen=True)

@@ -814,4 +814,7 @@ class PyBulletPlant:
         self.close()
 
     def __del__(self) -> None:
-        self.close()
+        # a Ctrl-C or SIGTERM arriving while the collector runs this would be printed as
+        # "Exception ignored in __del__" and lost; the handler has already recorded it
+        with contextlib.suppress(Exception, KeyboardInterrupt):
+            self.close()

@@ -111,10 +111,9 @@ def _make_locator(caching: Any, impl: Any, base: Any) -> type:
             return stamp if self._also is None else (*stamp, self._also)
 
         def get_disambiguator(self) -> str:
-            # a loop built around a user's law has a cache file of its own per law file: two
-            # laws (two processes, or two tests at once) do not overwrite each other's index
-            inner = str(self._inner.get_disambiguator())
-            return inner if self._also is None else f"{inner}-{self._also[:16]}"
+            # (a loop built around a user's law has cache files of its own: its qualname
+            # carries the law file's digest, kinodyn.loop.compiled._loop_for)
+            return str(self._inner.get_disambiguator())
 
         @classmethod
         def from_function(cls, py_func: Any, py_file: str) -> Any:

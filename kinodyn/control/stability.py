@@ -56,12 +56,17 @@ class DampingNumber:
         return bool(self.value < STABLE_BELOW)
 
 
+def _reads(controller: Any) -> tuple[str, ...]:
+    """The dynamics terms the law reads (all of them for a controller that does not say)."""
+    return tuple(getattr(controller, "reads", ()) or QUANTITIES)
+
+
 def joint_damping(
     controller: Any, robot: RobotModel, state: ArmState, reference: Any, step: float = 1e-6
 ) -> np.ndarray:
     """B = −∂τ/∂q̇ [N·m·s/rad], (n, n), of ``controller``'s torque at ``state`` and
     ``reference``, by central differences of ``step`` [rad/s] in each joint's velocity."""
-    reads = tuple(getattr(controller, "reads", ()) or QUANTITIES)
+    reads = _reads(controller)
     n = robot.nq
     B = np.empty((n, n))
     for j in range(n):
@@ -93,7 +98,7 @@ def damping_number(
         if ticks is not None
         else sorted({int(i) for i in np.linspace(0, n_ticks - 1, min(25, n_ticks))})
     )
-    reads = tuple(getattr(controller, "reads", ()) or QUANTITIES)
+    reads = _reads(controller)
     worst = (-1.0, 0, 0)
     for i in picks:
         q, dq = np.array(plan.q[i], dtype=float), np.array(plan.dq[i], dtype=float)

@@ -403,19 +403,11 @@ def _check_inertias(model: Any, urdf: Path) -> None:
     for joint_id in range(1, model.njoints):
         inertia = model.inertias[joint_id]
         name = model.names[joint_id]
-        mass = float(inertia.mass)
-        I_c = np.asarray(inertia.inertia, dtype=float)
-        if not math.isfinite(mass) or mass < 0.0:
-            raise InvalidInputError(
-                f"{urdf}: the body moved by joint {name!r} has mass {mass} kg (expected a "
-                "finite mass >= 0)"
-            )
-        if mass == 0.0:
+        # (finite masses >= 0 and finite entries: checked in the file above, so the merged
+        # bodies' sums are too)
+        if float(inertia.mass) == 0.0:
             continue
-        if not np.isfinite(I_c).all():
-            raise InvalidInputError(
-                f"{urdf}: the body moved by joint {name!r} has a non-finite inertia {I_c.tolist()}"
-            )
+        I_c = np.asarray(inertia.inertia, dtype=float)
         moments = np.linalg.eigvalsh((I_c + I_c.T) / 2.0)
         scale = max(float(np.abs(moments).max()), 1e-12)
         if moments[0] <= -1e-9 * scale or moments[2] > moments[0] + moments[1] + 1e-9 * scale:

@@ -124,6 +124,13 @@ def _seconds(duration: Any) -> float:
     return math.nan
 
 
+def _near_both(tau_d: np.ndarray, robot: np.ndarray, sent: np.ndarray, step: float) -> np.ndarray:
+    """``tau_d`` [N·m] within ``step`` of both the τ_d the robot reports as last received
+    (``robot``, libfranka's limiter's reference) and the last command ``sent``: clamped into
+    each interval in turn, which is the clamp into their intersection whenever they meet."""
+    return rate_limited(rate_limited(tau_d, robot, step), sent, step)
+
+
 def _errors(state: Any) -> str:
     """The robot's errors in a state, as libfranka names them."""
     text = str(getattr(state, "last_motion_errors", "") or getattr(state, "current_errors", ""))
@@ -326,8 +333,7 @@ class FciPlant:
                 # once settled, τ_d goes back to 0 (the robot holds the arm against gravity
                 # itself): the run's session then starts where this one ended, at τ_d = 0
                 wanted = kp * (target - q) - kd * dq if settled < 200 else np.zeros(self.nq)
-                pd = rate_limited(wanted, base, step)
-                last = rate_limited(pd, last, step)  # and near what we sent (see step)
+                last = _near_both(wanted, base, last, step)
                 close = (
                     s >= 1.0 and float(np.abs(q - q_to).max()) < self.options.start_tolerance / 2
                 )
@@ -368,13 +374,10 @@ class FciPlant:
             raise BackendError("no torque-control session: reset the plant first")
         tau = check_array("tau", tau, (self.nq,))
         G = self.model.gravity(self._q)
-        # within one step of the τ_d the robot last received (its state's tau_J_d, libfranka's
-        # own limiter's reference: src/control_loop.cpp, limitRate(kMaxTorqueRate, tau,
-        # tau_J_d)) and of the last command sent: clamped into both intervals in turn, which
-        # is the clamp into their intersection whenever they meet
+        # libfranka's own limiter's reference is the state's tau_J_d (src/control_loop.cpp:
+        # limitRate(kMaxTorqueRate, tau, tau_J_d)); see _near_both
         base = np.asarray(self._state.tau_J_d, dtype=float)
-        tau_d = rate_limited(rate_limited(tau - G, base, self._rate_step), self._sent,
-                             self._rate_step)  # fmt: skip
+        tau_d = _near_both(tau - G, base, self._sent, self._rate_step)
         self._sent = tau_d
         try:
             self._ctrl.writeOnce(self._pf.Torques(tau_d.tolist()))
@@ -433,8 +436,7 @@ class FciPlant:
         try:
             state, _ = self._ctrl.readOnce()
             base = np.asarray(state.tau_J_d, dtype=float)
-            towards_zero = rate_limited(rate_limited(np.zeros(self.nq), base, self._rate_step),
-                                        self._sent, self._rate_step)  # fmt: skip
+            towards_zero = _near_both(np.zeros(self.nq), base, self._sent, self._rate_step)
             last = self._pf.Torques(towards_zero.tolist())
             last.motion_finished = True
             self._ctrl.writeOnce(last)

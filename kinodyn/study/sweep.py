@@ -476,7 +476,7 @@ def _run_sweep(spec: SweepSpec, out: Path, *, quiet: bool, robot: str | None) ->
     by_name = {p.name: p for p in todo}
     outcomes = _execute(spec, [p.config for p in todo], out, opts)
     try:
-        for cfg, outcome, seconds in outcomes:
+        for cfg, outcome, seconds in outcomes:  # (the same closing as `kinodyn run`'s loop)
             done += 1
             bad = not isinstance(outcome, dict)
             failed += bad
@@ -490,9 +490,7 @@ def _run_sweep(spec: SweepSpec, out: Path, *, quiet: bool, robot: str | None) ->
         # the workers stopped first (closing the generator runs its cleanup now, not when it
         # is collected: until then the queued points would go on starting), then the table
         # describes what is on disk, also after Ctrl-C
-        close = getattr(outcomes, "close", None)
-        if close is not None:
-            close()
+        outcomes.close()
         table = results_table(out, pts, spec)
     if not quiet:
         say(f"sweep: figures and page in {out}")
@@ -507,15 +505,18 @@ def _run_sweep(spec: SweepSpec, out: Path, *, quiet: bool, robot: str | None) ->
 
 
 def _execute(spec: SweepSpec, configs: list[Any], out: Path, opts: Any) -> Any:
+    """The points' outcomes as they finish: a generator (closed by the caller on the way
+    out, which stops the workers at once)."""
     if not configs:
-        return iter(())
+        return
     if spec.backend == "ray":
         from .execution import execute_ray
 
-        return execute_ray(configs, out, opts, cpus=spec.jobs, address=spec.address)
+        yield from execute_ray(configs, out, opts, cpus=spec.jobs, address=spec.address)
+        return
     from .execution import execute
 
-    return execute(configs, out, opts, spec.jobs, quiet=True)
+    yield from execute(configs, out, opts, spec.jobs, quiet=True)
 
 
 def _duration(seconds: float) -> str:

@@ -46,3 +46,5 @@ extra_javascript:
   - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
 exclude_docs: |
   make_figures.py
+  claims.py
+  measured/

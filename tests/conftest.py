@@ -68,6 +68,23 @@ def browser():
 
 
 @pytest.fixture(scope="session")
+def docs_claims():
+    """``docs/claims.py``, the documentation's number check (a script beside the pages, not a
+    part of the library)."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "docs" / "claims.py"
+    spec = importlib.util.spec_from_file_location("docs_claims", path)
+    assert spec and spec.loader
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["docs_claims"] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
 def artifacts():
     """Where tests leave pictures for people to look at: $KINODYN_TEST_ARTIFACTS, else
     test-artifacts/ in the checkout."""

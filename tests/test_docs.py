@@ -194,6 +194,7 @@ def test_documentation_builds_strictly(built_site):
     assert (site / "experiments" / "ik" / "index.html").is_file()
     pose = (site / "experiments" / "pose-control" / "index.html").read_text()
     assert pose.count('class="arithmatex"') >= 4  # the formulas, typeset by MathJax
+    assert "<!--@ pose-osc" in pose and "&lt;!--" not in pose  # claims kept, never shown
     reference = (site / "reference" / "index.html").read_text()
     for name in (
         "kinodyn.model.robot.RobotModel",
@@ -236,3 +237,33 @@ def test_documentation_pages_in_a_browser(built_site, browser, artifacts, not_bl
         assert errors == [], errors
         page.close()
     server.shutdown()
+
+
+def test_every_number_the_docs_state_about_a_run_is_the_run_s(docs_claims):
+    """Every result a page states (mm, mrad, k/n goals, tick counts, and whatever carries a
+    claim) equals, to its printed digits, the stored run it names (docs/measured/)."""
+    claims = docs_claims
+    assert set(claims.PAGES) == set(PAGES)
+    problems = claims.check()
+    assert problems == [], "\n".join(map(str, problems))
+    stated = sum(p.read_text().count("<!--@") for p in PAGES)
+    assert stated >= 60  # the pages' results are claims, not prose
+
+
+def test_the_number_check_fails_on_an_edited_or_unbacked_number(docs_claims):
+    claims = docs_claims
+    page = ROOT / "docs" / "experiments" / "impedance.md"
+    text = page.read_text()
+    claim = re.search(r"(\d+\.\d+)( mm<!--@ impedance-no-damping ee_error_rms_m -->)", text)
+    assert claim, "the page states the undamped run's RMS error"
+    stated = claim.group(1)
+    edited = f"{float(stated) + 0.1:.2f}"
+    problems = claims.check_page(page, text.replace(claim.group(0), edited + claim.group(2), 1))
+    assert len(problems) == 1 and f"not {edited}" in problems[0].why
+    assert problems[0].line == text[: claim.start()].count("\n") + 1
+    bare = claims.check_page(page, text.replace(claim.group(0), stated + " mm", 1))
+    assert len(bare) == 1 and "no run behind it" in bare[0].why
+    wrong = claims.check_page(page, text.replace(claim.group(0), stated + " mm<!--@ nope x -->", 1))
+    assert len(wrong) == 1 and "no run 'nope'" in wrong[0].why
+    added = claims.check_page(page, text + "\nA run gave 3.7 and 2.0 mm, 4/6 goals, 12 ticks.\n")
+    assert sorted(p.why.split()[0] for p in added) == ["12", "2.0", "3.7", "4/6"]

@@ -221,7 +221,7 @@ def _md_rows(text: str, header_start: str) -> list[list[str]]:
 
 
 def test_report_numbers_are_the_runs_metrics(
-    runs, ik_run, rr_runs, impedance_runs, joint_space_ff, push_run
+    runs, ik_run, rr_runs, impedance_runs, joint_space_ff, push_run, docs_claims
 ):
     from kinodyn.study.document import collect_runs
     from kinodyn.study.report import write_report
@@ -250,6 +250,10 @@ def test_report_numbers_are_the_runs_metrics(
     for row, case in zip(_md_rows(text, "| case |"), push["cases"], strict=True):
         assert row[0] == case["label"]
         assert float(row[1]) == pytest.approx(1e3 * case["deflection_m"], abs=6e-4)
+    assert docs_claims.unbacked_report_numbers(runs) == []  # every number, not only tables
+    (runs / "report.md").write_text(text.replace("RMS hand error", "RMS hand error 987.65 mm", 1))
+    assert len(docs_claims.unbacked_report_numbers(runs)) == 1  # a number no run gives
+    (runs / "report.md").write_text(text)
     seed = rr_runs["seed"]["limits"]  # the no-gravity run lies on its stops, and says so
     assert seed["position_limit_ticks_any"] > 25_000
     assert (
@@ -355,3 +359,40 @@ def _break_controllers(monkeypatch, ticks, error, only=None):
         return _BreaksAfter(ctrl, ticks, error) if only in (None, self.type) else ctrl
 
     monkeypatch.setattr(ControllerConfig, "build", build)
+
+
+def _flat(x, path=""):
+    """The numbers of a metrics.json by path (its "meta", the configuration, left out)."""
+    if isinstance(x, dict):
+        return {
+            k: v
+            for key, item in x.items()
+            if key != "meta"
+            for k, v in _flat(item, f"{path}.{key}").items()
+        }
+    if isinstance(x, list):
+        return {k: v for i, item in enumerate(x) for k, v in _flat(item, f"{path}.{i}").items()}
+    return {path: x} if isinstance(x, int | float) and not isinstance(x, bool) else {}
+
+
+def test_the_docs_stored_runs_are_what_the_study_gives_today(
+    runs, ik_run, rr_runs, impedance_runs, joint_space_ff, push_run, docs_claims
+):
+    """docs/measured/study.json (the runs the docs' numbers are checked against) is what this
+    code gives: every number of every run this module made, to 1e-6. A changed default fails
+    here until `python docs/claims.py measure study` is rerun, and then the pages' check names
+    every sentence that went stale."""
+    stored = json.loads((docs_claims.MEASURED / "study.json").read_text())
+    sources = docs_claims.tomllib.loads(docs_claims.SOURCES.read_text())
+    chaotic = set(sources["study"].get("host_sensitive", []))
+    compared = []
+    for name, metrics in stored["runs"].items():
+        here = runs / name / "metrics.json"
+        if not here.is_file() or (name in chaotic and stored["host"] != docs_claims.host()):
+            continue
+        ours, theirs = (_flat(m) for m in (json.loads(here.read_text()), metrics))
+        assert ours.keys() == theirs.keys(), name
+        for key, value in theirs.items():
+            assert ours[key] == pytest.approx(value, rel=1e-6, abs=1e-12), f"{name}: {key}"
+        compared.append(name)
+    assert {"ik", "resolved-rate", "resolved-rate-no-gravity", "impedance"} <= set(compared)

@@ -113,6 +113,34 @@ def check_positive_int(name: str, value: Any, *, minimum: int = 1) -> int:
     return int(value)
 
 
+def check_joint_gain(name: str, value: Any, *, unit: str) -> np.ndarray:
+    """A joint gain as declared: one number for every joint, or one per joint; finite, >= 0.
+
+    Raises:
+        InvalidInputError: not a number or a flat list of numbers, non-finite, or negative.
+    """
+    arr = check_array(name, value, (None,) if np.ndim(value) else ())
+    if np.any(arr < 0):
+        raise InvalidInputError(f"{name}: expected >= 0 {unit}, received {arr.tolist()}")
+    return arr
+
+
+def joint_gain(name: str, value: Any, n: int) -> np.ndarray:
+    """A joint gain for an ``n``-joint arm, (n,): a scalar spread over the joints, a list checked
+    against them.
+
+    Raises:
+        InvalidInputError: a list whose length is not ``n``.
+    """
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 1 and len(arr) != n:
+        raise InvalidInputError(
+            f"{name}: expected one gain or {n} gains (one per joint of the "
+            f"{n}-joint arm), received {len(arr)}"
+        )
+    return np.full(n, float(arr)) if arr.ndim == 0 else arr.copy()
+
+
 def check_gain(name: str, value: Any, size: int, *, unit: str = "") -> np.ndarray:
     """Return a gain as a (size, size) symmetric positive semi-definite matrix.
 

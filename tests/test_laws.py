@@ -82,13 +82,14 @@ def test_joint_space_law(arm, rng):
 
 
 def test_resolved_rate_law(arm, rng):
-    for k in (0.0, 2.0):
+    per_joint = tuple(rng.uniform(0.1, 5.0, arm.nq))
+    for k, D in ((0.0, 3.0), (2.0, 3.0), (2.0, per_joint)):
         rest = arm.q_ready + 0.1
-        ctrl = ResolvedRateController(arm, p_gain=25.0, d_gain=3.0, damping=1e-3,
+        ctrl = ResolvedRateController(arm, p_gain=25.0, d_gain=D, damping=1e-3,
                                       nullspace_gain=k, rest_posture=rest)  # fmt: skip
         for q, dq, ref, r in _cases(arm, rng):
-            want = oracles.resolved_rate(arm, q, dq, r["p"], r["dp"], 25.0, 3.0, 1e-3,
-                                         True, k, rest)  # fmt: skip
+            want = oracles.resolved_rate(arm, q, dq, r["p"], r["dp"], 25.0, np.asarray(D),
+                                         1e-3, True, k, rest)  # fmt: skip
             _close(ctrl.torque(_state(arm, ctrl, q, dq), ref), want, 100)
 
 

@@ -17,8 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._numba_cache import jit
-from .._validation import check_array
-from ..errors import InvalidInputError
+from .._validation import check_joint_gain, joint_gain
 from ..model.robot import RobotModel
 from .base import ArmState, LawController, Reference
 
@@ -55,12 +54,7 @@ class JointSpaceGains:
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd"):
-            value = getattr(self, name)
-            arr = check_array(name, value, (None,) if np.ndim(value) else ())
-            if np.any(arr < 0):
-                raise InvalidInputError(
-                    f"{name}: expected >= 0 {_UNITS[name]}, received {arr.tolist()}"
-                )
+            check_joint_gain(name, getattr(self, name), unit=_UNITS[name])
 
     @property
     def reads(self) -> tuple[str, ...]:
@@ -73,17 +67,11 @@ class JointSpaceGains:
         Raises:
             InvalidInputError: a list whose length is not the robot's joint count.
         """
-        n = robot.nq
-        per_joint = []
-        for name in ("kp", "kd"):
-            value = np.asarray(getattr(self, name), dtype=float)
-            if value.ndim == 1 and len(value) != n:
-                raise InvalidInputError(
-                    f"{name}: expected one gain or {n} gains (one per joint of the "
-                    f"{n}-joint arm), received {len(value)}"
-                )
-            per_joint.append(np.full(n, float(value)) if value.ndim == 0 else value.copy())
-        return JointSpacePacked(per_joint[0], per_joint[1], bool(self.feedforward))
+        return JointSpacePacked(
+            joint_gain("kp", self.kp, robot.nq),
+            joint_gain("kd", self.kd, robot.nq),
+            bool(self.feedforward),
+        )
 
 
 @jit

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._validation import joint_gain
 from ...control import ResolvedRateController, ResolvedRateGains
 from ...loop.plan import Plan
 from ...loop.runner import RunInterrupted, run_closed_loop
@@ -246,7 +247,12 @@ def measure(
     else:
         rr = pc.resolved_rate
         J = robot.translational_jacobian(trace.q[window].mean(axis=0))
-        expected = (J @ J.T + rr.damping * np.eye(3)) @ f / (rr.d_gain * rr.p_gain)
+        D = joint_gain("d_gain", rr.d_gain, robot.nq)
+        A = J @ J.T + rr.damping * np.eye(3)
+        if np.all(D == D[0]):  # at rest D J†P δ = Jᵀf: δ = (JJᵀ + λI) f / (D P)
+            expected = A @ f / (D[0] * rr.p_gain)
+        else:  # one D per joint: the same balance seen through J (least squares in δ)
+            expected = A @ np.linalg.solve(J @ J.T, J @ ((J.T @ f) / D)) / rr.p_gain
     row["expected_m"] = float(np.linalg.norm(expected))
     row["expected_vector_m"] = expected.tolist()
     row["relative_error"] = float(np.linalg.norm(delta - expected) / np.linalg.norm(expected))

@@ -857,3 +857,99 @@ def test_case_14_a_full_disk_while_writing_the_report_keeps_the_previous_one(
     assert len(err) == 1 and "No space left on device" in err[0], err
     assert {name: (runs / name).read_bytes() for name in before} == before
     assert not [p.name for p in runs.iterdir() if p.name.startswith(".")]
+
+
+_SLOW_DRAWER = """
+import time
+from pathlib import Path
+
+from kinodyn.study.config import COMMON_TABLES
+from kinodyn.study.experiments import ExperimentKind
+from kinodyn.study.rundir import RunFolder
+
+
+def run(cfg, out, opts):
+    with RunFolder(out) as folder:
+        folder.write_json("config.json", cfg.to_dict())
+        folder.write_json("metrics.json", {"complete": True, "answer": 42})
+        folder.commit()
+    return {"complete": True, "answer": 42}
+
+
+def plot(run_dir, figures):  # a slow figure: the process manager's grace ends here
+    (figures / "half.png").write_bytes(b"not finished")
+    Path(run_dir).parent.joinpath("drawing-started").write_text("")
+    time.sleep(120)
+    return []
+
+
+KIND = ExperimentKind(name="slow-drawer", tables={"robot": COMMON_TABLES["robot"]}, run=run,
+                      plot=plot, headline=lambda m: "", report=lambda r, runs: None,
+                      description="slow figures")
+"""
+
+
+def test_sigterm_while_drawing_keeps_the_committed_data(tmp_path):
+    """Red team 34.4: once the data are committed, a SIGTERM during the drawing leaves the
+    run folder complete (no hidden partial folder only), exit 143, the drawing named."""
+    (tmp_path / "slow_drawer.py").write_text(_SLOW_DRAWER)
+    (tmp_path / "slow.toml").write_text('kind = "slow_drawer:KIND"\n')
+    out = tmp_path / "runs"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "kinodyn.study.cli", "run", "--config", "slow.toml", "--out",
+         str(out)],
+        cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
+    )  # fmt: skip
+    end = time.monotonic() + 120  # a guard against a hang, not a bound
+    while not (out / "drawing-started").exists() and proc.poll() is None:
+        assert time.monotonic() < end, "the drawing never started"
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert json.loads((out / "slow" / "metrics.json").read_text())["answer"] == 42
+    assert "stopped while drawing its figures; the run is complete and stored" in err, err
+    assert f"kinodyn plot {out / 'slow'}" in err
+    assert not (out / "slow" / "figures").exists()  # nothing half-drawn
+    assert not [p for p in out.rglob(".*")]  # no staging folder left
+
+
+_SLOW_FIGURES = """
+import sys, time
+from pathlib import Path
+import kinodyn.study.plots as plots
+
+def slow(trace, figures, *args, **kwargs):
+    Path(figures).mkdir(parents=True, exist_ok=True)
+    (Path(figures) / "half.png").write_bytes(b"not finished")
+    Path(sys.argv[1]).joinpath("drawing-started").write_text("")
+    time.sleep(120)
+
+plots.tracking_figures = slow
+from kinodyn.study.cli import main
+sys.exit(main(["run", "impedance", "--out", sys.argv[1], *sys.argv[2:]]))
+"""
+
+
+def test_sigterm_while_a_builtin_run_draws_keeps_its_data(tmp_path):
+    """The same with the study's own impedance run (its figures made slow): before, it drew
+    inside its uncommitted folder and a SIGTERM there left only a hidden partial folder."""
+    out = tmp_path / "runs"
+    out.mkdir()
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _SLOW_FIGURES, str(out), *SHORT],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    end = time.monotonic() + 240  # a guard against a hang (a cold process compiles first)
+    while not (out / "drawing-started").exists() and proc.poll() is None:
+        assert time.monotonic() < end, "the drawing never started"
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    metrics = json.loads((out / "impedance" / "metrics.json").read_text())
+    assert metrics["complete"] is True and (out / "impedance" / "trace.npz").is_file()
+    assert "stopped while drawing its figures; the run is complete and stored" in err, err
+    assert not (out / "impedance" / "figures").exists()
+    assert not [p for p in out.rglob(".*")]

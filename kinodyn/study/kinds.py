@@ -56,7 +56,9 @@ class ExperimentKind:
         name: the ``kind = "..."`` of experiment files.
         tables: the config tables it reads: name -> frozen dataclass type (use
             :class:`~kinodyn.study.config.ControllerConfig` for a ``[controller]`` table).
-        run: ``(config, run folder path, RunOptions) -> metrics``; writes the folder.
+        run: ``(config, run folder path, RunOptions) -> metrics``; writes the folder's data
+            (:func:`~kinodyn.study.experiments.run_experiment` calls it with ``figures`` off
+            and draws ``plot`` and ``pages`` from the committed folder after it).
         plot: ``(run folder, figures folder) -> figure paths``: the figures from the folder
             alone.
         pages: ``run folder -> paths``: what else a run with figures shows, drawn from the

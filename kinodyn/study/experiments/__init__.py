@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from ...errors import KinodynError, OutputError, RunStoppedError
 from ..config import ExperimentConfig
 from ..kinds import KINDS, ExperimentKind, RunOptions, register_kind
 from . import ik_study, push, tracking
@@ -46,9 +47,56 @@ def check_experiment(config: ExperimentConfig, options: RunOptions | None = None
 def run_experiment(
     config: ExperimentConfig, runs_dir: str | Path, options: RunOptions | None = None
 ) -> dict[str, Any]:
-    """Run ``config`` and write its folder ``runs_dir/<config.name>``; returns its metrics."""
+    """Run ``config`` and write its folder ``runs_dir/<config.name>``; returns its metrics.
+
+    The data (config, results, metrics) are committed first; the figures and pages are drawn
+    after, from the folder (:func:`draw_outputs`). A run stopped while drawing (Ctrl-C, a
+    process manager's SIGTERM) or whose figures fail keeps its data, and the error says so.
+
+    Raises:
+        RunStoppedError: the run, or the drawing after it, stopped midway (data kept).
+        OutputError: the run is complete and stored, its figures or pages could not be drawn.
+    """
+    import dataclasses
+
     kind = KINDS.get(config.kind)
-    return kind.run(config, Path(runs_dir) / config.name, options or RunOptions())
+    opts = options or RunOptions()
+    folder = Path(runs_dir) / config.name
+    try:
+        metrics = kind.run(config, folder, dataclasses.replace(opts, figures=False))
+    except RunStoppedError as stop:
+        if opts.figures and (folder / "config.json").is_file():
+            _draw_after(folder, stop)
+        raise
+    if opts.figures:
+        _draw_after(folder, None)
+    return metrics
+
+
+def _draw_after(folder: Path, stop: RunStoppedError | None) -> None:
+    """Draw a committed run's figures and pages; a stop or failure while drawing keeps the
+    data and says so (added to ``stop``, the run's own stop, when there is one)."""
+    how = f"`kinodyn plot {folder}` and `kinodyn replay {folder}` draw them from its data"
+    try:
+        draw_outputs(folder)
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM while drawing: the data are committed
+        if stop is not None:
+            stop.args = (f"{stop}; its figures were not drawn ({how})",)
+            stop.interrupted = True
+            return
+        raise RunStoppedError(
+            f"{folder.name}: stopped while drawing its figures; the run is complete and "
+            f"stored in {folder} ({how})",
+            interrupted=True,
+            folder=str(folder),
+        ) from None
+    except (KinodynError, ValueError, KeyError, TypeError, IndexError, OSError) as exc:
+        if stop is not None:
+            stop.args = (f"{stop}; its figures were not drawn: {exc}",)
+            return
+        raise OutputError(
+            f"{folder.name}: figures not drawn (the run's data are stored): {exc}; {how}"
+        ) from exc
 
 
 def read_run_config(run_dir: str | Path) -> dict[str, Any]:

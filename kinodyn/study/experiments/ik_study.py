@@ -57,9 +57,6 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
         folder.write_json("table.json", rows)
         write_tables(rows, folder.path)
         folder.write_json("metrics.json", {**metrics, "meta": base_meta(cfg, robot)})
-        if opts.figures:
-            plot(folder.path)
-            replay_page(folder.path)
         folder.commit()
     return metrics
 

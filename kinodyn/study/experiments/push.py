@@ -195,8 +195,6 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
             trace.save(folder.path / "traces" / f"{name}.npz")
         traces["case0"].save(folder.path / "trace.npz")
         folder.write_json("metrics.json", metrics)
-        if opts.figures:
-            plot(folder.path)
         folder.commit()
     last = traces[f"case{len(traces) - 1}"]
     if failure is not None:

@@ -259,12 +259,6 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
             folder.write_json("metrics.json", metrics)
             if preflight is not None:
                 _keep_preflight(preflight, folder.path)
-            if opts.figures:
-                plot(folder.path, folder.path / "figures", trace)
-                from ..replay import write_replay
-
-                if len(trace):  # a run stopped at tick 0 has nothing to replay
-                    write_replay(folder.path, trace=trace)
             if recorder is not None and recorder.frames:
                 recorder.save(folder.path / "video")
             folder.commit()
@@ -320,13 +314,13 @@ def _both(a: Any, b: Any) -> Any:
     return tick
 
 
-def plot(run_dir: Path, figures_dir: Path | None = None, trace: Trace | None = None) -> list[Path]:
+def plot(run_dir: Path, figures_dir: Path | None = None) -> list[Path]:
     """The run's figures, from its trace alone, into ``figures_dir`` (``run_dir/figures``)."""
     from ..plots import tracking_figures
 
     run_dir = Path(run_dir)
     figures = Path(figures_dir) if figures_dir is not None else run_dir / "figures"
-    trace = trace if trace is not None else load_trace(run_dir)
+    trace = load_trace(run_dir)
     if len(trace) == 0:  # stopped at tick 0: nothing to draw, the folder says why
         return []
     return tracking_figures(trace, figures)

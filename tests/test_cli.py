@@ -230,3 +230,27 @@ def test_jobs_must_be_positive(capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["run", "ik", "--jobs", "0"])
     assert exit_.value.code == 2 and "expected a whole number >= 1" in capsys.readouterr().err
+
+
+def test_quick_runs_each_kind_short_with_its_own_settings_and_the_report_says_so(tmp_path, capsys):
+    """Red team 34.3: `--quick` is each kind's declared quick settings (tracking: the study's
+    first goal only; push: short phases), before the user's own --set; the report opens by
+    saying it is the quick version."""
+    from kinodyn.study.cli import default_out
+    from kinodyn.study.report import write_report
+
+    out = tmp_path / "q"
+    args = ["run", "impedance", "impedance-push", "--quick", "--no-figures", "--quiet"]
+    assert main([*args, "--set", "push.release=0.2", "--out", str(out)]) == 0
+    imp = json.loads((out / "impedance" / "metrics.json").read_text())
+    assert imp["complete"] and imp["goals_total"] == 1 and imp["ticks"] == 6_000  # 5 s + 1 s
+    push = json.loads((out / "impedance-push" / "config.json").read_text())
+    assert push["push"]["duration"] == 1.5 and push["push"]["release"] == 0.2  # the user's wins
+    md, _ = write_report(out)
+    text = md.read_text()
+    assert "**The quick version** (`kinodyn run --quick`): 2 of 2 runs" in text
+    assert "`goals.first=1`" in text and "not the study's results" in text
+    assert default_out(None, ["quick"]) == "runs-quick"
+    full = tmp_path / "full"
+    assert main(["run", "ik", "--quiet", "--no-figures", "--out", str(full)]) == 0
+    assert "quick version" not in write_report(full)[0].read_text()

@@ -47,6 +47,10 @@ def test_trace_round_trips_through_npz(robot, plant, short_plan, tmp_path):
     assert back.meta["units"]["tau_applied"] == "N·m" and back.meta["units"]["x"] == "m"
     for name in trace.arrays:
         np.testing.assert_array_equal(back.arrays[name], trace.arrays[name])
+    with np.load(path) as plain:  # a standard .npz: numpy alone reads it
+        np.testing.assert_array_equal(plain["q"], trace.q)
+    raw = sum(a.nbytes for a in trace.arrays.values())
+    assert path.stat().st_size < 0.85 * raw  # stored compressed (red team 34.3)
     assert not list(tmp_path.glob("run/.trace-*"))  # no temporary file left behind
     with pytest.raises(InvalidInputError):
         load_trace(tmp_path / "nothing")

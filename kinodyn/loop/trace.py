@@ -131,8 +131,7 @@ class Trace:
         fd, tmp = tempfile.mkstemp(prefix=".trace-", suffix=".npz", dir=path.parent)
         try:
             with os.fdopen(fd, "wb") as fh:
-                # uncompressed: 40x faster to write than savez_compressed, ~25 % more disk
-                np.savez(fh, __meta__=np.array(_strict_json(meta)), **self.arrays)  # type: ignore[arg-type]
+                _write_npz(fh, {"__meta__": np.array(_strict_json(meta)), **self.arrays})
             umask = os.umask(0)
             os.umask(umask)
             os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600; give it a normal file's mode
@@ -141,6 +140,25 @@ class Trace:
             Path(tmp).unlink(missing_ok=True)
             raise
         return path
+
+
+#: zlib level of the trace's members: 1 writes a 31 s Panda run (21.3 MB of arrays) as 14.7 MB
+#: in ~0.6 s of CPU; 6, ``np.savez_compressed``'s, takes ~0.7 s for 14.65 MB (simulated doubles
+#: keep noisy low bits: ~30 % is what deflate can take off at any level).
+COMPRESSION_LEVEL = 1
+
+
+def _write_npz(fh: Any, arrays: dict[str, np.ndarray]) -> None:
+    """An ``.npz`` as ``np.savez_compressed`` writes one (a zip of ``.npy`` members, deflated;
+    ``np.load`` reads it), at :data:`COMPRESSION_LEVEL`."""
+    import io
+    import zipfile
+
+    with zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED, compresslevel=COMPRESSION_LEVEL) as z:
+        for name, array in arrays.items():
+            member = io.BytesIO()
+            np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
+            z.writestr(f"{name}.npy", member.getvalue())
 
 
 def _strict_json(meta: dict[str, Any]) -> str:

@@ -781,6 +781,8 @@ def bench_outputs(quick: bool = False) -> dict[str, Any]:
     and writing its replay page from the stored folder (``kinodyn plot`` and ``kinodyn replay``
     do the same), in one process after a warm-up run (imports, kernels, first figures).
 
+    ``trace_write_cpu_s`` is the stored trace written again (its share of the data run:
+    ``trace_share``; ``trace_mb`` / ``trace_raw_mb`` its size on disk / in memory).
     ``outputs_share`` is figures and replay over all three; ``kinodyn run all`` also draws the
     push, ik and pose runs' figures, so its share differs somewhat (docs/benchmarks.md). Both
     loops are measured (``python_loop``, ``compiled_loop``): the outputs are the same, the
@@ -788,6 +790,7 @@ def bench_outputs(quick: bool = False) -> dict[str, Any]:
     """
     import tempfile
 
+    from ..loop.trace import load_trace
     from .config import find_experiment, load_config
     from .experiments import RunOptions, replot, run_experiment
     from .replay import write_replay
@@ -812,7 +815,15 @@ def bench_outputs(quick: bool = False) -> dict[str, Any]:
                 t2 = time.process_time()
                 write_replay(root / key / name)
                 t3 = time.process_time()
+                trace = load_trace(root / key / name)
+                t4 = time.process_time()
+                written = trace.save(root / "rewritten" / "trace.npz")
+                t5 = time.process_time()
                 runs[name] = {
+                    "trace_write_cpu_s": t5 - t4,
+                    "trace_share": (t5 - t4) / (t1 - t0),
+                    "trace_mb": written.stat().st_size / 1e6,
+                    "trace_raw_mb": sum(a.nbytes for a in trace.arrays.values()) / 1e6,
                     "data_run_cpu_s": t1 - t0,
                     "figures_cpu_s": t2 - t1,
                     "replay_cpu_s": t3 - t2,

@@ -7,6 +7,7 @@ trace, metrics and figures, and `kinodyn report` turns folders into a report.
 examples:
   kinodyn list                                   what can be run
   kinodyn run all                                the whole study into runs/, with runs/report.html
+  kinodyn run all --quick                        a first look at short durations (runs-quick/)
   kinodyn run impedance --set plant.joint_damping=0.0 --out runs/undamped
   kinodyn run all --robot ur5                    the study on a UR5 (runs-ur5/)
   kinodyn run --config my-experiment.toml        your own experiment file
@@ -143,6 +144,13 @@ def _parser() -> argparse.ArgumentParser:
         help="run experiments in N processes at once (default 1)",
     )
     run.add_argument("--no-report", action="store_true", help="with 'all': skip the report")
+    run.add_argument(
+        "--quick",
+        action="store_true",
+        help="a first look: every run at short durations (each kind's own quick settings; "
+        "`kinodyn run all --quick` is ~15 s of CPU here), into runs-quick/; the report says "
+        "it is the quick version, whose numbers are not the study's",
+    )
     plot = sub.add_parser("plot", help="re-make the figures of a run folder")
     plot.add_argument("run_dir")
     rp = sub.add_parser(
@@ -367,6 +375,13 @@ def _run(args: argparse.Namespace) -> int:
         )
         for item in missed:
             skipped.setdefault(item, []).append(configs[-1].name)
+    if args.quick:  # each kind's declared quick settings, before the user's own --set
+        for i, (path, cfg) in enumerate(zip(paths, configs, strict=True)):
+            quick = list(KINDS.get(cfg.kind).quick)
+            if quick:
+                configs[i] = load_config(
+                    path, quick + list(args.overrides), robot=args.robot, skip_foreign=several
+                )
     for item, where in skipped.items():
         if len(where) == len(paths):
             raise ConfigError(f"--set {item}: none of the experiments reads this key")
@@ -420,7 +435,7 @@ def _run(args: argparse.Namespace) -> int:
     from .rundir import check_output_dir
 
     if args.out is None:
-        args.out = default_out(args.robot, args.overrides)
+        args.out = default_out(args.robot, (["quick"] if args.quick else []) + args.overrides)
         if args.out != "runs" and not args.quiet:
             print(
                 f"note: with --robot or --set and no --out, the runs go to {args.out}/ "

@@ -63,11 +63,20 @@ class GoalsConfig:
             to the config file; used when ``positions`` is empty.
         positions: goals given inline [m].
         select: ``"reachable"`` keeps the goals IK reaches (tracking), ``"all"`` keeps all.
+        first: a tracking run follows only the first N goals ``select`` keeps (0: all of
+            them) — the same motions, a shorter run (``kinodyn run --quick``).
     """
 
     file: str = "goals.csv"
     positions: tuple[Vector3, ...] = ()
     select: Literal["reachable", "all"] = "reachable"
+    first: int = 0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.first, bool) or not isinstance(self.first, int) or self.first < 0:
+            raise ConfigError(
+                f"goals.first: expected an integer >= 0 (0: every goal), received {self.first!r}"
+            )
 
 
 @dataclass(frozen=True)

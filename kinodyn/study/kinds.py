@@ -72,6 +72,9 @@ class ExperimentKind:
         description: one line for ``kinodyn list``.
         compared: the metrics ``kinodyn compare`` puts side by side: dotted key in
             ``metrics.json`` -> label with unit.
+        quick: ``--set`` items that make a run of this kind short, for a first look that
+            shows everything runs (``kinodyn run --quick``); the report marks a run that has
+            them as the quick version, not a result.
     """
 
     name: str
@@ -86,6 +89,11 @@ class ExperimentKind:
     order: int = field(default=100, compare=False)  # position of its section in the report
     compared: Mapping[str, str] = field(default_factory=lambda: {"complete": "complete (1 = yes)"})
     pages: Callable[[Path], list[Path]] = _no_pages
+    quick: tuple[str, ...] = ()
+
+    def is_quick(self, overrides: list[str]) -> bool:
+        """Whether a run with these overrides is this kind's quick version."""
+        return bool(self.quick) and set(self.quick) <= {o.replace(" ", "") for o in overrides}
 
 
 def kind_spec(name: str, obj: Any) -> ExperimentKind:

@@ -53,6 +53,15 @@ def build(runs: Path) -> ReportBuilder:
     robots = _robots(records)
     if robots:
         r.p(f"Robot: {robots}.")
+    quick = [x for x in records if KINDS.get(x.kind).is_quick(x.overrides)]
+    if quick:
+        settings = sorted({o for x in quick for o in KINDS.get(x.kind).quick})
+        r.p(
+            f"**The quick version** (`kinodyn run --quick`): {len(quick)} of {len(records)} "
+            f"runs are at short durations ({', '.join(f'`{s}`' for s in settings)}). Their "
+            "numbers show that everything runs; they are not the study's results (short "
+            "segments are faster, harder motions) — `kinodyn run all` gives those."
+        )
     r.h(2, "Summary")
     r.table(
         ["run", "kind", "controller", "result", "complete"],

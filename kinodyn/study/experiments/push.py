@@ -328,6 +328,7 @@ KIND = ExperimentKind(
     check_config=check_config,
     description="hold a set point, push the hand, compare the deflection with the compliance",
     order=30,
+    quick=("push.settle=0.3", "push.duration=1.5", "push.average=0.5", "push.release=0.3"),
     compared={
         "max_relative_error_impedance": "impedance: largest deflection error vs F/P",
         "max_relative_error_resolved_rate_model": "resolved-rate: largest error vs its model",

@@ -55,6 +55,9 @@ def _goals(
     ik = solve_goals(robot, cfg, goals)
     keep = ik.converged if cfg.goals.select == "reachable" else np.ones(len(goals), bool)
     require(bool(keep.any()), f"{cfg.name}: none of the {len(goals)} goals is reachable")
+    if cfg.goals.first:
+        keep = keep.copy()
+        keep[np.flatnonzero(keep)[cfg.goals.first :]] = False
     tr = cfg.trajectory
     seconds = tr.segment_duration * int(keep.sum()) + tr.hold
     check_run_size(cfg.name, int(seconds / cfg.plant.time_step), robot.nq)
@@ -873,6 +876,7 @@ KIND = ExperimentKind(
     check=check,
     description="a controller follows quintic segments through the reachable goals",
     order=20,
+    quick=("goals.first=1",),  # the study's own first motion and hold: 6 s instead of 31
     compared={
         "ee_error_rms_m": "RMS hand error [m]",
         "ee_error_max_m": "largest hand error [m]",

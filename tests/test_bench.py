@@ -169,7 +169,7 @@ def test_bench_outputs_reports_each_runs_outputs_against_its_data_run():
             assert r["data_run_cpu_s"] > 0 and r["figures_cpu_s"] > 0 and r["replay_cpu_s"] > 0
             spent = r["figures_cpu_s"] + r["replay_cpu_s"]
             assert r["outputs_share"] == pytest.approx(spent / (spent + r["data_run_cpu_s"]))
-            assert 0 < r["trace_mb"] < 0.85 * r["trace_raw_mb"]  # stored compressed
+            assert 0 < r["trace_mb"] < r["trace_raw_mb"]  # stored compressed where that pays
             assert r["trace_share"] == pytest.approx(r["trace_write_cpu_s"] / r["data_run_cpu_s"])
             data, outputs = data + r["data_run_cpu_s"], outputs + spent
         assert out["outputs_share"] == pytest.approx(outputs / (data + outputs))

@@ -254,3 +254,24 @@ def test_quick_runs_each_kind_short_with_its_own_settings_and_the_report_says_so
     full = tmp_path / "full"
     assert main(["run", "ik", "--quiet", "--no-figures", "--out", str(full)]) == 0
     assert "quick version" not in write_report(full)[0].read_text()
+
+
+def test_report_takes_nested_run_folders_and_titles_say_what_overrode_the_file(tmp_path):
+    """Red team 34.7: the README's `--out runs/undamped` is in `kinodyn report runs` (named
+    by its path), a sweep below is left to its own report and said so, and a run's title says
+    what overrode the experiment file's description."""
+    runs = tmp_path / "runs"
+    short = ["--quiet", "--no-figures", "--set", "trajectory.segment_duration=0.3"]
+    assert main(["run", "impedance", *short, "--out", str(runs)]) == 0
+    assert main(["run", "impedance", *short, "--set", "plant.joint_damping=0.0",
+                 "--out", str(runs / "undamped")]) == 0  # fmt: skip
+    sweep = runs / "sweeps" / "d"
+    assert main(["sweep", "impedance", "--grid", "plant.joint_damping=[0.0,0.1]", "--set",
+                 "trajectory.segment_duration=0.3", "--out", str(sweep), "--quiet"]) in (0, 1)  # fmt: skip
+    assert main(["report", str(runs)]) == 0
+    text = (runs / "report.md").read_text()
+    assert "### undamped/impedance: " in text
+    assert (
+        "on a damped plant — with trajectory.segment_duration=0.3, plant.joint_damping=0.0" in text
+    )
+    assert f"`kinodyn report {sweep}`" in text and "p000" not in text

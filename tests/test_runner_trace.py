@@ -49,8 +49,13 @@ def test_trace_round_trips_through_npz(robot, plant, short_plan, tmp_path):
         np.testing.assert_array_equal(back.arrays[name], trace.arrays[name])
     with np.load(path) as plain:  # a standard .npz: numpy alone reads it
         np.testing.assert_array_equal(plain["q"], trace.q)
-    raw = sum(a.nbytes for a in trace.arrays.values())
-    assert path.stat().st_size < 0.85 * raw  # stored compressed (red team 34.3)
+    import zipfile
+
+    with zipfile.ZipFile(path) as z:  # stored compressed where that pays (red team 34.3)
+        sizes = {i.filename: (i.compress_size, i.file_size) for i in z.infolist()}
+    packed, raw = sizes["tau_limit.npy"]  # no joint on a stop: zeros, deflated to nothing
+    assert packed < 0.05 * raw
+    assert path.stat().st_size < sum(a.nbytes for a in trace.arrays.values())
     assert not list(tmp_path.glob("run/.trace-*"))  # no temporary file left behind
     with pytest.raises(InvalidInputError):
         load_trace(tmp_path / "nothing")

@@ -142,23 +142,38 @@ class Trace:
         return path
 
 
-#: zlib level of the trace's members: 1 writes a 31 s Panda run (21.3 MB of arrays) as 14.7 MB
-#: in ~0.6 s of CPU; 6, ``np.savez_compressed``'s, takes ~0.7 s for 14.65 MB (simulated doubles
-#: keep noisy low bits: ~30 % is what deflate can take off at any level).
+#: zlib level of the members that are deflated (:func:`_deflates`).
 COMPRESSION_LEVEL = 1
 
 
+def _deflates(raw: bytes) -> bool:
+    """Whether deflating a member pays: 16 slices of 4 kB across it deflate to under half.
+
+    Measured on a 31 s Panda run (21.3 MB of arrays): the signals themselves (q, τ, x, ...:
+    simulated doubles with noisy low bits) deflate by only 5–25 % at ~30 ms a MB, while the
+    arrays that are zero or constant on most ticks (joint-stop torques, external force, a
+    constant desired orientation: ~4 MB) vanish. Deflating everything writes 14.7 MB in ~0.55 s
+    of CPU, 12–25 % of the run; deflating what pays writes ~17 MB in a few tens of ms."""
+    import zlib
+
+    n, size = len(raw), 4096
+    sample = raw if n <= 16 * size else b"".join(raw[i : i + size] for i in range(0, n, n // 16))
+    return len(zlib.compress(sample, 1)) < 0.5 * len(sample)
+
+
 def _write_npz(fh: Any, arrays: dict[str, np.ndarray]) -> None:
-    """An ``.npz`` as ``np.savez_compressed`` writes one (a zip of ``.npy`` members, deflated;
-    ``np.load`` reads it), at :data:`COMPRESSION_LEVEL`."""
+    """An ``.npz`` (a zip of ``.npy`` members, as ``np.savez`` writes; ``np.load`` reads it)
+    whose members are deflated where that pays (:func:`_deflates`) and stored otherwise."""
     import io
     import zipfile
 
-    with zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED, compresslevel=COMPRESSION_LEVEL) as z:
+    with zipfile.ZipFile(fh, "w", zipfile.ZIP_STORED) as z:
         for name, array in arrays.items():
             member = io.BytesIO()
             np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
-            z.writestr(f"{name}.npy", member.getvalue())
+            raw = member.getvalue()
+            how = zipfile.ZIP_DEFLATED if _deflates(raw) else zipfile.ZIP_STORED
+            z.writestr(f"{name}.npy", raw, compress_type=how, compresslevel=COMPRESSION_LEVEL)
 
 
 def _strict_json(meta: dict[str, Any]) -> str:

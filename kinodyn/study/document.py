@@ -11,6 +11,7 @@ import html
 import json
 import os
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -53,6 +54,16 @@ class RunRecord:
     @property
     def description(self) -> str:
         return str(self.config.get("description", ""))
+
+    def title(self, sep: str = ": ") -> str:
+        """The run's name, its experiment's description and, after them, what overrode the
+        experiment file (a description can say "on a damped plant" of a run at b = 0)."""
+        text = self.name + (f"{sep}{self.description}" if self.description else "")
+        shown = [o.replace(" ", "") for o in self.overrides]
+        if shown:
+            more = f" and {len(shown) - 4} more" if len(shown) > 4 else ""
+            text += f" — with {', '.join(shown[:4])}{more}"
+        return text
 
     @property
     def loop(self) -> str:
@@ -148,18 +159,57 @@ def _load_json(path: Path) -> Any:
         raise InvalidInputError(f"{path}: not readable JSON ({str(exc)[:120]})") from None
 
 
+#: How deep :func:`collect_runs` looks for run folders below the folder it is given.
+MAX_DEPTH = 3
+
+
+def _is_run(folder: Path) -> bool:
+    return (folder / "config.json").is_file() and (folder / "metrics.json").is_file()
+
+
+def is_sweep(folder: Path) -> bool:
+    """A sweep's folder (its table, or the lock of a sweep writing it)."""
+    return (folder / "results.json").is_file() or (folder / ".sweep.lock").is_file()
+
+
+def _folders(root: Path, depth: int = 0) -> Iterator[Path]:
+    """The run folders below ``root``: a run folder is not looked into (a robot run's
+    ``preflight/`` belongs to it), nor is a sweep's folder below the top."""
+    for p in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        if _is_run(p):
+            yield p
+        elif depth < MAX_DEPTH and not is_sweep(p):
+            yield from _folders(p, depth + 1)
+
+
+def nested_sweeps(runs: Path) -> list[Path]:
+    """The sweep folders below ``runs`` that :func:`collect_runs` leaves to ``kinodyn report
+    SWEEP`` (their points would crowd out the runs)."""
+    found: list[Path] = []
+
+    def walk(root: Path, depth: int) -> None:
+        for p in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+            if is_sweep(p):
+                found.append(p)
+            elif depth < MAX_DEPTH and not _is_run(p):
+                walk(p, depth + 1)
+
+    walk(runs, 0)
+    return found
+
+
 def collect_runs(runs: Path) -> list[RunRecord]:
-    """Every run folder directly under ``runs`` (a folder with ``config.json`` and
-    ``metrics.json``), in run order: shipped experiments first, then by name.
+    """Every run folder under ``runs`` (a folder with ``config.json`` and ``metrics.json``;
+    nested ones too, named by their path: ``undamped/impedance``, up to :data:`MAX_DEPTH`
+    levels; not the points of a sweep folder below ``runs``), in run order: shipped
+    experiments first, then by name.
 
     Raises:
         InvalidInputError: a run folder's files are malformed or name an unknown kind.
     """
     records = []
-    for folder in sorted(p for p in runs.iterdir() if p.is_dir() and not p.name.startswith(".")):
+    for folder in _folders(runs):
         cfg_path, m_path = folder / "config.json", folder / "metrics.json"
-        if not (cfg_path.is_file() and m_path.is_file()):
-            continue
         config, metrics = _load_json(cfg_path), _load_json(m_path)
         if not isinstance(config, dict) or not isinstance(metrics, dict):
             raise InvalidInputError(f"{folder}: config.json and metrics.json must be JSON tables")
@@ -168,9 +218,10 @@ def collect_runs(runs: Path) -> list[RunRecord]:
             KINDS.get(kind)  # type: ignore[arg-type]
         except ConfigError:
             raise InvalidInputError(f"{cfg_path}: unknown experiment kind {kind!r}") from None
-        records.append(RunRecord(folder.name, folder, str(kind), config, Metrics(metrics)))
+        name = folder.relative_to(runs).as_posix()
+        records.append(RunRecord(name, folder, str(kind), config, Metrics(metrics)))
     order = {n: i for i, n in enumerate(RUN_ORDER)}
-    records.sort(key=lambda r: (order.get(r.name, len(order)), r.name))
+    records.sort(key=lambda r: (r.name.count("/"), order.get(r.name, len(order)), r.name))
     return records
 
 

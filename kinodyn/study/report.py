@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ..errors import InvalidInputError
 from .compare import compare, section
-from .document import ReportBuilder, RunRecord, _html, _md, collect_runs
+from .document import ReportBuilder, RunRecord, _html, _md, collect_runs, nested_sweeps
 from .kinds import KINDS
 from .presets import DEFAULT_ROBOT, load_preset
 from .rundir import dumps_json, write_text_atomic
@@ -53,6 +53,13 @@ def build(runs: Path) -> ReportBuilder:
     robots = _robots(records)
     if robots:
         r.p(f"Robot: {robots}.")
+    sweeps = nested_sweeps(runs)
+    if sweeps:
+        r.p(
+            "Sweeps below this folder have reports of their own: "
+            + ", ".join(f"`kinodyn report {s}`" for s in sweeps)
+            + "."
+        )
     quick = [x for x in records if KINDS.get(x.kind).is_quick(x.overrides)]
     if quick:
         settings = sorted({o for x in quick for o in KINDS.get(x.kind).quick})

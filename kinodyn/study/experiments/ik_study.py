@@ -205,7 +205,7 @@ def headline(m: dict[str, Any]) -> str:
 def report(r: Any, runs: list[Any]) -> None:
     """Each ik run: the per-goal table, what the nullspace term changed, the figures."""
     for x in runs:
-        r.h(2, f"Inverse kinematics: {x.name}" + (f" — {x.description}" if x.description else ""))
+        r.h(2, f"Inverse kinematics: {x.title(' — ')}")
         r.parameters(x, ("ik",))
         path = x.folder / "table.json"
         try:

@@ -291,7 +291,7 @@ def report(r: Any, runs: list[Any]) -> None:
     """Each push run: the measured vs predicted deflection of every case."""
     for x in runs:
         m = x.metrics
-        r.h(2, f"Compliance: {x.name}" + (f" — {x.description}" if x.description else ""))
+        r.h(2, f"Compliance: {x.title(' — ')}")
         r.parameters(x, ("controller", "plant", "push"))
         rows = []
         for i, c in enumerate(m.get("cases", [])):

@@ -486,9 +486,7 @@ def report(r: Any, runs: list[Any]) -> None:
     )
     for x in runs:
         m = x.metrics
-        r.h(3, f"{x.name}: {x.description}" if x.description else x.name)
-        if x.overrides and x.description:
-            r.p("*The title is the experiment file's description; the overrides below change it.*")
+        r.h(3, x.title())
         r.parameters(x, ("controller", "plant", "trajectory", "robot"))
         r.p(
             f"RMS hand error {fmt(m['ee_error_rms_m'], '.3f', 1e3)} mm, largest deviation from "

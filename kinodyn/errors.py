@@ -66,6 +66,11 @@ class RunStoppedError(KinodynError, RuntimeError):
         self.interrupted, self.folder = interrupted, folder
 
 
+class PlanWarning(UserWarning):
+    """A plan that needs more of the arm than its limits give (``trajectory.limits =
+    "warn"``): ``kinodyn run`` prints it as a note before anything runs."""
+
+
 class OutputError(KinodynError, RuntimeError):
     """A run's figures or pages could not be drawn; its data (config, trace, metrics) are
     stored, and ``kinodyn plot`` / ``kinodyn replay`` draw them again from the folder."""

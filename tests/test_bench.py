@@ -8,6 +8,8 @@ import pytest
 from kinodyn.errors import KinodynError
 from kinodyn.study import bench
 
+pytestmark = pytest.mark.slow  # the benchmarks, short
+
 
 def test_bench_model_reports_model_and_peer_figures():
     out = bench.run("model", quick=True)

@@ -100,6 +100,7 @@ def test_console_script_runs_as_a_subprocess(tmp_path):
     assert out.returncode == 2 and out.stderr.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_video_of_a_short_run(tmp_path):
     args = [
         "run",
@@ -275,3 +276,29 @@ def test_report_takes_nested_run_folders_and_titles_say_what_overrode_the_file(t
         "on a damped plant — with trajectory.segment_duration=0.3, plant.joint_damping=0.0" in text
     )
     assert f"`kinodyn report {sweep}`" in text and "p000" not in text
+
+
+def test_a_plan_beyond_the_arm_s_limits_is_said_refused_or_stretched(tmp_path, capsys):
+    """Red team 34.6: before anything runs, with the numbers (warn, the default), exit 2 and
+    nothing written (refuse), or every segment lengthened (stretch; the duration it ran with
+    in metrics.json)."""
+    short = ["--quiet", "--no-figures", "--set", "trajectory.segment_duration=0.3",
+             "--set", "trajectory.hold=0.0"]  # fmt: skip
+    assert main(["run", "joint-space", *short, "--out", str(tmp_path / "w")]) == 0
+    err = capsys.readouterr().err
+    assert "note: joint-space: segment " in err and "× panda_joint" in err, err
+    assert "longer segments (trajectory.segment_duration >= " in err
+    plan = json.loads((tmp_path / "w" / "joint-space" / "metrics.json").read_text())["plan"]
+    assert not plan["within_limits"] and plan["segment_duration_s"] == 0.3
+    refused = main(["run", "joint-space", *short, "--set", "trajectory.limits='refuse'",
+                    "--out", str(tmp_path / "r")])  # fmt: skip
+    assert refused == 2 and not (tmp_path / "r").exists()
+    assert "velocity limit" in capsys.readouterr().err
+    assert main(["run", "joint-space", *short, "--set", "trajectory.limits='stretch'",
+                 "--out", str(tmp_path / "s")]) == 0  # fmt: skip
+    m = json.loads((tmp_path / "s" / "joint-space" / "metrics.json").read_text())
+    assert m["plan"]["stretched"] and m["plan"]["segment_duration_s"] == pytest.approx(
+        0.3 * m["plan"]["stretch"], abs=1e-3
+    )
+    assert m["ticks"] == round(m["plan"]["segment_duration_s"] * m["goals_total"] / 1e-3)
+    assert "note: joint-space: segment" not in capsys.readouterr().err

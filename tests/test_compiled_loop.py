@@ -25,6 +25,8 @@ from kinodyn.model.robot import RobotModel
 from kinodyn.model.rotations import exp_so3
 from kinodyn.study.presets import load_preset
 
+pytestmark = pytest.mark.slow  # compiles every law's loop
+
 MIRRORED = [
     lambda r: JointSpaceController(r, kp=np.linspace(50, 120, r.nq), kd=np.linspace(2, 9, r.nq)),
     lambda r: ResolvedRateController(r),

@@ -15,6 +15,8 @@ from kinodyn.loop.trace import load_trace
 from kinodyn.study.config import find_experiment, load_config
 from kinodyn.study.experiments import RunOptions, replot, run_experiment
 
+pytestmark = pytest.mark.slow  # the study's experiments at full length
+
 QUIET = RunOptions(progress=False)
 #: For runs whose numbers are checked, not their pictures (figures cost ~2 s a run).
 DATA = RunOptions(progress=False, figures=False)

@@ -13,6 +13,8 @@ import pytest
 from kinodyn.errors import BackendError, ConfigError, InvalidInputError, KinodynError
 from kinodyn.study.cli import main
 
+pytestmark = pytest.mark.slow  # users' components end to end, on the UR5 too
+
 SHORT = ["--quiet", "--set", "trajectory.segment_duration=0.4", "--set", "trajectory.hold=0.1"]
 
 USER_MODULE = '''

@@ -25,6 +25,8 @@ import pytest
 from kinodyn.loop.trace import load_trace
 from kinodyn.study.cli import main
 
+pytestmark = pytest.mark.slow  # runs against the protocol simulator (installed on first use)
+
 pytest.importorskip("pylibfranka", reason="the robot bridge: pip install -e '.[robot]'")
 
 #: Two goals, short segments: a run of ~3.3 s on the robot.

@@ -14,6 +14,8 @@ import pytest
 
 from kinodyn.study.cli import main
 
+pytestmark = pytest.mark.slow  # hostile pages in headless Chromium
+
 ROOT = Path(__file__).resolve().parent.parent
 #: An element with a handler, a script end tag, an HTML comment opener and a script tag (which
 #: inside a <script> would change how the rest of it is parsed), an entity.

@@ -15,6 +15,8 @@ from kinodyn.plants import check_plant_matches_model  # noqa: E402
 from kinodyn.plants.mujoco import MuJoCoPlant  # noqa: E402
 from kinodyn.plants.pybullet import PyBulletPlant  # noqa: E402
 
+pytestmark = pytest.mark.slow  # the second engine against the first
+
 ARMS = {
     "panda": (None, None),
     "ur5": ("package://ur_description/urdf/ur5_joint_limited_robot.urdf", "tool0"),

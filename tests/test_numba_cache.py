@@ -14,6 +14,8 @@ import pytest
 import kinodyn
 from kinodyn import _numba_cache
 
+pytestmark = pytest.mark.slow  # recompiles kernels in fresh processes
+
 PACKAGE = Path(kinodyn.__file__).resolve().parent
 
 #: Compiles (or loads) ``cholesky_into`` and says whether it was cached before and after.
@@ -68,6 +70,7 @@ def test_a_users_kernel_counts_the_library_sources_for_its_freshness(tmp_path: P
     code = """
 from kinodyn import _numba_cache
 import my_kernels
+
 assert my_kernels.twice(2.0) == 4.0
 stamp = my_kernels.twice._cache._impl.locator.get_source_stamp()
 print(stamp[0] == _numba_cache.LIBRARY_DIGEST, _numba_cache.is_cached(my_kernels.twice))

@@ -135,3 +135,37 @@ def test_a_joint_plan_s_orientation_is_fk_and_its_accelerations_unplanned(robot)
     assert np.isnan(plan.ddp).all() and np.isnan(plan.dw).all()
     assert plan.ddp.shape == plan.dw.shape == plan.dp.shape == plan.w.shape == (500, 3)
     assert np.array_equal(plan.goals, goals) and plan.goals.dtype == np.float64
+
+
+def _two_goals(robot, T):
+    q_goals = np.array([robot.q_ready + [0.6, -0.3, 0.5, 0.4, -0.6, 0.5, 0.8],
+                        robot.q_ready + [-0.2, 0.2, -0.3, 0.1, 0.4, -0.3, -0.5]])  # fmt: skip
+    p = np.array([robot.position(q) for q in q_goals])
+    return Plan.build(robot, robot.q_ready, q_goals, p, space="joint", time_step=1e-3,
+                      segment_duration=T, hold=0.1)  # fmt: skip
+
+
+def test_a_plan_s_demands_on_the_arm_and_the_stretch_that_meets_them(robot):
+    """Red team 34.6: |θ̇_d| / limit scales as 1/T, the torque by inverse dynamics along the
+    plan, and stretching every segment by the reported factor brings both within limits."""
+    from kinodyn.loop.plan_limits import check_plan
+
+    slow, fast = (
+        check_plan(robot, _two_goals(robot, 2.0)),
+        check_plan(robot, _two_goals(robot, 0.2)),
+    )
+    assert slow.within and not fast.within
+    assert fast.velocity_ratio == pytest.approx(10 * slow.velocity_ratio, rel=1e-3)
+    plan = _two_goals(robot, 0.2)  # the peak: 1.875·Δθ/T on the joint with the largest Δθ/v
+    dtheta = np.abs(np.diff(np.vstack([robot.q_ready, plan.q[[200, -1]]]), axis=0))  # goals
+    assert fast.velocity_ratio == pytest.approx(
+        (1.875 * dtheta / 0.2 / robot.limits.velocity).max(), rel=1e-3
+    )
+    i = int(np.argmax(np.abs(plan.dq).max(axis=0) / robot.limits.velocity))
+    assert fast.velocity_joint == robot.joint_names[i] and fast.velocity_segment in (1, 2)
+    k = 37  # the torque ratio is the inverse dynamics' at the worst sampled tick, or more
+    tau = robot.inverse_dynamics(plan.q[k * 5], plan.dq[k * 5], plan.ddq[k * 5])
+    assert fast.torque_ratio >= (np.abs(tau) / robot.limits.effort).max() - 1e-12
+    stretched = check_plan(robot, _two_goals(robot, 0.2 * fast.stretch * 1.001))
+    assert stretched.within and stretched.velocity_ratio == pytest.approx(1 / 1.001, rel=2e-3)
+    assert "segment" in fast.describe() and "velocity limit" in fast.describe()

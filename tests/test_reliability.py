@@ -17,6 +17,8 @@ import pytest
 from kinodyn.errors import KinodynError
 from kinodyn.study.cli import main
 
+pytestmark = pytest.mark.slow  # kills, signals and full disks in subprocesses
+
 SHORT = ["--quiet", "--set", "trajectory.segment_duration=0.2", "--set", "trajectory.hold=0.0"]
 
 
@@ -928,6 +930,7 @@ def slow(trace, figures, *args, **kwargs):
 
 plots.tracking_figures = slow
 from kinodyn.study.cli import main
+
 sys.exit(main(["run", "impedance", "--out", sys.argv[1], *sys.argv[2:]]))
 """
 

@@ -12,6 +12,8 @@ import pytest
 
 from kinodyn.study.cli import main
 
+pytestmark = pytest.mark.slow  # pages in headless Chromium
+
 SHORT = ["--set", "trajectory.segment_duration=0.5", "--set", "trajectory.hold=0.2", "--quiet"]
 
 

@@ -26,6 +26,7 @@ def _tracking(name: str, robot: str | None, overrides: tuple[str, ...] = ()):
     return cfg if cfg.kind == "tracking" else None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", preset_names())
 def test_every_shipped_tracking_experiment_is_stable_on_every_shipped_arm(preset):
     """The damping number Δt·μ_max(M⁻¹(B + b)) of each experiment's gains (with the preset's
@@ -41,10 +42,11 @@ def test_every_shipped_tracking_experiment_is_stable_on_every_shipped_arm(preset
         if cfg is None:
             continue
         robot = cfg.build_robot()
-        plan = _plan(cfg, robot, RunOptions())[0]
-        found = damping_number(cfg.controller.build(robot), robot, plan, cfg.plant.time_step,
-                               plant_damping=cfg.plant.joint_damping)  # fmt: skip
+        planned = _plan(cfg, robot, RunOptions())
+        found = damping_number(cfg.controller.build(robot), robot, planned.plan,
+                               cfg.plant.time_step, plant_damping=cfg.plant.joint_damping)  # fmt: skip
         checked[name] = round(found.value, 3)
+        assert planned.limits.within, f"{name}: {planned.limits.describe()}"  # red team 34.6
     assert len(checked) >= 8, checked
     unstable = {k: v for k, v in checked.items() if v >= STABLE_BELOW}
     assert unstable == {}, unstable

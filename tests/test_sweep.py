@@ -9,6 +9,8 @@ import pytest
 
 from kinodyn.study.cli import main
 
+pytestmark = pytest.mark.slow  # sweeps on both backends (a local Ray)
+
 SHORT = ["--set", "trajectory.segment_duration=0.2", "--set", "trajectory.hold=0.0", "--quiet"]
 
 

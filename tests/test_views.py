@@ -55,6 +55,7 @@ def test_every_figure_kind_is_drawn_from_a_stored_trace(short_run, tmp_path):
     assert "orientation.png" not in {p.name for p in tracking_figures(old, tmp_path / "old")}
 
 
+@pytest.mark.slow
 def test_figures_drawn_on_reused_figure_objects_match_new_figures_pixel_for_pixel(
     short_run, tmp_path
 ):
@@ -96,6 +97,7 @@ def test_figures_drawn_on_reused_figure_objects_match_new_figures_pixel_for_pixe
             assert np.array_equal(reused[name], pixels), f"{name} of run {label} differs"
 
 
+@pytest.mark.slow
 def test_text_from_cached_glyphs_is_matplotlibs_text_pixel_for_pixel(
     short_run, tmp_path, monkeypatch
 ):

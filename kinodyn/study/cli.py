@@ -443,12 +443,21 @@ def _run(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
     check_output_dir(args.out, create=False)  # before any check: a file as --out fails fast
-    from ..errors import NotApplicableError
+    import warnings
+
+    from ..errors import NotApplicableError, PlanWarning
 
     kept = []
     for cfg in configs:  # robot, goals, reachability, size: all before the first run
         try:
-            check_experiment(cfg, opts)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", PlanWarning)
+                check_experiment(cfg, opts)
+            for w in caught:  # a plan beyond the arm's limits: said before anything runs
+                if issubclass(w.category, PlanWarning):
+                    print(f"note: {w.message}", file=sys.stderr)
+                else:
+                    warnings.showwarning(w.message, w.category, w.filename, w.lineno)
             kept.append(cfg)
         except NotApplicableError as exc:
             if not run_all:

@@ -169,10 +169,18 @@ class PlantConfig:
 
 @dataclass(frozen=True)
 class TrajectoryConfig:
-    """Quintic goal sequence: duration of each segment [s] and final hold [s]."""
+    """Quintic goal sequence: duration of each segment [s] and final hold [s].
+
+    ``limits``: what to do when the plan (its joint plan, by inverse dynamics) needs more than a
+    joint's velocity or effort limit (:mod:`kinodyn.loop.plan_limits`): ``"warn"`` (a note
+    with the numbers before the run, and ``metrics.json``'s ``plan``), ``"refuse"`` (exit 2,
+    nothing runs), ``"stretch"`` (every segment lengthened by the factor that keeps the plan
+    within them; the duration used is in ``metrics.json``) or ``"off"``.
+    """
 
     segment_duration: float = 5.0
     hold: float = 1.0
+    limits: Literal["warn", "refuse", "stretch", "off"] = "warn"
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,7 @@ import json
 import re
 import sys
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -50,7 +51,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._paths import DATA_DIR
-from ..errors import ConfigError
+from ..errors import ConfigError, PlanWarning
 from .goals import are_pose_goals
 from .schema import build_table
 
@@ -460,13 +461,21 @@ def _run_sweep(spec: SweepSpec, out: Path, *, quiet: bool, robot: str | None) ->
     opts = RunOptions(progress=False, figures=spec.point_figures, compiled=spec.compiled)
     checked: set[str] = set()
     last_said = time.perf_counter()
+    beyond: list[str] = []  # points whose plan needs more than the arm's limits
     for n, p in enumerate(pts, 1):  # every experiment (and its first point's settings) first
         if p.config.kind not in checked or not spec.samples:
-            check_experiment(p.config, opts)  # goals, memory, the gains' stability
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", PlanWarning)
+                check_experiment(p.config, opts)  # goals, memory, the gains' stability, plan
+            beyond += [str(w.message) for w in caught if issubclass(w.category, PlanWarning)]
             checked.add(p.config.kind)
             if time.perf_counter() - last_said > 2.0:
                 say(f"sweep: checking the points before any runs, {n:,} of {len(pts):,} ...")
                 last_said = time.perf_counter()
+    if beyond:  # said whether quiet or not: these points' numbers are not a controller's
+        more = f" (and {len(beyond) - 1} more)" if len(beyond) > 1 else ""
+        print(f"note: {len(beyond)} points' plans exceed the arm's limits: {beyond[0]}{more}",
+              file=sys.stderr)  # fmt: skip
     todo = [p for p in pts if not _finished(out / p.name, p.config)]
     skipped = len(pts) - len(todo)
     say(f"sweep: {len(pts)} points, {skipped} already done, {len(todo)} to run "

@@ -10,16 +10,19 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
+import math
 import shutil
 import tempfile
+import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ...control.stability import STABLE_BELOW, damping_number
-from ...errors import ConfigError, RunStoppedError
+from ...errors import ConfigError, PlanWarning, RunStoppedError
 from ...loop.plan import Plan
+from ...loop.plan_limits import PlanLimits, check_plan
 from ...loop.runner import RunInterrupted, run_closed_loop
 from ...loop.trace import Trace, load_trace
 from ...model.arms import interface_limits_for
@@ -64,22 +67,57 @@ def _goals(
     return goals, ik, keep
 
 
-def _plan(cfg: ExperimentConfig, robot: Any, opts: RunOptions) -> tuple[Plan, Any, np.ndarray]:
+class _Planned(NamedTuple):
+    plan: Plan
+    ik: Any
+    keep: np.ndarray  # which goals the plan visits
+    limits: PlanLimits | None  # what the plan asks of the arm (None: trajectory.limits = "off")
+    segment_duration: float  # [s], as run
+
+
+def _plan(cfg: ExperimentConfig, robot: Any, opts: RunOptions) -> _Planned:
+    """The plan as run (with ``trajectory.limits = "stretch"`` every segment lengthened to
+    keep within the arm's velocity and effort limits), and what it asks of the arm."""
     goals, ik, keep = _goals(cfg, robot, opts)
     tr = cfg.trajectory
     p_goals, R_goals = split_goals(goals[keep])
-    plan = Plan.build(
-        robot,
-        robot.q_ready,
-        ik.q[keep],
-        p_goals,
-        space=cfg.controller.reference,
-        time_step=cfg.plant.time_step,
-        segment_duration=tr.segment_duration,
-        hold=tr.hold,
-        R_goals=R_goals,
+
+    def build(segment_duration: float) -> Plan:
+        return Plan.build(
+            robot,
+            robot.q_ready,
+            ik.q[keep],
+            p_goals,
+            space=cfg.controller.reference,
+            time_step=cfg.plant.time_step,
+            segment_duration=segment_duration,
+            hold=tr.hold,
+            R_goals=R_goals,
+        )
+
+    plan = build(tr.segment_duration)
+    if tr.limits == "off":
+        return _Planned(plan, ik, keep, None, tr.segment_duration)
+    limits = check_plan(robot, plan)
+    if tr.limits == "stretch" and not limits.within and np.isfinite(limits.stretch):
+        longer = math.ceil(tr.segment_duration * limits.stretch * 1e3 - 1e-9) / 1e3  # whole ms
+        seconds = longer * int(keep.sum()) + tr.hold
+        check_run_size(cfg.name, int(seconds / cfg.plant.time_step), robot.nq)
+        return _Planned(build(longer), ik, keep, limits, longer)
+    return _Planned(plan, ik, keep, limits, tr.segment_duration)
+
+
+def _plan_note(cfg: ExperimentConfig, limits: PlanLimits) -> str:
+    """What a plan beyond the arm's limits needs, and the two ways out."""
+    longer = (
+        f"trajectory.segment_duration >= {cfg.trajectory.segment_duration * limits.stretch:.3g} s"
+        if np.isfinite(limits.stretch)
+        else "no timing helps: gravity alone exceeds a joint's effort limit on the plan"
     )
-    return plan, ik, keep
+    return (
+        f"{cfg.name}: {limits.describe()}; longer segments ({longer}) or "
+        "trajectory.limits = 'stretch'"
+    )
 
 
 def check(cfg: ExperimentConfig, opts: RunOptions) -> None:
@@ -100,8 +138,17 @@ def check(cfg: ExperimentConfig, opts: RunOptions) -> None:
             "plant.engine = 'pybullet' for --video"
         )
     cfg.controller.build(robot)
+    if cfg.plant.stability == "off" and cfg.trajectory.limits == "off":
+        _goals(cfg, robot, opts)
+        return
+    plan, _, _, limits, _ = _plan(cfg, robot, opts)
+    if limits is not None and not limits.within and cfg.trajectory.limits != "stretch":
+        if cfg.trajectory.limits == "refuse":
+            raise ConfigError(
+                f"{_plan_note(cfg, limits)} (or trajectory.limits = 'warn' runs it anyway)"
+            )
+        warnings.warn(PlanWarning(_plan_note(cfg, limits)), stacklevel=2)
     if cfg.plant.stability != "off":
-        plan = _plan(cfg, robot, opts)[0]
         found = _damping(cfg, robot, plan)
         if found is not None and not found.stable and cfg.plant.stability == "refuse":
             raise ConfigError(
@@ -111,8 +158,6 @@ def check(cfg: ExperimentConfig, opts: RunOptions) -> None:
                 f"stable below 2): lower its damping more than {1 / found.margin:.3g} times "
                 "(or plant.stability = 'warn' runs it anyway)"
             )
-    else:
-        _goals(cfg, robot, opts)
 
 
 def _damping(cfg: ExperimentConfig, robot: Any, plan: Plan) -> Any:
@@ -173,7 +218,7 @@ def _refusal(verdict: dict[str, Any], metrics: dict[str, Any]) -> str:
 def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
     robot = cfg.build_robot()
     controller = cfg.controller.build_for_loop(robot, cfg.plant.time_step)
-    plan, ik, keep = _plan(cfg, robot, opts)
+    plan, ik, keep, limits, segment_duration = _plan(cfg, robot, opts)
     engine = PLANTS.get(cfg.plant.engine)
     preflight: Path | None = None
     if engine.real and cfg.plant.fci.preflight:  # the gate before a real arm moves
@@ -247,6 +292,13 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
             trace, cfg.controller.rest_posture(robot), robot.limits.effort, robot.limits
         )
         metrics["pose_goals"] = plan.goal_orientations is not None
+        if limits is not None:  # what the plan asked of the arm, and the timing it ran with
+            metrics["plan"] = {
+                **limits.as_dict(),
+                "within_limits": limits.within,
+                "segment_duration_s": segment_duration,
+                "stretched": bool(cfg.trajectory.limits == "stretch" and not limits.within),
+            }
         if cfg.plant.stability != "off":
             metrics["stability"] = stability_of(cfg, robot, plan)
         if engine.real:  # the robot judged the run itself: what it received, not a verdict

@@ -353,7 +353,7 @@ def test_special_files_are_refused_without_blocking(tmp_path, capsys):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["impedance", "--set", "trajectory.segment_duration=1e9"], "GiB of arrays"),
+        (["impedance", "--set", "trajectory.segment_duration=1e9"], "GiB of memory"),
         (["impedance", "--set", "plant.time_step=0.5"], "plant.time_step: at most 0.01 s"),
         (
             [
@@ -371,7 +371,7 @@ def test_special_files_are_refused_without_blocking(tmp_path, capsys):
             "push.stiffnesses: expected at least one",
         ),
         (["impedance-push", "--set", "push.forces=[[0,0,0]]"], "must not be zero"),
-        (["impedance-push", "--set", "push.duration=1e9"], "GiB of arrays"),
+        (["impedance-push", "--set", "push.duration=1e9"], "GiB of memory"),
     ],
 )
 def test_absurd_sizes_are_refused_before_any_work(tmp_path, capsys, argv, message):
@@ -956,3 +956,82 @@ def test_sigterm_while_a_builtin_run_draws_keeps_its_data(tmp_path):
     assert "stopped while drawing its figures; the run is complete and stored" in err, err
     assert not (out / "impedance" / "figures").exists()
     assert not [p for p in out.rglob(".*")]
+
+
+_FULL_DISK = """
+import errno
+from kinodyn.study.config import COMMON_TABLES
+from kinodyn.study.experiments import ExperimentKind
+from kinodyn.study.rundir import RunFolder
+
+
+def run(cfg, out, opts):
+    with RunFolder(out) as folder:
+        folder.write_json("config.json", cfg.to_dict())
+        raise OSError(errno.ENOSPC, "No space left on device", str(folder.path / "trace.npz"))
+
+
+KIND = ExperimentKind(name="full", tables={"robot": COMMON_TABLES["robot"]}, run=run,
+                      plot=lambda r, f: [], headline=lambda m: "", report=lambda r, runs: None,
+                      description="a disk that fills up")
+"""
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_case_14_a_full_disk_under_jobs_is_one_line_and_exit_1(tmp_path, jobs):
+    """Red team 33.14: under --jobs a full disk printed the worker's traceback and exited 2
+    (as bad input); now as in a serial run: one line naming the file, exit 1, nothing left."""
+    (tmp_path / "full_disk.py").write_text(_FULL_DISK)
+    for name in ("a", "b"):
+        (tmp_path / f"{name}.toml").write_text(f'kind = "full_disk:KIND"\nname = "{name}"\n')
+    out = tmp_path / "runs"
+    done = subprocess.run(
+        [sys.executable, "-m", "kinodyn.study.cli", "run", "--config", "a.toml", "--config",
+         "b.toml", "--jobs", jobs, "--out", str(out), "--quiet", "--no-figures"],
+        cwd=tmp_path, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 1, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "No space left on device" in lines[0], done.stderr
+    assert "Traceback" not in done.stderr and "trace.npz" in lines[0]
+    assert not out.exists() or not list(out.rglob("*"))  # no partial folder of either run
+
+
+_PEAK = """
+import json, resource, sys, tempfile
+from kinodyn.study.cli import main
+
+out = tempfile.mkdtemp()
+
+
+def run(seconds, name):
+    assert main(["run", "impedance", "--quiet", "--no-figures", "--set", "goals.first=1",
+                 "--set", f"trajectory.segment_duration={seconds}", "--set",
+                 "trajectory.hold=1.0", "--set", f"name='{name}'", "--out", out]) == 0
+
+
+run(0.5, "warm")  # everything imported, compiled and allocated once
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+run(int(sys.argv[1]) / 1000 - 1.0, "long")
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - before)
+"""
+
+
+def test_case_16_the_memory_estimate_is_the_runs_peak_within_10_percent(tmp_path):
+    """Red team 33.16: the estimate was ~1.5x low. What a 150,000-tick run adds to its
+    process's peak RSS is run_bytes' estimate within 10 %; the limit is the memory this machine
+    has available (not a fixed 2 GiB), and a run above it is refused with both numbers."""
+    from kinodyn.study.experiments import common
+
+    ticks = 150_000
+    done = subprocess.run([sys.executable, "-c", _PEAK, str(ticks)], capture_output=True,
+                          text=True, timeout=600)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-1500:]
+    added = int(done.stdout.strip().splitlines()[-1])
+    assert added == pytest.approx(common.run_bytes(ticks, 7), rel=0.10)
+    available = common.available_memory()  # Linux's MemAvailable: the cap follows the machine
+    big = int(0.9 * (available or 2 * 1024**3) / common.run_bytes(1, 7))  # 90 % of it
+    said = r"80% of the .* GiB available here" if available else "cannot be read"
+    with pytest.raises(KinodynError, match=said):
+        common.check_run_size("big", big, 7)
+    common.check_run_size("fits", int(big * 0.5), 7)  # 45 %: accepted

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 
@@ -34,6 +35,11 @@ def test_a_grid_sweep_writes_points_a_table_and_resumes(tmp_path, capsys):
         assert row["state"] == "complete"
     assert main(args) == 0  # resume: nothing to run again
     assert "2 points (0 run, 2 resumed, 0 failed)" in capsys.readouterr().out
+    first = out / rows[0]["point"] / "metrics.json"  # red team 33.10: a metrics.json that is
+    first.write_text("[1, 2, 3]")  # a JSON list is not a finished point: run it again
+    assert main(args) == 0
+    assert "2 points (1 run, 1 resumed, 0 failed)" in capsys.readouterr().out
+    assert json.loads(first.read_text())["complete"] is True
     assert main(["report", str(out)]) == 0  # the points are ordinary run folders
     point = out / rows[0]["point"]  # data only by default; figures drawn on demand
     assert not (point / "figures").exists() and not (point / "replay.html").exists()
@@ -354,3 +360,63 @@ def test_case_7_a_large_grid_says_how_far_its_set_up_is(tmp_path, monkeypatch):
     points = sweep_points(spec, Path(tmp_path), say=heard.append)
     assert len(points) == 6
     assert heard and all("setting up the points" in m and "of 6" in m for m in heard), heard
+
+
+def _committed(out):
+    """The sweep's point folders in place (not hidden) and their metrics.json bytes."""
+    return {
+        p.name: (p / "metrics.json").read_bytes()
+        for p in out.glob("p*")
+        if p.is_dir() and (p / "metrics.json").is_file()
+    }
+
+
+@pytest.mark.parametrize("backend", ["local", "ray"])
+def test_case_5_a_sweep_killed_at_seeded_moments_loses_no_committed_point(tmp_path, backend):
+    """Red team 33.5: a complete point went missing after a SIGTERM to the sweep's process
+    group (once in six tries). A run folder now holds Ctrl-C and SIGTERM while its data are
+    written and committed, so at every moment tried (the first point's commit, and seeded
+    delays): every point in place before the kill is still there, byte for byte; nothing
+    half-written is left; rerunning the command resumes and finishes every point."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    import numpy as np
+
+    if backend == "ray":
+        pytest.importorskip("ray")
+    exe = Path(sys.executable).parent / "kinodyn"
+    rng = np.random.default_rng(5)
+    delays = [None, *rng.uniform(0.0, 3.0, 2 if backend == "local" else 1)]
+    for k, delay in enumerate(delays):  # None: kill as the first point's folder appears
+        out = tmp_path / f"try{k}"
+        argv = [str(exe), "sweep", "impedance", "--grid",
+                "controller.stiffness=[300.0,400.0,500.0,600.0,700.0,800.0]", "--set",
+                "trajectory.segment_duration=0.2", "--set", "trajectory.hold=0.0",
+                "--out", str(out), "--jobs", "2", "--backend", backend, "--quiet"]  # fmt: skip
+        proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True)  # fmt: skip
+        end = time.monotonic() + 240  # a guard against a hang, not a bound
+        while not _committed(out) and proc.poll() is None:  # the first point is in place
+            assert time.monotonic() < end, "no point was ever committed"
+            time.sleep(0.01)
+        if delay:
+            time.sleep(delay)
+        before = _committed(out)
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGTERM)
+        said, err = proc.communicate(timeout=240)
+        finished = "6 points (6 run" in said  # the sweep had ended: 0, or the SIGTERM's own
+        assert proc.returncode == 143 or finished, err[-2000:]  # exit as it was exiting
+        after = _committed(out)
+        lost = {name for name in before if after.get(name) != before[name]}
+        assert not lost, f"try {k} (delay {delay}): {sorted(lost)} lost or rewritten\n{err[-1500:]}"
+        assert not [p.name for p in out.glob(".p*")], f"half-written folders left: {err[-800:]}"
+        resumed = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+        assert resumed.returncode == 0, resumed.stderr[-2000:]
+        rows = json.loads((out / "results.json").read_text())["points"]
+        assert [r["state"] for r in rows] == ["complete"] * 6

@@ -455,7 +455,8 @@ def _run(args: argparse.Namespace) -> int:
                 check_experiment(cfg, opts)
             for w in caught:  # a plan beyond the arm's limits: said before anything runs
                 if issubclass(w.category, PlanWarning):
-                    print(f"note: {w.message}", file=sys.stderr)
+                    if not args.quiet:  # (metrics.json's plan has it either way)
+                        print(f"note: {w.message}", file=sys.stderr)
                 else:
                     warnings.showwarning(w.message, w.category, w.filename, w.lineno)
             kept.append(cfg)

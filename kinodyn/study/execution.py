@@ -293,8 +293,7 @@ def _execute_parallel(
                     file=sys.stderr,
                     flush=True,
                 )
-            if kind == "error":
-                raise KinodynError(payload)
+            _raise_failure(kind, payload)
             if kind == "stopped":
                 message, interrupted, folder = payload
                 payload = RunStoppedError(message, interrupted=interrupted, folder=folder)
@@ -355,6 +354,8 @@ def _worker(tasks: Any, results: Any, out: Path, opts: Any) -> None:
                 outcome = ("stopped", (str(exc), exc.interrupted, exc.folder))
             except KinodynError as exc:
                 outcome = ("error", str(exc))
+            except OSError as exc:  # a full disk, a folder gone read-only: said as in a serial run
+                outcome = ("oserror", (exc.errno, exc.strerror or str(exc), exc.filename))
             except KeyboardInterrupt:  # stopped before the run loop: nothing was written
                 results.put(("done", i, "error", f"{cfg.name} interrupted",
                              time.perf_counter() - t0))  # fmt: skip
@@ -406,7 +407,19 @@ def _run_one(cfg: Any, out: str, opts: Any) -> tuple[str, Any, float]:
         outcome = ("stopped", (str(exc), exc.interrupted, exc.folder))
     except KinodynError as exc:
         outcome = ("error", str(exc))
+    except OSError as exc:
+        outcome = ("oserror", (exc.errno, exc.strerror or str(exc), exc.filename))
     return (*outcome, time.perf_counter() - t0)
+
+
+def _raise_failure(kind: str, payload: Any) -> None:
+    """Raise what a worker's outcome says went wrong (bad input, or the disk), if anything:
+    the same exceptions, and so the same one line and exit status, as a serial run's."""
+    if kind == "error":
+        raise KinodynError(payload)
+    if kind == "oserror":
+        code, message, filename = payload
+        raise OSError(code, message, filename)
 
 
 def execute_ray(
@@ -452,6 +465,9 @@ def execute_ray(
         # Ray's exit handlers stop its processes, and a SIGTERM can reach this one then: at
         # exit there is nothing left to interrupt (atexit runs this before Ray's handlers)
         atexit.register(signal.signal, signal.SIGTERM, signal.SIG_IGN)
+        # ray.init puts its own SIGTERM handler in place (it exits at once): a SIGTERM stops a
+        # Ray sweep as Ctrl-C does, its table written from what is on disk (red team 33.5)
+        terminate_as_interrupt()
     quiet_opts = dataclasses.replace(opts, progress=False)
     task = ray.remote(num_cpus=1, max_retries=0)(_run_one)
     refs = {task.remote(cfg, str(out), quiet_opts): cfg for cfg in configs}
@@ -463,8 +479,7 @@ def execute_ray(
                 kind, payload, seconds = ray.get(ready[0])
             except Exception as exc:  # the task's process died
                 raise KinodynError(f"a Ray task failed: {str(exc)[:200]}") from None
-            if kind == "error":
-                raise KinodynError(payload)
+            _raise_failure(kind, payload)
             if kind == "stopped":
                 message, interrupted, folder = payload
                 payload = RunStoppedError(message, interrupted=interrupted, folder=folder)
@@ -474,4 +489,13 @@ def execute_ray(
             with contextlib.suppress(Exception):
                 ray.cancel(ref)
         if started_here:
-            ray.shutdown()
+            import signal
+
+            # while Ray stops its processes a SIGTERM can come back to this one (its own
+            # handler, or one the stopping raylet sends; seen as exit -15 under a process
+            # group's SIGTERM): we are stopping already
+            previous = signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            try:
+                ray.shutdown()
+            finally:
+                signal.signal(signal.SIGTERM, previous)

@@ -185,6 +185,11 @@ def sweep_lock(folder: Path) -> Iterator[None]:
 class RunFolder:
     """``with RunFolder(runs / "ik") as folder: write into folder.path; folder.commit()``.
 
+    Inside the block a Ctrl-C or SIGTERM is held until the block ends (then raised as usual;
+    a second one is raised at once): a run whose data are being written is committed whole,
+    never lost to a stop landing between its last write and its commit (red team 33.5). Keep
+    only the writes in the block.
+
     Raises:
         InvalidInputError: the folder name is not a plain name (see :func:`check_run_name`).
     """
@@ -218,11 +223,65 @@ class RunFolder:
         return self.final
 
     def __enter__(self) -> RunFolder:
+        self._held = _HeldSignals()
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if not self.committed:
-            shutil.rmtree(self.path, ignore_errors=True)
+        try:
+            if not self.committed:
+                shutil.rmtree(self.path, ignore_errors=True)
+        finally:
+            self._held.release(raising=exc[0] is None)
+
+
+class _HeldSignals:
+    """SIGINT and SIGTERM recorded instead of handled until :meth:`release` (main thread
+    only; elsewhere nothing is held); a second signal meanwhile is handled at once."""
+
+    def __init__(self) -> None:
+        import signal
+        import threading
+
+        self.got: list[int] = []
+        self.previous: dict[int, Any] = {}
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            handler = signal.getsignal(signum)
+            if handler in (signal.SIG_IGN, None):
+                continue  # ignored (a worker's Ctrl-C) or not set from Python: left alone
+            self.previous[signum] = handler
+            signal.signal(signum, self._hold)
+
+    def _hold(self, signum: int, frame: Any) -> None:
+        if self.got:  # asked twice: stop now
+            previous = dict(self.previous)
+            self.release(raising=False)
+            _handle(previous, signum, frame)
+        self.got.append(signum)
+
+    def release(self, *, raising: bool) -> None:
+        """Restore the handlers; with ``raising``, handle a signal that came meanwhile."""
+        import signal
+
+        previous, self.previous = self.previous, {}
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        if raising and self.got and previous:
+            signum, self.got = self.got[0], []
+            _handle(previous, signum, None)
+
+
+def _handle(handlers: dict[int, Any], signum: int, frame: Any) -> None:
+    """What ``handlers`` (the handlers before holding) do with ``signum``."""
+    import signal
+
+    handler = handlers.get(signum, signal.SIG_DFL)
+    if callable(handler):
+        handler(signum, frame)
+    elif handler == signal.SIG_DFL:
+        signal.signal(signum, signal.SIG_DFL)
+        signal.raise_signal(signum)
 
 
 def versions() -> dict[str, str]:

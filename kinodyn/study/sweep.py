@@ -472,10 +472,9 @@ def _run_sweep(spec: SweepSpec, out: Path, *, quiet: bool, robot: str | None) ->
             if time.perf_counter() - last_said > 2.0:
                 say(f"sweep: checking the points before any runs, {n:,} of {len(pts):,} ...")
                 last_said = time.perf_counter()
-    if beyond:  # said whether quiet or not: these points' numbers are not a controller's
+    if beyond:  # these points' numbers are not a controller's (each metrics.json says so)
         more = f" (and {len(beyond) - 1} more)" if len(beyond) > 1 else ""
-        print(f"note: {len(beyond)} points' plans exceed the arm's limits: {beyond[0]}{more}",
-              file=sys.stderr)  # fmt: skip
+        say(f"note: {len(beyond)} points' plans exceed the arm's limits: {beyond[0]}{more}")
     todo = [p for p in pts if not _finished(out / p.name, p.config)]
     skipped = len(pts) - len(todo)
     say(f"sweep: {len(pts)} points, {skipped} already done, {len(todo)} to run "
@@ -539,6 +538,8 @@ def _finished(folder: Path, cfg: Any) -> bool:
         metrics = json.loads((folder / "metrics.json").read_text())
     except (OSError, ValueError):
         return False
+    if not isinstance(metrics, dict):  # a metrics.json that is not a table: run it again
+        return False
     return bool(metrics.get("complete")) and saved == json.loads(json.dumps(cfg.to_dict()))
 
 
@@ -553,6 +554,8 @@ def results_table(out: Path, pts: list[SweepPoint], spec: SweepSpec) -> Path:
         try:
             metrics = json.loads((out / p.name / "metrics.json").read_text())
         except (OSError, ValueError):
+            metrics = None
+        if not isinstance(metrics, dict | None):  # not a table: not a run's metrics
             metrics = None
         row["state"] = (
             "missing"

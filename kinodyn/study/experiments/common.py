@@ -145,25 +145,59 @@ def base_meta(cfg: ExperimentConfig, robot: RobotModel | None = None) -> dict[st
     return meta
 
 
-#: Largest run the loop allocates [bytes] (trace and plan arrays together).
-MAX_RUN_BYTES = 2 * 1024**3
+#: Peak memory of a run per byte of its arrays' own size (:func:`run_bytes`): the copies made
+#: while its trace is measured and stored. Fitted to the peak RSS of fresh processes running
+#: 100,000 and 300,000 ticks (impedance, joint-space, pose-osc, compiled impedance; 7 joints):
+#: 1,670–1,771 B a tick above a ~275 MiB process, against the arrays' 1,120.
+MEMORY_FACTOR = 1.6
+
+#: Share of the machine's available memory one run may take.
+MAX_RUN_SHARE = 0.8
+
+#: The limit when the available memory cannot be read [bytes].
+FALLBACK_RUN_BYTES = 2 * 1024**3
+
+
+def run_bytes(n_ticks: int, nq: int, runs: int = 1) -> int:
+    """What a run of ``n_ticks`` adds to its process's peak memory [bytes]: its arrays —
+    trace (t, 8 joint arrays, 7 of 3, 2 quaternions), plan (3 joint, p/ṗ/p̈, R, ω, ω̇) and the
+    loop's R_WE buffer, float64 — times :data:`MEMORY_FACTOR`."""
+    per_tick = 8 * ((1 + 8 * nq + 7 * 3 + 2 * 4) + (3 * nq + 3 * 3 + 9 + 6) + 9)
+    return int(MEMORY_FACTOR * per_tick * n_ticks * runs)
+
+
+def available_memory() -> int | None:
+    """The memory available to new work on this machine [bytes] (Linux's ``MemAvailable``), or
+    ``None`` where it cannot be read."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
 
 
 def check_run_size(name: str, n_ticks: int, nq: int, runs: int = 1) -> None:
-    """Refuse, before anything runs, a run whose arrays would not fit in memory.
+    """Refuse, before anything runs, a run that would not fit in memory: :func:`run_bytes`
+    against :data:`MAX_RUN_SHARE` of the memory available now (2 GiB where that is unknown).
 
     Raises:
-        ConfigError: the estimate exceeds :data:`MAX_RUN_BYTES`; the message gives the numbers.
+        ConfigError: it would not fit; the message gives the numbers.
     """
-    # trace (t, 8 joint arrays, 7 of 3, 2 quaternions) + plan (3 joint, p/ṗ/p̈, R, ω, ω̇) + the
-    # loop's R_WE buffer, float64
-    per_tick = 8 * ((1 + 8 * nq + 7 * 3 + 2 * 4) + (3 * nq + 3 * 3 + 9 + 6) + 9)
-    need = per_tick * n_ticks * runs
-    if need > MAX_RUN_BYTES:
+    need = run_bytes(n_ticks, nq, runs)
+    available = available_memory()
+    limit = FALLBACK_RUN_BYTES if available is None else int(MAX_RUN_SHARE * available)
+    if need > limit:
+        where = (
+            f"{MAX_RUN_SHARE:.0%} of the {available / 1024**3:.1f} GiB available here"
+            if available is not None
+            else f"{limit / 1024**3:.0f} GiB: this machine's free memory cannot be read"
+        )
         raise ConfigError(
-            f"{name}: {runs} x {n_ticks} ticks would take {need / 1024**3:.1f} GiB of arrays "
-            f"(limit {MAX_RUN_BYTES / 1024**3:.0f} GiB); shorten the durations or use "
-            "fewer goals"
+            f"{name}: {runs} x {n_ticks:,} ticks would take {need / 1024**3:.1f} GiB of memory "
+            f"(limit {where}); shorten the durations or use fewer goals"
         )
 
 

@@ -302,3 +302,32 @@ def test_a_plan_beyond_the_arm_s_limits_is_said_refused_or_stretched(tmp_path, c
     )
     assert m["ticks"] == round(m["plan"]["segment_duration_s"] * m["goals_total"] / 1e-3)
     assert "note: joint-space: segment" not in capsys.readouterr().err
+
+
+def test_a_run_that_is_not_a_result_is_flagged_where_it_is_shown(tmp_path, capsys):
+    """Red team 34.5: the one-line result, the report's summary and compare mark a run that
+    reached no goal, rested on a joint stop, ran at a limit or would be stopped by the robot."""
+    from kinodyn.study.report import write_report
+
+    out = tmp_path / "runs"
+    fast = [
+        "--no-figures",
+        "--set",
+        "trajectory.segment_duration=0.3",
+        "--set",
+        "trajectory.hold=0.0",
+    ]
+    assert main(["run", "impedance", *fast, "--out", str(out)]) == 0
+    line = [x for x in capsys.readouterr().out.splitlines() if x.startswith("impedance ")][0]
+    assert "⚠ RMS hand error" in line, line
+    assert main(["run", "ik", "--no-figures", "--quiet", "--out", str(out)]) == 0
+    assert "⚠" not in capsys.readouterr().out
+    text = write_report(out)[0].read_text()
+    row = [x for x in text.splitlines() if x.startswith("| impedance |")][0]
+    assert row.count("⚠") == 2 and "no goal reached" in row, row  # the result and the flags
+    assert [x for x in text.splitlines() if x.startswith("| ik |")][0].endswith("| — |")
+    assert "⚠ marks the 1 of 2 runs" in text
+    from kinodyn.study.compare import compare
+
+    result = compare(out, out)
+    assert result["runs"]["impedance"]["flags_a"] and not result["runs"]["ik"]["flags_a"]

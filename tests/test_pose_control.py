@@ -338,3 +338,26 @@ def test_half_turns_and_stacks():
     R, R_d = _random_rotations(rng, 5), _random_rotations(rng, 5)
     want = Rotation.from_matrix(R @ np.swapaxes(R_d, 1, 2)).as_rotvec()
     np.testing.assert_allclose(orientation_error_world(R, R_d), want, atol=1e-9)
+
+
+def test_a_pose_goal_is_reached_only_with_its_orientation(tmp_path):
+    """Red team 34.5: pose-goals-impedance said 6/6 beside 863 mrad RMS; a pose goal now
+    counts as reached within 1 mm *and* goals.orientation_tolerance (10 mrad by default)."""
+    import json
+
+    from kinodyn.study.cli import main
+
+    args = ["run", "pose-goals-impedance", "--quiet", "--no-figures", "--set", "goals.first=1"]
+    assert main([*args, "--out", str(tmp_path / "a")]) == 0
+    m = json.loads((tmp_path / "a" / "pose-goals-impedance" / "metrics.json").read_text())
+    goal = m["goals"][0]
+    assert goal["final_error_m"] <= 1e-3 and goal["final_orientation_error_rad"] > 0.3
+    assert m["goals_reached"] == 0  # the position alone no longer counts
+    loose = ["--set", "goals.orientation_tolerance=3.0"]
+    assert main([*args, *loose, "--out", str(tmp_path / "b")]) == 0
+    m = json.loads((tmp_path / "b" / "pose-goals-impedance" / "metrics.json").read_text())
+    assert m["goals_reached"] == 1
+    assert (
+        main([*args, "--set", "goals.orientation_tolerance=-1.0", "--out", str(tmp_path / "c")])
+        == 2
+    )

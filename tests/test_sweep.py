@@ -420,3 +420,25 @@ def test_case_5_a_sweep_killed_at_seeded_moments_loses_no_committed_point(tmp_pa
         assert resumed.returncode == 0, resumed.stderr[-2000:]
         rows = json.loads((out / "results.json").read_text())["points"]
         assert [r["state"] for r in rows] == ["complete"] * 6
+
+
+def test_flagged_points_are_marked_and_left_out_of_the_best(tmp_path):
+    """Red team 34.5: a sweep's points that are not results (here: segments far too short) are
+    flagged in its table, counted and listed on its page, and no flagged point is called best."""
+    import csv
+
+    out = tmp_path / "sweep"
+    args = ["sweep", "impedance", "--grid", "controller.stiffness=[300.0,850.0]", "--out", str(out),
+            "--set", "trajectory.segment_duration=0.3", "--set", "trajectory.hold=0.0", "--quiet"]  # fmt: skip
+    assert main(args) == 0
+    rows = list(csv.DictReader((out / "results.csv").open()))
+    assert all(r["flags"] for r in rows), rows  # every point: no goal reached, on its stops...
+    page = (out / "sweep.md").read_text()
+    assert "2 flagged ⚠" in page and "No unflagged complete point" in page
+    assert all(r["point"] in page for r in rows)
+    good = tmp_path / "good"
+    assert main([*args[:4], "--out", str(good), "--quiet"]) == 0  # the experiment's durations
+    rows = list(csv.DictReader((good / "results.csv").open()))
+    assert not any(r["flags"] for r in rows)
+    best = min(rows, key=lambda r: float(r["ee_error_rms_m"]))["point"]
+    assert f"among the unflagged complete points: `{best}`" in (good / "sweep.md").read_text()

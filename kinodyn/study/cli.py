@@ -483,8 +483,10 @@ def _run(args: argparse.Namespace) -> int:
                 print(f"kinodyn: {outcome}; going on with the others", file=sys.stderr)
                 stopped.append(outcome)
                 continue
-            headline = KINDS.get(cfg.kind).headline(outcome)
-            print(f"{cfg.name:<26} {headline}  ({seconds:.1f} s) -> {out / cfg.name}")
+            kind = KINDS.get(cfg.kind)
+            mark = "⚠ " if kind.flags(outcome) else ""  # its numbers are not a result
+            print(f"{cfg.name:<26} {mark}{kind.headline(outcome)}  ({seconds:.1f} s) -> "
+                  f"{out / cfg.name}")  # fmt: skip
     if run_all and not args.no_report:
         from .report import write_report
 

@@ -126,9 +126,12 @@ def compare(
         }
         if ra.loop != rb.loop:  # not configuration, but what made the numbers
             config_differences["loop"] = [ra.loop, rb.loop]
+        kind = KINDS.get(ra.kind)
         out["runs"][name] = {
             "verdict": "differ" if bad or done_a != done_b else "agree",
             "why": why,
+            "flags_a": kind.flags(ra.metrics),  # why a side's numbers are not a result
+            "flags_b": KINDS.get(rb.kind).flags(rb.metrics),
             "config_differences": config_differences,
             "rows": [
                 {
@@ -158,8 +161,14 @@ def section(r: Any, result: dict[str, Any], title: str) -> None:
         diffs = ", ".join(
             f"`{k}` {_v(v[0])} → {_v(v[1])}" for k, v in run.get("config_differences", {}).items()
         )
-        rows.append([name, run["verdict"], run["why"] or "—", diffs or "none"])
-    r.table(["run", "verdict", "largest difference", "configuration differences"], rows)
+        flags = [
+            f"{side}: ⚠ " + "; ".join(run[f"flags_{side.lower()}"])
+            for side in ("A", "B")
+            if run.get(f"flags_{side.lower()}")
+        ]
+        rows.append([name, run["verdict"], run["why"] or "—", diffs or "none",
+                     " · ".join(flags) or "—"])  # fmt: skip
+    r.table(["run", "verdict", "largest difference", "configuration differences", "flags"], rows)
     for name, run in result["runs"].items():
         if not run["rows"]:
             continue

@@ -65,17 +65,26 @@ class GoalsConfig:
         select: ``"reachable"`` keeps the goals IK reaches (tracking), ``"all"`` keeps all.
         first: a tracking run follows only the first N goals ``select`` keeps (0: all of
             them) — the same motions, a shorter run (``kinodyn run --quick``).
+        orientation_tolerance: a pose goal counts as reached when its segment ends within
+            1 mm of its position and within this angle of its orientation [rad] (10 mrad: the
+            1 mm at a 0.1 m lever arm).
     """
 
     file: str = "goals.csv"
     positions: tuple[Vector3, ...] = ()
     select: Literal["reachable", "all"] = "reachable"
     first: int = 0
+    orientation_tolerance: float = 0.01
 
     def __post_init__(self) -> None:
         if isinstance(self.first, bool) or not isinstance(self.first, int) or self.first < 0:
             raise ConfigError(
                 f"goals.first: expected an integer >= 0 (0: every goal), received {self.first!r}"
+            )
+        tol = self.orientation_tolerance
+        if isinstance(tol, bool) or not isinstance(tol, int | float) or not 0 < tol < 3.1416:
+            raise ConfigError(
+                f"goals.orientation_tolerance: expected an angle in (0, π) [rad], received {tol!r}"
             )
 
 

@@ -48,6 +48,13 @@ def _no_pages(run_dir: Path) -> list[Path]:
     return []
 
 
+def incomplete(metrics: dict[str, Any]) -> list[str]:
+    """The flag every kind raises: a run that stopped midway."""
+    if metrics.get("complete", True):
+        return []
+    return [f"incomplete ({str(metrics.get('stop_reason') or 'stopped midway')[:120]})"]
+
+
 @dataclass(frozen=True)
 class ExperimentKind:
     """An experiment kind.
@@ -72,6 +79,10 @@ class ExperimentKind:
         description: one line for ``kinodyn list``.
         compared: the metrics ``kinodyn compare`` puts side by side: dotted key in
             ``metrics.json`` -> label with unit.
+        flags: ``metrics -> [reason]``: why a run's numbers are not a result (it stopped, it
+            reached no goal, sat on its limits, ...), in words; empty for a run that is one.
+            The one-line result, the report's summary, ``kinodyn compare`` and sweep tables,
+            pages and figures mark such a run (default: incomplete runs).
         quick: ``--set`` items that make a run of this kind short, for a first look that
             shows everything runs (``kinodyn run --quick``); the report marks a run that has
             them as the quick version, not a result.
@@ -90,6 +101,7 @@ class ExperimentKind:
     compared: Mapping[str, str] = field(default_factory=lambda: {"complete": "complete (1 = yes)"})
     pages: Callable[[Path], list[Path]] = _no_pages
     quick: tuple[str, ...] = ()
+    flags: Callable[[dict[str, Any]], list[str]] = incomplete
 
     def is_quick(self, overrides: list[str]) -> bool:
         """Whether a run with these overrides is this kind's quick version."""

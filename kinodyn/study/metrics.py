@@ -112,6 +112,7 @@ def tracking_metrics(
         out["orientation_error_rms_rad"] = float(np.sqrt(np.mean(eo**2)))
         out["orientation_error_max_rad"] = float(eo.max())
     switch = np.asarray(meta.get("switch_times", [0.0]), dtype=float)
+    turn_tolerance = meta.get("orientation_tolerance_rad") if meta.get("pose_goals") else None
     goals = np.asarray(meta.get("goals", []), dtype=float).reshape(-1, 3)
     ends = _segment_ends(t, switch)
     starts_idx = [int(np.searchsorted(t, s, side="left")) for s in switch]
@@ -135,6 +136,8 @@ def tracking_metrics(
         )
         if eo is not None:
             per_goal[-1]["final_orientation_error_rad"] = float(eo[end])
+            if turn_tolerance is not None:  # a pose goal: its orientation too
+                per_goal[-1]["reached"] &= bool(eo[end] <= turn_tolerance)
     out["goals"] = per_goal
     out["goals_reached"] = int(sum(g["reached"] for g in per_goal))
     out["goals_total"] = len(per_goal)

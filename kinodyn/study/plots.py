@@ -825,6 +825,7 @@ def _values(rows: list[dict[str, Any]], metric: str) -> np.ndarray:
 def _sweep_line(rows, key, metric, experiments, sampled, out) -> Path:  # type: ignore[no-untyped-def]
     fig = new_figure((8, 5))
     ax = fig.subplots()
+    any_failed = any_flagged = False
     for exp, style in zip(experiments, styles(len(experiments))):
         mine = [r for r in rows if str(r.get("experiment", "")) == exp]
         xs = sorted({r[key] for r in mine})
@@ -845,15 +846,24 @@ def _sweep_line(rows, key, metric, experiments, sampled, out) -> Path:  # type: 
             for x in xs
             if not np.isfinite(_values([r for r in mine if r[key] == x], metric)).any()
         ]
+        any_failed |= bool(failed)
+        any_flagged |= any(r.get("flags") for r in mine)
         for x in failed:
             ax.axvline(x, color="#D55E00", linestyle=":", linewidth=1.0)
+        bad = [r for r in mine if r.get("flags")]
+        if bad:  # points whose numbers are not a result (sweep.md says why)
+            ax.plot([r[key] for r in bad], _values(bad, metric), "x", color="#D55E00",
+                    markersize=9, markeredgewidth=2, linestyle="none",
+                    label=f"{exp + ': ' if exp else ''}flagged point")  # fmt: skip
     ax.set_xlabel(key)
     ax.set_ylabel(metric)
     ax.grid(True, alpha=0.3)
     title = f"{metric} against {key}"
     if sampled:
         title += " (band: 5–95 % of the samples)"
-    ax.set_title(title + "  (dotted: no complete point)", fontsize=10)
+    notes = [n for n, shown in (("dotted: no complete point", any_failed),
+                                ("×: flagged, not a result", any_flagged)) if shown]  # fmt: skip
+    ax.set_title(title + (f"  ({'; '.join(notes)})" if notes else ""), fontsize=10)
     _legend(ax, fontsize=8, frameon=False)
     safe = re.sub(r"[^A-Za-z0-9_]+", "_", f"{metric}_vs_{key}")
     return _save(
@@ -862,6 +872,8 @@ def _sweep_line(rows, key, metric, experiments, sampled, out) -> Path:  # type: 
 
 
 def _sweep_heatmap(rows, keys, metric, exp, out) -> Path:  # type: ignore[no-untyped-def]
+    from matplotlib.patches import Rectangle
+
     kx, ky = keys
     mine = [r for r in rows if str(r.get("experiment", "")) == exp]
     xs = sorted({r[kx] for r in mine})
@@ -883,20 +895,28 @@ def _sweep_heatmap(rows, keys, metric, exp, out) -> Path:  # type: ignore[no-unt
     ax.set_ylabel(ky)
     finite = Z[np.isfinite(Z)]
     mid = float(np.median(finite)) if len(finite) else 0.0
-    for i in range(len(ys)):
-        for j in range(len(xs)):
+    flagged = 0
+    for i, y in enumerate(ys):
+        for j, x in enumerate(xs):
+            cell = [r for r in mine if r[kx] == x and r[ky] == y]
+            marked = sum(1 for r in cell if r.get("flags"))
             text = "failed" if not np.isfinite(Z[i, j]) else f"{Z[i, j]:.3g}"
+            if marked and np.isfinite(Z[i, j]):
+                text += f"\n× {marked}/{len(cell)} flagged"
+                flagged += 1
+                ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, hatch="xx",
+                                       edgecolor="#D55E00", linewidth=0))  # fmt: skip
             ax.text(j, i, text, ha="center", va="center", fontsize=8,
                     color="white" if not np.isfinite(Z[i, j]) or Z[i, j] < mid else "black")  # fmt: skip
-    ax.set_title(
-        f"{exp + ': ' if exp else ''}{metric} (median over samples; 'failed': no complete point)",
-        fontsize=10,
-    )
+    notes = ["median over samples", "'failed': no complete point"]
+    if flagged:
+        notes.append("hatched ×: flagged points, not a result")
+    ax.set_title(f"{exp + ': ' if exp else ''}{metric}\n({'; '.join(notes)})", fontsize=10)
     safe = re.sub(r"[^A-Za-z0-9_]+", "_", f"{exp}_{metric}_{kx}_{ky}".strip("_"))
     return _save(
         fig,
         out / f"heatmap_{safe}.png",
-        layout={"left": 0.12, "right": 0.98, "bottom": 0.1, "top": 0.92},
+        layout={"left": 0.12, "right": 0.98, "bottom": 0.1, "top": 0.9},
     )
 
 

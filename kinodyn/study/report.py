@@ -70,15 +70,24 @@ def build(runs: Path) -> ReportBuilder:
             "segments are faster, harder motions) — `kinodyn run all` gives those."
         )
     r.h(2, "Summary")
+    flagged = {x.name: KINDS.get(x.kind).flags(x.metrics) for x in records}
+    if any(flagged.values()):
+        r.p(
+            f"⚠ marks the {sum(map(bool, flagged.values()))} of {len(records)} runs whose "
+            "numbers are not a controller's result as they stand: they stopped, reached no goal, "
+            "rested on a joint stop, ran at an effort or velocity limit, would be stopped by the "
+            "real robot, or followed a plan beyond the arm's limits (the last column says which)."
+        )
     r.table(
-        ["run", "kind", "controller", "result", "complete"],
+        ["run", "kind", "controller", "result", "complete", "flags"],
         [
             [
                 x.name,
                 x.kind,
                 x.controller_type() or "—",
-                KINDS.get(x.kind).headline(x.metrics),
+                ("⚠ " if flagged[x.name] else "") + KINDS.get(x.kind).headline(x.metrics),
                 "yes" if x.metrics.get("complete") else "NO",
+                "⚠ " + "; ".join(flagged[x.name]) if flagged[x.name] else "—",
             ]
             for x in records
         ],

@@ -567,6 +567,7 @@ def results_table(out: Path, pts: list[SweepPoint], spec: SweepSpec) -> Path:
         for key, value in (metrics or {}).items():
             if isinstance(value, (int, float)) and not isinstance(value, bool):
                 row[key] = value
+        row["flags"] = "; ".join(_point_flags(p, metrics)) if metrics is not None else ""
         rows.append(row)
     columns = list(dict.fromkeys(k for row in rows for k in row))
     with open(out / "results.csv", "w", newline="") as fh:
@@ -582,6 +583,13 @@ def results_table(out: Path, pts: list[SweepPoint], spec: SweepSpec) -> Path:
     _write_npz(out / "results.npz", rows, columns)
     sweep_page(out, rows, spec)
     return out / "results.csv"
+
+
+def _point_flags(p: SweepPoint, metrics: dict[str, Any]) -> list[str]:
+    """Why a point's numbers are not a result (its kind's ``flags``)."""
+    from .experiments import KINDS
+
+    return list(KINDS.get(p.config.kind).flags(metrics))
 
 
 def _write_npz(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> None:
@@ -635,16 +643,36 @@ def sweep_page(out: Path, rows: list[dict[str, Any]], spec: SweepSpec) -> list[P
         f"varied: {'; '.join(what) or 'the experiment'}. "
         f"Settings for every point: {', '.join(f'`{s}`' for s in spec.overrides) or 'none'}.")  # fmt: skip
     states = [r_["state"] for r_ in rows]
+    flagged = [r_ for r_ in rows if r_.get("flags")]
     r.p(f"{len(rows)} points: {states.count('complete')} complete, "
-        f"{states.count('incomplete')} incomplete, {states.count('missing')} missing. "
+        f"{states.count('incomplete')} incomplete, {states.count('missing')} missing; "
+        f"{len(flagged)} flagged ⚠. "
         "Every number is read from the point's own `metrics.json`; `results.csv` holds them all.")  # fmt: skip
+    if flagged:
+        r.p(
+            f"⚠ **{len(flagged)} of {len(rows)} points are not a result as they stand** (marked "
+            "× in the figures and left out of the best point below):"
+        )
+        r.table(["point", "why"], [[x["point"], x["flags"]] for x in flagged[:30]])
+        if len(flagged) > 30:
+            r.p(f"… and {len(flagged) - 30} more (`results.csv`, column `flags`).")
+    if metrics:
+        fine = [x for x in rows if x["state"] == "complete" and not x.get("flags")]
+        scored = [x for x in fine if isinstance(x.get(metrics[0]), (int, float))]
+        if scored:
+            best = min(scored, key=lambda x: x[metrics[0]])
+            r.p(f"Lowest `{metrics[0]}` among the unflagged complete points: `{best['point']}` "
+                f"({best[metrics[0]]:.4g}).")  # fmt: skip
+        else:
+            r.p(f"No unflagged complete point: no best `{metrics[0]}` to name.")
     groups = _groups(rows, spec)
     if metrics:
-        header = ["group", "points", *[f"{m}: median" for m in metrics],
+        header = ["group", "points", "flagged", *[f"{m}: median" for m in metrics],
                   *[f"{m}: 5 %–95 %" for m in metrics]]  # fmt: skip
         table = []
         for label, members in groups.items():
-            line = [label, str(len(members))]
+            marked = sum(1 for x in members if x.get("flags"))
+            line = [label, str(len(members)), f"⚠ {marked}" if marked else "0"]
             spans = []
             for m in metrics:
                 vals = np.array([x[m] for x in members if isinstance(x.get(m), (int, float))])

@@ -29,7 +29,7 @@ from ...model.arms import interface_limits_for
 from ...plants import PLANTS
 from ..config import COMMON_TABLES, ExperimentConfig
 from ..goals import split_goals
-from ..kinds import ExperimentKind, RunOptions
+from ..kinds import ExperimentKind, RunOptions, incomplete
 from ..metrics import tracking_metrics
 from ..readiness import check_readiness, describe, not_applicable
 from ..rundir import RunFolder
@@ -243,6 +243,7 @@ def run(cfg: ExperimentConfig, out: Path, opts: RunOptions) -> dict[str, Any]:
         "switch_times": plan.switch_times.tolist(),
         "goals": plan.goals.tolist(),
         "pose_goals": plan.goal_orientations is not None,
+        "orientation_tolerance_rad": cfg.goals.orientation_tolerance,
         "goal_numbers": (np.flatnonzero(keep) + 1).tolist(),
         "ik_errors_m": ik.error[keep].tolist(),
         "controller": cfg.controller.type,
@@ -426,10 +427,39 @@ def headline(m: dict[str, Any]) -> str:
 SATURATION_NAMED = 0.01
 
 
+def flags(m: dict[str, Any]) -> list[str]:
+    """Why a tracking run's numbers are not a controller's result: it stopped, reached no
+    goal, rested on a joint stop, ran at its limits (:func:`_limit_parts`), would be stopped by
+    the real robot's interface, or followed a plan beyond the arm's limits."""
+    out = incomplete(m)
+    if m.get("goals_total") and not m.get("goals_reached"):
+        out.append("no goal reached")
+    stops = m.get("position_limit_ticks_any")
+    if isinstance(stops, (int, float)) and stops > 0:
+        out.append(f"on a joint stop on {stops:,.0f} ticks")
+    out += _limit_parts(m)
+    ready = m.get("readiness")
+    if isinstance(ready, dict) and ready.get("applicable", True) and ready.get("accepted") is False:
+        out.append("the real robot would stop it")
+    plan = m.get("plan")
+    if isinstance(plan, dict) and plan.get("within_limits") is False and not plan.get("stretched"):
+        out.append("its plan exceeds the arm's limits")
+    return out
+
+
 def _at_limits(m: dict[str, Any]) -> str:
-    """What the headline says when the joints ran at their limits: a command beyond the
-    effort limit on at least 1 % of the ticks, a joint faster than its velocity limit, an
-    unstable damping (the tracking numbers before it are then not the controller's)."""
+    """What the headline says when the joints ran at their limits."""
+    parts = _limit_parts(m)
+    stops = m.get("position_limit_ticks_any")
+    if isinstance(stops, (int, float)) and stops > 0:
+        parts.insert(0, f"on a joint stop on {stops:,.0f} ticks")
+    return "; " + ", ".join(parts) if parts else ""
+
+
+def _limit_parts(m: dict[str, Any]) -> list[str]:
+    """A command beyond the effort limit on at least 1 % of the ticks, a joint faster than
+    its velocity limit, an unstable damping (the tracking numbers before it are then not the
+    controller's)."""
     parts = []
     sat = m.get("torque_saturated_fraction")
     if isinstance(sat, (int, float)) and sat >= SATURATION_NAMED:
@@ -441,7 +471,7 @@ def _at_limits(m: dict[str, Any]) -> str:
     if isinstance(stability, dict) and stability.get("stable") is False:
         parts.append(f"the gains' damping number {stability.get('damping_number', 0.0):.3g} ≥ 2 "
                      "(unstable in the 1 kHz loop)")  # fmt: skip
-    return "; " + ", ".join(parts) if parts else ""
+    return parts
 
 
 # ---------------------------------------------------------------------- report
@@ -520,7 +550,7 @@ def report(r: Any, runs: list[Any]) -> None:
             "max hand error [mm]",
             "RMS orientation error [mrad]",
             "RMS joint error vs IK plan [rad]",
-            "goals reached (≤ 1 mm)",
+            "goals reached (≤ 1 mm; pose goals also within their orientation tolerance)",
             "max deviation from straight line [mm]",
             "complete",
             "real robot accepts",
@@ -668,6 +698,10 @@ def _pose_goals(r: Any, runs: list[Any]) -> None:
             "only follows the lines and leaves the orientation to the arm's dynamics."
         )
         rows = []
+        tolerances = {
+            float(x.config.get("goals", {}).get("orientation_tolerance", 0.01)) for x in group
+        }
+        tolerance = " / ".join(f"{1e3 * t:g}" for t in sorted(tolerances))
         for x in sorted(group, key=lambda x: x.metrics.get("ee_error_rms_m", np.inf)):
             m = x.metrics
             finals = [g.get("final_orientation_error_rad") for g in m.get("goals", [])]
@@ -695,7 +729,7 @@ def _pose_goals(r: Any, runs: list[Any]) -> None:
                 "RMS orientation error [mrad]",
                 "max orientation error [mrad]",
                 "largest orientation error at a goal [mrad]",
-                "goals reached (≤ 1 mm)",
+                f"goals reached (≤ 1 mm, ≤ {tolerance} mrad)",
                 "ticks at a joint limit",
                 "real robot accepts",
             ],
@@ -926,6 +960,7 @@ KIND = ExperimentKind(
     check=check,
     description="a controller follows quintic segments through the reachable goals",
     order=20,
+    flags=flags,
     quick=("goals.first=1",),  # the study's own first motion and hold: 6 s instead of 31
     compared={
         "ee_error_rms_m": "RMS hand error [m]",

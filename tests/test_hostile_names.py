@@ -96,3 +96,29 @@ def test_script_json_keeps_the_value_and_cannot_close_a_script():
     assert "<" not in text and ">" not in text and "&" not in text
     assert "\u2028" not in text and "\u2029" not in text
     assert json.loads(text) == value
+
+
+def test_embed_reads_no_link_and_no_oversized_file_into_the_page(tmp_path, monkeypatch):
+    """Red team 33.15: `report --embed` followed a figure that is a symbolic link (anywhere on
+    the machine) and had no size cap; such a figure is now linked, not read into the page."""
+    import base64
+
+    from kinodyn.study import document
+    from kinodyn.study.cli import main
+
+    runs = tmp_path / "runs"
+    assert main(["run", "joint-space", "--quiet", "--set", "trajectory.segment_duration=0.3",
+                 "--set", "trajectory.hold=0.0", "--out", str(runs)]) == 0  # fmt: skip
+    figures = sorted((runs / "joint-space" / "figures").glob("*.png"))
+    secret = tmp_path / "secret.txt"
+    secret.write_text("SECRET-CONTENT-" * 10)
+    figures[0].unlink()
+    figures[0].symlink_to(secret)
+    assert main(["report", str(runs), "--embed"]) == 0
+    page = (runs / "report.html").read_text()
+    assert base64.b64encode(secret.read_bytes()).decode()[:40] not in page
+    assert f"src='joint-space/figures/{figures[0].name}'" in page  # linked instead
+    assert "data:image/png;base64," in page  # the others embedded
+    monkeypatch.setattr(document, "MAX_EMBEDDED_BYTES", 1)  # every figure over the cap
+    assert main(["report", str(runs), "--embed"]) == 0
+    assert "data:image/png;base64," not in (runs / "report.html").read_text()

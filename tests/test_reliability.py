@@ -1035,3 +1035,38 @@ def test_case_16_the_memory_estimate_is_the_runs_peak_within_10_percent(tmp_path
     with pytest.raises(KinodynError, match=said):
         common.check_run_size("big", big, 7)
     common.check_run_size("fits", int(big * 0.5), 7)  # 45 %: accepted
+
+
+def test_workers_of_a_killed_parent_start_nothing_new(tmp_path):
+    """Red team 33.15: after `kill -9` of `kinodyn run --jobs 2`, its workers went on through
+    the queued experiments. Now each finishes at most the run it has and exits: every process
+    of the group is gone soon after, and no experiment queued behind them has a folder."""
+    names = ["joint-space", "resolved-rate", "impedance", "pose-osc", "pose-impedance",
+             "resolved-rate-nullspace", "impedance-no-damping", "pose-goals-impedance"]  # fmt: skip
+    out = tmp_path / "runs"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "kinodyn.study.cli", "run", *names, "--jobs", "2", "--out",
+         str(out), "--no-figures", "--set", "trajectory.segment_duration=1.0"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    seen = ""
+    while seen.count("running ") < 2:  # both workers have taken an experiment
+        line = proc.stderr.readline()
+        assert line, seen
+        seen += line
+    proc.kill()  # SIGKILL: no handler, no cleanup, the queue still holds six experiments
+    proc.wait()
+    end = time.monotonic() + 120  # a guard against a hang
+    while time.monotonic() < end:
+        try:
+            os.killpg(proc.pid, 0)  # a worker is still alive
+        except ProcessLookupError:
+            break
+        time.sleep(0.2)
+    else:
+        os.killpg(proc.pid, signal.SIGKILL)
+        pytest.fail("the killed parent's workers were still running after 120 s")
+    made = (
+        sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) if out.exists() else []
+    )
+    assert len(made) <= 2, made  # at most the two in flight; the queue was left alone

@@ -167,3 +167,14 @@ def test_import_kinodyn_does_not_load_pybullet_or_matplotlib():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_a_non_finite_locked_position_is_refused_by_name():
+    """Red team 33.15: a NaN in locked_positions was accepted by the library."""
+    import math
+
+    from kinodyn import RobotModel
+    from kinodyn.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match=r"locked_positions\['panda_finger_joint1'\]"):
+        RobotModel(locked_positions={"panda_finger_joint1": math.nan})

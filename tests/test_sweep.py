@@ -40,6 +40,13 @@ def test_a_grid_sweep_writes_points_a_table_and_resumes(tmp_path, capsys):
     assert main(args) == 0
     assert "2 points (1 run, 1 resumed, 0 failed)" in capsys.readouterr().out
     assert json.loads(first.read_text())["complete"] is True
+    (first.parent / "trace.npz").unlink()  # red team 33.15: complete metrics, trace gone
+    assert main([*args[:-1], "--metric", "ee_eror_rms_m"]) == 0  # (and a misspelt metric)
+    captured = capsys.readouterr()
+    assert "2 points (1 run, 1 resumed, 0 failed)" in captured.out
+    assert (first.parent / "trace.npz").is_file()
+    assert "note: --metric ee_eror_rms_m: no point has such a number; known: " in captured.err
+    assert "Not shown: `ee_eror_rms_m`" in (out / "sweep.md").read_text()
     assert main(["report", str(out)]) == 0  # the points are ordinary run folders
     point = out / rows[0]["point"]  # data only by default; figures drawn on demand
     assert not (point / "figures").exists() and not (point / "replay.html").exists()

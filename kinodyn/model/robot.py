@@ -207,6 +207,8 @@ class RobotModel:
             raise InvalidInputError(
                 f"locked_positions names unknown joints {unknown}; joints: {names}"
             )
+        for name, value in locked_positions.items():
+            check_scalar(f"locked_positions[{name!r}]", value, unit="rad or m")  # finite
         q_full = pin.neutral(full)
         lock_ids = []
         for name in names:

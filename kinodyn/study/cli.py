@@ -242,6 +242,9 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     import signal
 
+    for stream in (sys.stdout, sys.stderr):  # a path or a sign the terminal cannot show is
+        with contextlib.suppress(AttributeError, ValueError):  # escaped, not a traceback
+            stream.reconfigure(errors="backslashreplace")  # type: ignore[union-attr]
     args = _parser().parse_args(argv)
     previous = signal.getsignal(signal.SIGTERM)
     terminate_as_interrupt()

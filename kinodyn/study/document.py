@@ -303,6 +303,20 @@ def _toc(r: ReportBuilder) -> list[tuple[int, str, str]]:
     return out
 
 
+#: Largest figure ``--embed`` reads into a page [bytes] (kinodyn's are ~0.1–0.4 MB).
+MAX_EMBEDDED_BYTES = 16 * 1024 * 1024
+
+
+def _embeddable(path: Path) -> bool:
+    """A figure ``--embed`` reads into the page: a regular file (not a symbolic link, which
+    could point anywhere on the machine), at most :data:`MAX_EMBEDDED_BYTES`; others are
+    linked as without ``--embed``."""
+    try:
+        return not path.is_symlink() and path.stat().st_size <= MAX_EMBEDDED_BYTES
+    except OSError:
+        return False
+
+
 def _html(r: ReportBuilder, embed: bool = True) -> str:
     toc = _toc(r)
     ids = iter(toc)
@@ -346,7 +360,7 @@ def _html(r: ReportBuilder, embed: bool = True) -> str:
         elif kind == "fig":
             path, caption = data
             alt = html.escape(caption)
-            if embed:
+            if embed and _embeddable(path):
                 b64 = base64.b64encode(path.read_bytes()).decode()
                 img = f"<img alt='{alt}' src='data:image/png;base64,{b64}'>"
             else:  # a link to the file next to the page, loaded when scrolled to

@@ -331,12 +331,14 @@ def _execute_parallel(
 def _worker(tasks: Any, results: Any, out: Path, opts: Any) -> None:
     """A worker process: run experiments from ``tasks`` until a stop sign or SIGTERM; outcomes
     go back as data (errors may not pickle)."""
+    import multiprocessing
     import signal
 
     from .experiments import run_experiment
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the parent, which tells us
     terminate_as_interrupt()
+    parent = multiprocessing.parent_process()
     try:
         while True:
             try:
@@ -345,6 +347,8 @@ def _worker(tasks: Any, results: Any, out: Path, opts: Any) -> None:
                 return
             if item is None:
                 return
+            if parent is not None and not parent.is_alive():  # killed (SIGKILL): its queue
+                return  # still holds the tasks it put; nobody would read their outcomes
             i, cfg = item
             results.put(("started", i, os.getpid()))
             t0 = time.perf_counter()

@@ -500,6 +500,10 @@ def _run_sweep(spec: SweepSpec, out: Path, *, quiet: bool, robot: str | None) ->
         # describes what is on disk, also after Ctrl-C
         outcomes.close()
         table = results_table(out, pts, spec)
+        rows = json.loads(table.with_suffix(".json").read_text())["points"]
+        for name in unknown_metrics(rows, spec):
+            known = ", ".join(m for m in _numeric(rows) if m not in ("sample",))[:300]
+            say(f"note: --metric {name}: no point has such a number; known: {known}")
     if not quiet:
         say(f"sweep: figures and page in {out}")
     return {
@@ -539,6 +543,8 @@ def _finished(folder: Path, cfg: Any) -> bool:
     except (OSError, ValueError):
         return False
     if not isinstance(metrics, dict):  # a metrics.json that is not a table: run it again
+        return False
+    if "ticks" in metrics and not (folder / "trace.npz").is_file():  # its trace is gone
         return False
     return bool(metrics.get("complete")) and saved == json.loads(json.dumps(cfg.to_dict()))
 
@@ -608,11 +614,21 @@ def _write_npz(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> No
     np.savez(path, **arrays)  # type: ignore[arg-type]
 
 
-def _metrics_to_show(rows: list[dict[str, Any]], spec: SweepSpec) -> list[str]:
-    numeric = [
+def _numeric(rows: list[dict[str, Any]]) -> list[str]:
+    return [
         k for k in dict.fromkeys(k for r in rows for k in r)
         if any(isinstance(r.get(k), (int, float)) and not isinstance(r.get(k), bool) for r in rows)
     ]  # fmt: skip
+
+
+def unknown_metrics(rows: list[dict[str, Any]], spec: SweepSpec) -> list[str]:
+    """The ``--metric`` names no point has a number for (misspelt, or not a scalar)."""
+    numeric = set(_numeric(rows))
+    return [m for m in spec.metrics if m not in numeric] if rows else []
+
+
+def _metrics_to_show(rows: list[dict[str, Any]], spec: SweepSpec) -> list[str]:
+    numeric = _numeric(rows)
     if spec.metrics:
         return [m for m in spec.metrics if m in numeric]
     for preferred in ("ee_error_rms_m",):
@@ -665,6 +681,10 @@ def sweep_page(out: Path, rows: list[dict[str, Any]], spec: SweepSpec) -> list[P
                 f"({best[metrics[0]]:.4g}).")  # fmt: skip
         else:
             r.p(f"No unflagged complete point: no best `{metrics[0]}` to name.")
+    unknown = unknown_metrics(rows, spec)
+    if unknown:
+        r.p(f"Not shown: {', '.join(f'`{m}`' for m in unknown)} — no point has such a number "
+            "(`results.csv` has every metric the points stored).")  # fmt: skip
     groups = _groups(rows, spec)
     if metrics:
         header = ["group", "points", "flagged", *[f"{m}: median" for m in metrics],

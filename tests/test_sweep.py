@@ -449,3 +449,19 @@ def test_flagged_points_are_marked_and_left_out_of_the_best(tmp_path):
     assert not any(r["flags"] for r in rows)
     best = min(rows, key=lambda r: float(r["ee_error_rms_m"]))["point"]
     assert f"among the unflagged complete points: `{best}`" in (good / "sweep.md").read_text()
+
+
+def test_bad_sweep_input_leaves_no_empty_output_folder(tmp_path, capsys):
+    """Red team 33.15: a bad key or robot created an empty --out folder; an existing one
+    is left as it was."""
+    new = tmp_path / "new"
+    assert main(["sweep", "impedance", "--grid", "nope.key=[1]", "--out", str(new)]) == 2
+    assert main(["sweep", "impedance", "--grid", "controller.stiffness=[1.0]", "--robot", "nope",
+                 "--out", str(new)]) == 2  # fmt: skip
+    assert not new.exists()
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "keep.txt").write_text("mine")
+    assert main(["sweep", "impedance", "--grid", "nope.key=[1]", "--out", str(old)]) == 2
+    assert (old / "keep.txt").read_text() == "mine"  # the user's file untouched; at most the
+    assert {p.name for p in old.iterdir()} <= {"keep.txt", ".sweep.lock"}  # sweep's lock added

@@ -51,7 +51,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._paths import DATA_DIR
-from ..errors import ConfigError, PlanWarning
+from ..errors import ConfigError, KinodynError, PlanWarning
 from .goals import are_pose_goals
 from .schema import build_table
 
@@ -446,11 +446,18 @@ def run_sweep(
     Returns:
         ``{"points": n, "ran": k, "skipped": s, "failed": f, "table": path, "seconds": t}``.
     """
-    from .rundir import check_output_dir, sweep_lock
+    from .rundir import SWEEP_LOCK, check_output_dir, sweep_lock
 
+    made = not Path(out).exists()
     out = check_output_dir(out)
-    with sweep_lock(out):
-        return _run_sweep(spec, out, quiet=quiet, robot=robot)
+    try:
+        with sweep_lock(out):
+            return _run_sweep(spec, out, quiet=quiet, robot=robot)
+    except KinodynError:  # bad input found before any point ran: leave no empty folder
+        if made and [p.name for p in out.iterdir()] == [SWEEP_LOCK]:
+            (out / SWEEP_LOCK).unlink()
+            out.rmdir()
+        raise
 
 
 def _run_sweep(spec: SweepSpec, out: Path, *, quiet: bool, robot: str | None) -> dict[str, Any]:

@@ -465,3 +465,26 @@ def test_bad_sweep_input_leaves_no_empty_output_folder(tmp_path, capsys):
     assert main(["sweep", "impedance", "--grid", "nope.key=[1]", "--out", str(old)]) == 2
     assert (old / "keep.txt").read_text() == "mine"  # the user's file untouched; at most the
     assert {p.name for p in old.iterdir()} <= {"keep.txt", ".sweep.lock"}  # sweep's lock added
+
+
+def test_a_ray_that_does_not_start_writes_no_table_of_missing_points(tmp_path, monkeypatch, capsys):
+    """Red team 33.15: a Ray that did not start left an empty table and page (every point
+    "missing"). Now: one line, exit 2, nothing written; a resumed sweep keeps its table."""
+    from kinodyn.errors import BackendError
+    from kinodyn.study import execution
+
+    def no_ray(*args, **kwargs):
+        raise BackendError("Ray did not start: no cluster at that address")
+        yield  # a generator, as the real one
+
+    monkeypatch.setattr(execution, "execute_ray", no_ray)
+    out = tmp_path / "sweep"
+    args = ["sweep", "impedance", "--grid", "controller.stiffness=[300.0]", *SHORT]
+    assert main([*args, "--backend", "ray", "--out", str(out)]) == 2
+    assert "Ray did not start" in capsys.readouterr().err
+    assert not out.exists()
+    assert main([*args, "--out", str(out)]) == 0  # locally, then Ray fails on the resume:
+    before = json.loads((out / "results.json").read_text())["points"]
+    assert main([*args, "--backend", "ray", "--out", str(out)]) in (0, 2)
+    after = json.loads((out / "results.json").read_text())["points"]
+    assert after == before and after[0]["state"] == "complete"  # the table: the disk still

@@ -51,7 +51,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._paths import DATA_DIR
-from ..errors import ConfigError, KinodynError, PlanWarning
+from ..errors import BackendError, ConfigError, KinodynError, PlanWarning
 from .goals import are_pose_goals
 from .schema import build_table
 
@@ -487,6 +487,7 @@ def _run_sweep(spec: SweepSpec, out: Path, *, quiet: bool, robot: str | None) ->
     say(f"sweep: {len(pts)} points, {skipped} already done, {len(todo)} to run "
         f"({spec.backend}, {spec.jobs} {'job' if spec.jobs == 1 else 'jobs'})")  # fmt: skip
     failed = done = 0
+    unstarted = False
     t0 = time.perf_counter()
     by_name = {p.name: p for p in todo}
     outcomes = _execute(spec, [p.config for p in todo], out, opts)
@@ -501,16 +502,20 @@ def _run_sweep(spec: SweepSpec, out: Path, *, quiet: bool, robot: str | None) ->
                 f"remaining, ~{_duration(left)} left] {cfg.name} "
                 f"{'FAILED' if bad else 'done'} ({seconds:.1f} s)")  # fmt: skip
             by_name.pop(cfg.name, None)
+    except BackendError:  # the backend never ran (Ray did not start): no table of only
+        unstarted = not (done or skipped or (out / "results.json").exists())  # missing points
+        raise
     finally:
         # the workers stopped first (closing the generator runs its cleanup now, not when it
         # is collected: until then the queued points would go on starting), then the table
         # describes what is on disk, also after Ctrl-C
         outcomes.close()
-        table = results_table(out, pts, spec)
-        rows = json.loads(table.with_suffix(".json").read_text())["points"]
-        for name in unknown_metrics(rows, spec):
-            known = ", ".join(m for m in _numeric(rows) if m not in ("sample",))[:300]
-            say(f"note: --metric {name}: no point has such a number; known: {known}")
+        if not unstarted:
+            table = results_table(out, pts, spec)
+    rows = json.loads(table.with_suffix(".json").read_text())["points"]
+    for name in unknown_metrics(rows, spec):
+        known = ", ".join(m for m in _numeric(rows) if m not in ("sample",))[:300]
+        say(f"note: --metric {name}: no point has such a number; known: {known}")
     if not quiet:
         say(f"sweep: figures and page in {out}")
     return {

@@ -284,8 +284,8 @@ def test_a_plan_beyond_the_arm_s_limits_is_said_refused_or_stretched(tmp_path, c
     in metrics.json)."""
     short = ["--quiet", "--no-figures", "--set", "trajectory.segment_duration=0.3",
              "--set", "trajectory.hold=0.0"]  # fmt: skip
-    assert main(["run", "joint-space", *short, "--out", str(tmp_path / "w")]) == 0
-    err = capsys.readouterr().err
+    assert main(["run", "joint-space", *short[1:], "--out", str(tmp_path / "w")]) == 0
+    err = capsys.readouterr().err  # (not --quiet: the note is one of the notes it silences)
     assert "note: joint-space: segment " in err and "× panda_joint" in err, err
     assert "longer segments (trajectory.segment_duration >= " in err
     plan = json.loads((tmp_path / "w" / "joint-space" / "metrics.json").read_text())["plan"]

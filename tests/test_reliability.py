@@ -1010,10 +1010,18 @@ def run(seconds, name):
                  "trajectory.hold=1.0", "--set", f"name='{name}'", "--out", out]) == 0
 
 
-run(0.5, "warm")  # everything imported, compiled and allocated once
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+def status(key):  # [bytes], from /proc/self/status
+    for line in open("/proc/self/status"):
+        if line.startswith(key + ":"):
+            return int(line.split()[1]) * 1024
+
+
+run(0.5, "warm")  # everything imported, compiled (a cold cache's peak) and allocated once
+with open("/proc/self/clear_refs", "w") as fh:
+    fh.write("5")  # Linux: the peak RSS (VmHWM) starts again from the RSS now
+before = status("VmRSS")
 run(int(sys.argv[1]) / 1000 - 1.0, "long")
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - before)
+print(status("VmHWM") - before)
 """
 
 
@@ -1023,6 +1031,8 @@ def test_case_16_the_memory_estimate_is_the_runs_peak_within_10_percent(tmp_path
     has available (not a fixed 2 GiB), and a run above it is refused with both numbers."""
     from kinodyn.study.experiments import common
 
+    if not Path("/proc/self/clear_refs").exists():
+        pytest.skip("needs Linux's /proc/self/clear_refs to measure one run's peak")
     ticks = 150_000
     done = subprocess.run([sys.executable, "-c", _PEAK, str(ticks)], capture_output=True,
                           text=True, timeout=600)  # fmt: skip
@@ -1030,7 +1040,8 @@ def test_case_16_the_memory_estimate_is_the_runs_peak_within_10_percent(tmp_path
     added = int(done.stdout.strip().splitlines()[-1])
     assert added == pytest.approx(common.run_bytes(ticks, 7), rel=0.10)
     available = common.available_memory()  # Linux's MemAvailable: the cap follows the machine
-    big = int(0.9 * (available or 2 * 1024**3) / common.run_bytes(1, 7))  # 90 % of it
+    per_tick = common.run_bytes(2, 7) - common.run_bytes(1, 7)
+    big = int(0.9 * (available or 2 * 1024**3) / per_tick)  # 90 % of it
     said = r"80% of the .* GiB available here" if available else "cannot be read"
     with pytest.raises(KinodynError, match=said):
         common.check_run_size("big", big, 7)

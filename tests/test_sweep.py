@@ -418,7 +418,10 @@ def test_case_5_a_sweep_killed_at_seeded_moments_loses_no_committed_point(tmp_pa
             os.killpg(proc.pid, signal.SIGTERM)
         said, err = proc.communicate(timeout=240)
         finished = "6 points (6 run" in said  # the sweep had ended: 0, or the SIGTERM's own
-        assert proc.returncode == 143 or finished, err[-2000:]  # exit as it was exiting
+        # (a SIGTERM to the group stops the local Ray's raylet too, and Ray then ends its
+        # driver itself, by SIGTERM: the points are what must not suffer)
+        ends = (143, -15) if backend == "ray" else (143,)
+        assert proc.returncode in ends or finished, err[-2000:]  # or exit as it was exiting
         after = _committed(out)
         lost = {name for name in before if after.get(name) != before[name]}
         assert not lost, f"try {k} (delay {delay}): {sorted(lost)} lost or rewritten\n{err[-1500:]}"

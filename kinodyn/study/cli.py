@@ -251,8 +251,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _dispatch(args)
     finally:
+        from .execution import terminated
+
         with contextlib.suppress(ValueError):
-            signal.signal(signal.SIGTERM, previous)
+            # asked to stop by SIGTERM: this process is on its way out, and a second SIGTERM
+            # (a Ray whose raylet was stopped too sends one) must not turn exit 143 into a
+            # kill; otherwise the caller's handler again
+            signal.signal(signal.SIGTERM, signal.SIG_IGN if terminated() else previous)
 
 
 def _dispatch(args: argparse.Namespace) -> int:

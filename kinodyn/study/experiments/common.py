@@ -146,10 +146,15 @@ def base_meta(cfg: ExperimentConfig, robot: RobotModel | None = None) -> dict[st
 
 
 #: Peak memory of a run per byte of its arrays' own size (:func:`run_bytes`): the copies made
-#: while its trace is measured and stored. Fitted to the peak RSS of fresh processes running
-#: 100,000 and 300,000 ticks (impedance, joint-space, pose-osc, compiled impedance; 7 joints):
-#: 1,670–1,771 B a tick above a ~275 MiB process, against the arrays' 1,120.
-MEMORY_FACTOR = 1.6
+#: while its trace is measured and stored. Fitted to what runs of 100,000 and 300,000 ticks
+#: add to a warm process's peak RSS (Linux's VmHWM, reset before the run; impedance,
+#: joint-space, pose-osc; 7 joints): 213–215 MB and 541–567 MB, i.e. ~48 MiB for the run's
+#: plant and model plus 1,640–1,760 B a tick, against the arrays' 1,120.
+MEMORY_FACTOR = 1.55
+
+#: What a run adds to its process's peak memory whatever its length [bytes] (its plant, model
+#: and buffers; see :data:`MEMORY_FACTOR`).
+RUN_BASE_BYTES = 48 * 1024**2
 
 #: Share of the machine's available memory one run may take.
 MAX_RUN_SHARE = 0.8
@@ -161,9 +166,9 @@ FALLBACK_RUN_BYTES = 2 * 1024**3
 def run_bytes(n_ticks: int, nq: int, runs: int = 1) -> int:
     """What a run of ``n_ticks`` adds to its process's peak memory [bytes]: its arrays —
     trace (t, 8 joint arrays, 7 of 3, 2 quaternions), plan (3 joint, p/ṗ/p̈, R, ω, ω̇) and the
-    loop's R_WE buffer, float64 — times :data:`MEMORY_FACTOR`."""
+    loop's R_WE buffer, float64 — times :data:`MEMORY_FACTOR`, plus :data:`RUN_BASE_BYTES`."""
     per_tick = 8 * ((1 + 8 * nq + 7 * 3 + 2 * 4) + (3 * nq + 3 * 3 + 9 + 6) + 9)
-    return int(MEMORY_FACTOR * per_tick * n_ticks * runs)
+    return int(RUN_BASE_BYTES + MEMORY_FACTOR * per_tick * n_ticks * runs)
 
 
 def available_memory() -> int | None:

@@ -1081,3 +1081,32 @@ def test_workers_of_a_killed_parent_start_nothing_new(tmp_path):
         sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) if out.exists() else []
     )
     assert len(made) <= 2, made  # at most the two in flight; the queue was left alone
+
+
+@pytest.mark.parametrize(
+    "edit, said",
+    [("nan-angles", "'q' is not finite everywhere"), ("string-goals", "goals are not [x, y, z]")],
+)
+def test_replay_of_a_trace_with_nan_angles_or_string_goals_is_one_line(
+    a_short_run, tmp_path, capsys, edit, said
+):
+    """Red team 33.15: replay drew a page from NaN joint angles and string goals."""
+    import shutil
+
+    from kinodyn.loop.trace import load_trace
+
+    run = tmp_path / "run"
+    shutil.copytree(a_short_run, run)
+    trace = load_trace(run)
+    if edit == "nan-angles":
+        trace.arrays["q"][1, 3] = np.nan
+    else:
+        trace.meta["goals"] = [["a", "b", "c"]]
+    trace.save(run / "trace.npz")
+    capsys.readouterr()
+    assert main(["replay", str(run)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and said in err[0], err
+    assert not (run / "replay.html").exists() and not [
+        p for p in run.iterdir() if p.name.startswith(".")
+    ]

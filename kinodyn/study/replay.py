@@ -197,9 +197,9 @@ def write_replay(
     # the title, as script-safe JSON in the scene (a received run folder must not run script)
     html = _PAGE.replace("/*SCENE*/", script_json(scene)).replace("/*VIEWER*/", _viewer_js())
     html = html.replace("<!--TITLE-->", escape(str(scene["title"])))
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(html, encoding="utf-8")
-    tmp.replace(path)
+    from .rundir import write_text_atomic
+
+    write_text_atomic(path, html)  # no half page, and no hidden leftover, if stopped midway
     return path
 
 
@@ -218,6 +218,18 @@ def _trace_scene(run_dir: Path, fps: int, trace: Any = None) -> dict[str, Any]:
     pick = np.arange(0, len(t), step)
     if pick[-1] != len(t) - 1:
         pick = np.append(pick, len(t) - 1)
+    for name in ("q", "x", "x_d"):  # a run's own trace stops before a non-finite state
+        if not np.isfinite(trace.arrays[name]).all():
+            raise InvalidInputError(f"{run_dir}: the trace's {name!r} is not finite everywhere: "
+                                    "not a run kinodyn wrote, nothing to replay")  # fmt: skip
+    goals = meta.get("goals", [])
+    try:
+        finite = np.isfinite(np.asarray(goals, dtype=float).reshape(-1, 3)).all()
+    except (TypeError, ValueError):
+        finite = False
+    if not finite:
+        raise InvalidInputError(f"{run_dir}: the trace's goals are not [x, y, z] numbers: "
+                                f"{str(goals)[:80]}")  # fmt: skip
     poses = arm.poses(trace.q[pick])
     return {
         "title": f"{meta.get('experiment', run_dir.name)}: replay",

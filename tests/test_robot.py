@@ -178,3 +178,21 @@ def test_a_non_finite_locked_position_is_refused_by_name():
 
     with pytest.raises(InvalidInputError, match=r"locked_positions\['panda_finger_joint1'\]"):
         RobotModel(locked_positions={"panda_finger_joint1": math.nan})
+
+
+def test_a_presets_gains_are_checked_even_for_controllers_the_run_does_not_use(tmp_path, capsys):
+    """Red team 33.15: a misspelt gain in a preset's [controllers.resolved-rate] went unseen
+    until a resolved-rate run; now any run with the preset refuses it, by file and table."""
+    from kinodyn.study.cli import main
+    from kinodyn.study.presets import ROBOTS_DIR
+
+    text = (ROBOTS_DIR / "xarm7.toml").read_text()
+    assert "\nd_gain = " in text
+    bad = tmp_path / "xarm7-typo.toml"
+    bad.write_text(text.replace("\nd_gain = ", "\nd_gian = ").replace(
+        'file = "xarm7-goals.csv"', f'file = "{ROBOTS_DIR / "xarm7-goals.csv"}"'))  # fmt: skip
+    out = tmp_path / "runs"
+    assert main(["run", "joint-space", "--robot", str(bad), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "[controllers.resolved-rate]" in err and "unknown key 'd_gian'" in err, err
+    assert not out.exists()

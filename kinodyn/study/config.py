@@ -578,6 +578,11 @@ def load_config(
     applied: list[str] = []
     if robot is not None:
         preset = load_preset(robot)
+        for ctype, table in preset.controllers.items():  # every gain table, used here or not
+            try:
+                _controller({"type": ctype, **table})
+            except ConfigError as exc:
+                raise ConfigError(f"{preset.source}: [controllers.{ctype}]: {exc}") from None
         if isinstance(data.get("kind"), str):
             preset.apply(data, path.stem, tuple(kind_tables(data["kind"])), DEFAULT_CONTROLLER)
         applied.append(f"robot={preset.name}")

@@ -31,6 +31,7 @@ def test_every_figure_kind_is_drawn_from_a_stored_trace(short_run, tmp_path):
 
     trace = load_trace(short_run / "impedance")
     names = {p.name for p in tracking_figures(trace, tmp_path / "all")}
+    assert np.any(trace.tau_limit)  # 0.3 s segments: the arm reaches its stops
     assert names == {
         "joint_positions.png",
         "joint_velocities.png",
@@ -40,7 +41,11 @@ def test_every_figure_kind_is_drawn_from_a_stored_trace(short_run, tmp_path):
         "errors.png",
         "torques.png",
         "orientation.png",
+        "stop_torques.png",  # red team 34.8: the stops' torques on axes of their own
     }
+    trace.arrays["tau_limit"][:] = 0.0  # no stop reached: no such figure
+    assert "stop_torques.png" not in {p.name for p in tracking_figures(trace, tmp_path / "n")}
+    trace = load_trace(short_run / "impedance")
     for path in (
         error_figure(trace, tmp_path / "e.png"),
         orientation_figure(trace, tmp_path / "o.png"),

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..loop.trace import Trace
+from .metrics import GOAL_TOLERANCE
 
 DESIRED = {"color": "#0072B2", "linestyle": "--", "linewidth": 1.6, "label": "desired"}
 ACTUAL = {"color": "#D55E00", "linestyle": "-", "linewidth": 1.1, "label": "actual"}
@@ -505,59 +506,67 @@ def tracking_figures(trace: Trace, out_dir: str | Path) -> list[Path]:
     )
     joint_label = "desired" if trace.meta.get("space") == "joint" else "joint plan (IK quintic)"
     suffix = "" if trace.complete else "  (incomplete run)"
-    return [
-        _grid(
-            t,
-            trace.q,
-            trace.q_d,
-            joints,
-            "rad",
-            f"{name}: joint positions{suffix}",
-            switch,
-            out / "joint_positions.png",
-            joint_label,
-            position_bounds,
-        ),
-        _grid(
-            t,
-            trace.dq,
-            trace.dq_d,
-            [f"θ̇{i + 1}" for i in range(len(joints))],
-            "rad/s",
-            f"{name}: joint velocities{suffix}",
-            switch,
-            out / "joint_velocities.png",
-            joint_label,
-            velocity_bounds,
-        ),
-        _grid(
-            t,
-            trace.x,
-            trace.x_d,
-            ["x", "y", "z"],
-            "m",
-            f"{name}: end-effector position (world frame){suffix}",
-            switch,
-            out / "ee_positions.png",
-        ),
-        _grid(
-            t,
-            trace.dx,
-            trace.dx_d,
-            ["ẋ", "ẏ", "ż"],
-            "m/s",
-            f"{name}: end-effector velocity (world frame){suffix}",
-            switch,
-            out / "ee_velocities.png",
-        ),
-        hand_path_figure(trace, out / "hand_path.png"),
-        error_figure(trace, out / "errors.png"),
-        torque_figure(
-            trace,
-            np.asarray(lim["effort"], float) if "effort" in lim else None,
-            out / "torques.png",
-        ),
-    ] + ([orientation_figure(trace, out / "orientation.png")] if trace.has_orientation else [])
+    return (
+        [
+            _grid(
+                t,
+                trace.q,
+                trace.q_d,
+                joints,
+                "rad",
+                f"{name}: joint positions{suffix}",
+                switch,
+                out / "joint_positions.png",
+                joint_label,
+                position_bounds,
+            ),
+            _grid(
+                t,
+                trace.dq,
+                trace.dq_d,
+                [f"θ̇{i + 1}" for i in range(len(joints))],
+                "rad/s",
+                f"{name}: joint velocities{suffix}",
+                switch,
+                out / "joint_velocities.png",
+                joint_label,
+                velocity_bounds,
+            ),
+            _grid(
+                t,
+                trace.x,
+                trace.x_d,
+                ["x", "y", "z"],
+                "m",
+                f"{name}: end-effector position (world frame){suffix}",
+                switch,
+                out / "ee_positions.png",
+            ),
+            _grid(
+                t,
+                trace.dx,
+                trace.dx_d,
+                ["ẋ", "ẏ", "ż"],
+                "m/s",
+                f"{name}: end-effector velocity (world frame){suffix}",
+                switch,
+                out / "ee_velocities.png",
+            ),
+            hand_path_figure(trace, out / "hand_path.png"),
+            error_figure(trace, out / "errors.png"),
+            torque_figure(
+                trace,
+                np.asarray(lim["effort"], float) if "effort" in lim else None,
+                out / "torques.png",
+            ),
+        ]
+        + ([orientation_figure(trace, out / "orientation.png")] if trace.has_orientation else [])
+        + (
+            [stop_torque_figure(trace, out / "stop_torques.png")]
+            if "tau_limit" in trace.arrays and np.any(trace.tau_limit)
+            else []
+        )
+    )
 
 
 def hand_path_figure(trace: Trace, path: str | Path) -> Path:
@@ -704,6 +713,8 @@ def error_figure(trace: Trace, path: str | Path) -> Path:
     ax1, ax2 = grid[:, 0]
     e = 1e3 * (trace.x - trace.x_d)  # (N, 3) [mm]
     _line(ax1, t, np.linalg.norm(e, axis=1), color="#000000", linewidth=1.4, label="‖p − p_d‖")
+    ax1.axhline(1e3 * GOAL_TOLERANCE, color="#009E73", linestyle="--", linewidth=1.0,
+                label=f"{1e3 * GOAL_TOLERANCE:g} mm: a goal counts as reached")  # fmt: skip
     for k, (axis, style) in enumerate(zip("xyz", styles(3))):
         _line(ax1, t, e[:, k], label=f"{axis} − {axis}_d", linewidth=0.9, color=style["color"])
     ax1.set_ylabel("hand position error [mm]")
@@ -763,24 +774,43 @@ def torque_figure(trace: Trace, effort: np.ndarray | None, path: str | Path) -> 
         _line(ax, trace.t, trace.tau_cmd[:, k], color="#0072B2", linewidth=0.9, label="commanded")
         _line(ax, trace.t, trace.tau_applied[:, k], color="#D55E00", linewidth=0.9,
               linestyle="--", label="applied (after saturation, damping)")  # fmt: skip
-        if "tau_limit" in trace.arrays and np.any(trace.tau_limit[:, k]):
-            _line(
-                ax,
-                trace.t,
-                trace.tau_limit[:, k],
-                color="#009E73",
-                linewidth=0.9,
-                label="joint stop",
-            )
-        if effort is not None:
+        if effort is not None:  # shaded when in view; always stated
             _mark_limits(ax, -float(effort[k]), float(effort[k]))
+            ax.text(0.99, 0.95, f"limit ±{float(effort[k]):g} N·m", transform=ax.transAxes,
+                    ha="right", va="top", fontsize=7, color="0.35")  # fmt: skip
         _min_span(ax, MIN_SPAN["N·m"])
         _mark_switches(ax, list(trace.meta.get("switch_times", [0.0])))
         ax.set_ylabel(f"τ{k + 1} [N·m]")
         ax.grid(True, alpha=0.3)
     _time_axes(axes, n, cols)
     _figure_legend(fig, axes, ncol=4, rename={"joint limit": "effort limit"}, fontsize=8)
-    fig.suptitle(f"{name}: joint torques", x=0.02, ha="left")
+    fig.suptitle(f"{name}: joint torques (joint-stop torques: stop_torques.png)", x=0.02,
+                 ha="left")  # fmt: skip
+    return _save(fig, path, layout=grid_layout(fig))
+
+
+def stop_torque_figure(trace: Trace, path: str | Path) -> Path:
+    """The torques the joint stops applied (``tau_limit``), one panel per joint, on axes of
+    their own: hundreds of N·m at a stop beside a command of a few would flatten the command."""
+    name = trace.meta.get("experiment", "run")
+    n = trace.tau_limit.shape[1]
+    cols = 1 if n <= 3 else 2
+    rows = int(np.ceil(n / cols))
+    fig, axes = _figure(f"stops{n}", rows, cols, (10, 1.9 * rows + 0.8), sharex=True)
+    for k in range(rows * cols):
+        ax = axes[k // cols][k % cols]
+        if k >= n:
+            ax.axis("off")
+            continue
+        _line(ax, trace.t, trace.tau_limit[:, k], color="#009E73", linewidth=0.9,
+              label="joint stop's torque")  # fmt: skip
+        _min_span(ax, MIN_SPAN["N·m"])
+        _mark_switches(ax, list(trace.meta.get("switch_times", [0.0])))
+        ax.set_ylabel(f"τ{k + 1} stop [N·m]")
+        ax.grid(True, alpha=0.3)
+    _time_axes(axes, n, cols)
+    _figure_legend(fig, axes, ncol=2, fontsize=8)
+    fig.suptitle(f"{name}: torques the joint stops applied", x=0.02, ha="left")
     return _save(fig, path, layout=grid_layout(fig))
 
 

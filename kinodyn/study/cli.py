@@ -148,7 +148,7 @@ def _parser() -> argparse.ArgumentParser:
         "--quick",
         action="store_true",
         help="a first look: every run at short durations (each kind's own quick settings; "
-        "`kinodyn run all --quick` is ~15 s of CPU here), into runs-quick/; the report says "
+        "`kinodyn run all --quick` is ~30 s of CPU here), into runs-quick/; the report says "
         "it is the quick version, whose numbers are not the study's",
     )
     plot = sub.add_parser("plot", help="re-make the figures of a run folder")

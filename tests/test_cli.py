@@ -14,11 +14,20 @@ from kinodyn.study.config import RUN_ORDER, experiment_names
 
 
 def test_list_shows_every_experiment(capsys):
+    from kinodyn.study.config import EXPERIMENTS_DIR, load_config
+
     assert main(["list"]) == 0
     out = capsys.readouterr().out
     for name in RUN_ORDER:
         assert name in out
     assert experiment_names() == list(RUN_ORDER)
+    lines = out.splitlines()  # red team 34.16: descriptions whole, in one column
+    flat = " ".join(" ".join(lines).split())
+    for name in RUN_ORDER:
+        assert " ".join(load_config(EXPERIMENTS_DIR / f"{name}.toml").description.split()) in flat
+    first = [x for x in lines if x.startswith("  ") and not x.startswith("   ")]
+    column = {x.index(x.split()[1], len(x.split()[0]) + 2) for x in first[: len(RUN_ORDER)]}
+    assert len(column) == 1, column  # long names do not push their description out of line
 
 
 @pytest.fixture(scope="module")

@@ -88,3 +88,21 @@ def test_the_sim_to_real_section_computes_each_effects_share_from_ablation_runs(
         row = next(line for line in section.splitlines() if line.startswith(f"| {name} "))
         assert label in row and f"{100 * share:.0f} %" in row, row
     assert "The largest single cause measured is the friction: 70 % of the gap." in section
+
+
+def test_runs_with_no_partner_are_named(one_run, tmp_path):
+    """Red team 34.16: compare did not say which runs had no partner on the other side."""
+    import shutil
+
+    from kinodyn.study.compare import compare, markdown
+
+    b = tmp_path / "b"
+    shutil.copytree(one_run / "joint-space", b / "joint-space")
+    shutil.copytree(one_run / "joint-space", b / "extra")
+    cfg = json.loads((b / "extra" / "config.json").read_text())
+    (b / "extra" / "config.json").write_text(json.dumps({**cfg, "name": "extra"}))
+    result = compare(one_run, b)
+    assert result["only_in_b"] == ["extra"] and result["only_in_a"] == []
+    assert "No partner on the other side (not compared): only in B: `extra`." in markdown(
+        result, "A vs B"
+    )

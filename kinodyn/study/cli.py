@@ -319,35 +319,46 @@ def _interrupted_status() -> int:
 
 def _list(args: argparse.Namespace) -> int:
     from ..control import CONTROLLERS
+    from ..plants import PLANTS
     from .config import EXPERIMENTS_DIR, experiment_names, load_config
     from .experiments import KINDS
     from .presets import load_preset, preset_names
-
-    print("experiments (kinodyn run NAME):")
-    for name in experiment_names():
-        cfg = load_config(EXPERIMENTS_DIR / f"{name}.toml")
-        print(f"  {name:<26} {cfg.description}")
-    print("experiment kinds (kind = ...):")
-    for name in KINDS.names():
-        print(f"  {name:<26} {KINDS.get(name).description}")
-    print("controllers ([controller] type = ...):")
-    for name in CONTROLLERS.names():
-        spec = CONTROLLERS.get(name)
-        print(f"  {name:<26} follows the {spec.reference} reference; {spec.description}")
-    from ..plants import PLANTS
-
-    print("plant engines (--set plant.engine=NAME):")
-    for name in PLANTS.names():
-        print(f"  {name:<26} {PLANTS.get(name).description}")
-    print("robots (kinodyn run ... --robot NAME):")
-    for name in preset_names():
-        print(f"  {name:<26} {load_preset(name).description}")
     from .sweep import describe, find_sweep, sweep_names
 
-    print("sweeps (kinodyn sweep --file NAME --out DIR):")
-    for name in sweep_names():
-        print(f"  {name:<26} {describe(find_sweep(name))}")
+    sections = [
+        ("experiments (kinodyn run NAME)",
+         [(n, load_config(EXPERIMENTS_DIR / f"{n}.toml").description) for n in experiment_names()]),
+        ("experiment kinds (kind = ...)", [(n, KINDS.get(n).description) for n in KINDS.names()]),
+        ("controllers ([controller] type = ...)",
+         [(n, f"follows the {CONTROLLERS.get(n).reference} reference; "
+              f"{CONTROLLERS.get(n).description}") for n in CONTROLLERS.names()]),
+        ("plant engines (--set plant.engine=NAME)",
+         [(n, PLANTS.get(n).description) for n in PLANTS.names()]),
+        ("robots (kinodyn run ... --robot NAME)",
+         [(n, load_preset(n).description) for n in preset_names()]),
+        ("sweeps (kinodyn sweep --file NAME --out DIR)",
+         [(n, describe(find_sweep(n))) for n in sweep_names()]),
+    ]  # fmt: skip
+    for title, rows in sections:
+        print(f"{title}:")
+        _print_rows(rows)
     return 0
+
+
+def _print_rows(rows: list[tuple[str, str]]) -> None:
+    """Names in a column as wide as the longest, descriptions wrapped whole to the terminal
+    (never cut) under their own column."""
+    import shutil
+    import textwrap
+
+    width = max((len(name) for name, _ in rows), default=0)
+    columns = max(60, shutil.get_terminal_size((100, 24)).columns)
+    indent = " " * (width + 3)
+    for name, text in rows:
+        lines = textwrap.wrap(text, width=max(30, columns - len(indent))) or [""]
+        print(f"  {name:<{width}} {lines[0]}")
+        for line in lines[1:]:
+            print(indent + line)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -493,7 +504,8 @@ def _run(args: argparse.Namespace) -> int:
                 continue
             kind = KINDS.get(cfg.kind)
             mark = "⚠ " if kind.flags(outcome) else ""  # its numbers are not a result
-            print(f"{cfg.name:<26} {mark}{kind.headline(outcome)}  ({seconds:.1f} s) -> "
+            width = max(len(c.name) for c in configs)  # one column, however long a name
+            print(f"{cfg.name:<{width}} {mark}{kind.headline(outcome)}  ({seconds:.1f} s) -> "
                   f"{out / cfg.name}")  # fmt: skip
     if run_all and not args.no_report:
         from .report import write_report

@@ -169,6 +169,11 @@ def section(r: Any, result: dict[str, Any], title: str) -> None:
         rows.append([name, run["verdict"], run["why"] or "—", diffs or "none",
                      " · ".join(flags) or "—"])  # fmt: skip
     r.table(["run", "verdict", "largest difference", "configuration differences", "flags"], rows)
+    alone = [(side, result.get(f"only_in_{side.lower()}", [])) for side in ("A", "B")]
+    if any(names for _, names in alone):  # runs with no partner: named, not silently left out
+        r.p("No partner on the other side (not compared): " + "; ".join(
+            f"only in {side}: {', '.join(f'`{n}`' for n in names)}" for side, names in alone if names
+        ) + ".")  # fmt: skip
     for name, run in result["runs"].items():
         if not run["rows"]:
             continue

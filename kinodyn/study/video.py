@@ -102,7 +102,7 @@ class VideoRecorder:
         img = Image.fromarray(frame)
         draw = ImageDraw.Draw(img)
         t = tick * self.time_step
-        text = f"{self.title}  t = {t:5.2f} s" if self.title else f"t = {t:5.2f} s"
+        text = f"{self.title}   t = {t:.2f} s" if self.title else f"t = {t:.2f} s"
         if self.plan is not None:
             plan = self.plan
             step = max(1, len(plan.p) // 400)
@@ -113,11 +113,11 @@ class VideoRecorder:
                 r = 7 if i == k else 4
                 color = (204, 121, 167) if i == k else (0, 158, 115)
                 draw.ellipse((u - r, v - r, u + r, v + r), fill=color, outline=(0, 0, 0))
-            text += f"  goal {k + 1} of {len(plan.goals)}"
+            text += f"   goal {k + 1} of {len(plan.goals)}"
         if len(self._trail) > 1:
             draw.line(self._pixels(plant, np.array(self._trail)), fill=(213, 94, 0), width=2)
         draw.rectangle((0, 0, self.width, 18), fill=(255, 255, 255))
-        draw.text((6, 3), text, fill=(0, 0, 0))
+        draw.text((6, 2), text, fill=(0, 0, 0), font=_caption_font())
         return np.asarray(img)
 
     # ------------------------------------------------------------------ output
@@ -184,3 +184,23 @@ class VideoRecorder:
         if self._tmp is not None:
             self._tmp.unlink(missing_ok=True)
             self._tmp = None
+
+
+def _caption_font() -> Any:
+    """The caption's font: matplotlib's DejaVu Sans at 12 px (PIL's default bitmap font
+    squeezed the spaces: "t= 3.52 s goal 4of6"), or that default where it cannot be read."""
+    global _FONT
+    if _FONT is None:
+        from PIL import ImageFont
+
+        try:
+            import matplotlib
+
+            path = Path(matplotlib.get_data_path()) / "fonts" / "ttf" / "DejaVuSans.ttf"
+            _FONT = ImageFont.truetype(str(path), 12)
+        except (ImportError, OSError):
+            _FONT = ImageFont.load_default()
+    return _FONT
+
+
+_FONT: Any = None

@@ -93,7 +93,8 @@ def test_figures_drawn_on_reused_figure_objects_match_new_figures_pixel_for_pixe
     fresh_a = draw(a, tmp_path / "fa")  # and the pool now holds a's figures
     held = {id(fig) for free in plots._POOL.values() for fig, _ in free}
     assert held  # figures to reuse (figures of one layout are reused within a set too)
-    assert all(not np.array_equal(fresh_a[n], fresh_b[n]) for n in fresh_a)
+    assert set(fresh_a) - set(fresh_b) == {"stop_torques.png"}  # only a rests on a stop
+    assert all(not np.array_equal(fresh_a[n], fresh_b[n]) for n in fresh_b)
     # b on the figures a was drawn on, then a on those b was drawn on (used twice by then)
     for label, trace, fresh in [("b", b, fresh_b), ("a", a, fresh_a)]:
         reused = draw(trace, tmp_path / label)

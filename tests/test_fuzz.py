@@ -8,7 +8,7 @@ import zipfile
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from kinodyn.errors import KinodynError
@@ -121,6 +121,7 @@ def trace_bytes(tmp_path_factory):
     flips=st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 255)), max_size=4),
     member=st.sampled_from(["none", "pickle", "bad-meta", "ragged"]),
 )
+@example(cut=0, flips=[(6642, 64)], member="none")  # a central directory claiming zip 6.4
 def test_the_trace_reader_raises_only_kinodyn_errors(tmp_path, trace_bytes, cut, flips, member):
     data = bytearray(trace_bytes)
     if member == "none":

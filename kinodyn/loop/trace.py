@@ -236,7 +236,8 @@ def _check_size(path: Path) -> None:
     try:
         with zipfile.ZipFile(path) as z:
             total = sum(info.file_size for info in z.infolist())
-    except (zipfile.BadZipFile, OSError, ValueError) as exc:
+    except (zipfile.BadZipFile, OSError, ValueError, NotImplementedError) as exc:
+        # (NotImplementedError: a damaged header claiming a zip version or method zipfile lacks)
         raise InvalidInputError(f"{path} is not a readable kinodyn trace: {exc}") from None
     if total > MAX_TRACE_BYTES:
         raise InvalidInputError(

@@ -209,6 +209,12 @@ def test_the_html_report_has_a_table_of_contents_whose_anchors_resolve(short_run
     ids = set(re.findall(r" id='([^']+)'", page))
     assert len(links) >= 3 and set(links) <= ids
     assert page.index("<nav id='contents'>") < page.index("<h2 id='summary'>")
+    assert "<nav id='contents'><details><summary>Contents (" in page  # folded: summary first
+    robot = re.search(r"<p>Robot: (.*?)</p>", page).group(1)
+    assert robot.count("panda.urdf") == 1, robot  # each robot once (red team 34.16)
+    assert "<td class='num'>" in page and "td.num{text-align:right" in page  # text left
+    if "⚠" in page:  # a run that is not a result: its summary row shaded too (red team 34.13)
+        assert "<tr class='flagged'>" in page
     md = (short_run / "report.md").read_text()
     assert "## Contents" in md and "- [Summary](#summary)" in md
 

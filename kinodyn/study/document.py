@@ -317,6 +317,10 @@ def _embeddable(path: Path) -> bool:
         return False
 
 
+#: A table cell that is a number (right-aligned): 1.23, −4 %, 6/6, 1,973, n/a.
+_NUMBER = re.compile(r"[−+-]?[\d.,]+(e[−+-]?\d+)?( ?%| ?/ ?\d+)?|n/a|—")
+
+
 def _html(r: ReportBuilder, embed: bool = True) -> str:
     toc = _toc(r)
     ids = iter(toc)
@@ -324,9 +328,11 @@ def _html(r: ReportBuilder, embed: bool = True) -> str:
         "<!doctype html><html lang='en'><head><meta charset='utf-8'><title>kinodyn study report</title>",
         "<style>body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;"
         "line-height:1.45;color:#222}table{border-collapse:collapse;margin:1em 0;font-size:.9em}"
-        "td,th{border:1px solid #ccc;padding:.3em .6em;text-align:right}th{background:#f3f3f3}"
-        "td:first-child,th:first-child{text-align:left}figure{margin:1.5em 0}img{max-width:100%}"
+        "td,th{border:1px solid #ccc;padding:.3em .6em;text-align:left;vertical-align:top}"
+        "th{background:#f3f3f3}td.num{text-align:right;white-space:nowrap}"
+        "tr.flagged td{background:#fff1e0}figure{margin:1.5em 0}img{max-width:100%}"
         "figcaption{color:#555;font-size:.9em}nav ul{list-style:none;padding-left:0}"
+        "nav summary{cursor:pointer;font-weight:600}"
         "nav li.l3{padding-left:1.5em;font-size:.92em}</style></head><body>",
     ]
     first_h2 = True
@@ -334,12 +340,16 @@ def _html(r: ReportBuilder, embed: bool = True) -> str:
         if kind == "h":
             if data[0] in (2, 3):
                 if first_h2:  # the table of contents goes before the first section
-                    parts.append("<nav id='contents'><h2>Contents</h2><ul>")
+                    # folded: the summary is what a reader sees first
+                    parts.append(
+                        f"<nav id='contents'><details><summary>Contents ({len(toc)} sections)"
+                        "</summary><ul>"
+                    )
                     parts += [
                         f"<li class='l{lvl}'><a href='#{i}'>{_inline_md(text)}</a></li>"
                         for lvl, text, i in toc
                     ]
-                    parts.append("</ul></nav>")
+                    parts.append("</ul></details></nav>")
                     first_h2 = False
                 _, _, hid = next(ids)
                 parts.append(f"<h{data[0]} id='{hid}'>{_inline_md(data[1])}</h{data[0]}>")
@@ -353,9 +363,16 @@ def _html(r: ReportBuilder, embed: bool = True) -> str:
                 "<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header) + "</tr>"
             )
             parts += [
-                "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>"
+                ("<tr class='flagged'>" if any(c.startswith("⚠") for c in row) else "<tr>")
+                + "".join(
+                    f"<td class='num'>{html.escape(c)}</td>"
+                    if _NUMBER.fullmatch(c)
+                    else f"<td>{html.escape(c)}</td>"
+                    for c in row
+                )
+                + "</tr>"
                 for row in rows
-            ]
+            ]  # text left, numbers right; a row that is not a result shaded (it has its ⚠)
             parts.append("</table>")
         elif kind == "fig":
             path, caption = data

@@ -23,7 +23,9 @@ def _default_urdf() -> str:
 
 
 def _robots(records: list[RunRecord]) -> str:
-    seen = []
+    """Each robot once (an ik run knows no joint count, a tracking run does: the fuller
+    description of the same URDF and end-effector wins)."""
+    seen: list[str] = []
     for r in records:
         robot = r.config.get("robot", {})
         if not isinstance(robot, dict):
@@ -35,8 +37,11 @@ def _robots(records: list[RunRecord]) -> str:
         )
         if joints:
             text += f", {joints} joints"
-        if text not in seen:
+        same = [s for s in seen if s.startswith(text) or text.startswith(s)]
+        if not same:
             seen.append(text)
+        elif len(text) > len(same[0]):
+            seen[seen.index(same[0])] = text
     return "; ".join(seen)
 
 

@@ -861,6 +861,17 @@ def test_case_14_a_full_disk_while_writing_the_report_keeps_the_previous_one(
     assert not [p.name for p in runs.iterdir() if p.name.startswith(".")]
 
 
+def _sigterm_once_drawing(proc: subprocess.Popen, out: Path) -> str:
+    """SIGTERM to ``proc`` as soon as its drawing has begun (the marker ``out/drawing-started``);
+    its stderr. The guard is for a hang only (a cold process compiles its kernels first)."""
+    end = time.monotonic() + 240
+    while not (out / "drawing-started").exists() and proc.poll() is None:
+        assert time.monotonic() < end, "the drawing never started"
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    return proc.communicate(timeout=60)[1]
+
+
 _SLOW_DRAWER = """
 import time
 from pathlib import Path
@@ -903,12 +914,7 @@ def test_sigterm_while_drawing_keeps_the_committed_data(tmp_path):
         cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
         start_new_session=True,
     )  # fmt: skip
-    end = time.monotonic() + 120  # a guard against a hang, not a bound
-    while not (out / "drawing-started").exists() and proc.poll() is None:
-        assert time.monotonic() < end, "the drawing never started"
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
+    err = _sigterm_once_drawing(proc, out)
     assert proc.returncode == 143, err
     assert json.loads((out / "slow" / "metrics.json").read_text())["answer"] == 42
     assert "stopped while drawing its figures; the run is complete and stored" in err, err
@@ -944,12 +950,7 @@ def test_sigterm_while_a_builtin_run_draws_keeps_its_data(tmp_path):
         [sys.executable, "-c", _SLOW_FIGURES, str(out), *SHORT],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )  # fmt: skip
-    end = time.monotonic() + 240  # a guard against a hang (a cold process compiles first)
-    while not (out / "drawing-started").exists() and proc.poll() is None:
-        assert time.monotonic() < end, "the drawing never started"
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
+    err = _sigterm_once_drawing(proc, out)
     assert proc.returncode == 143, err
     metrics = json.loads((out / "impedance" / "metrics.json").read_text())
     assert metrics["complete"] is True and (out / "impedance" / "trace.npz").is_file()

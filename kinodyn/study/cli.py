@@ -494,6 +494,7 @@ def _run(args: argparse.Namespace) -> int:
     usage: dict[str, float] = {}
     # closed on the way out, so that an interruption stops the workers at once (a suspended
     # generator's cleanup would otherwise wait for the garbage collector)
+    width = max((len(c.name) for c in configs), default=0)  # one column, however long a name
     with contextlib.closing(execute(configs, out, opts, args.jobs, args.quiet, usage)) as runs:
         for cfg, outcome, seconds in runs:
             if isinstance(outcome, RunStoppedError):  # its partial folder is kept; others run
@@ -504,7 +505,6 @@ def _run(args: argparse.Namespace) -> int:
                 continue
             kind = KINDS.get(cfg.kind)
             mark = "⚠ " if kind.flags(outcome) else ""  # its numbers are not a result
-            width = max(len(c.name) for c in configs)  # one column, however long a name
             print(f"{cfg.name:<{width}} {mark}{kind.headline(outcome)}  ({seconds:.1f} s) -> "
                   f"{out / cfg.name}")  # fmt: skip
     if run_all and not args.no_report:

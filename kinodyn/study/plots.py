@@ -759,18 +759,35 @@ def orientation_figure(trace: Trace, path: str | Path) -> Path:
     return _two_panels(fig, (ax1, ax2), switch, f"{name}: hand orientation", path)
 
 
-def torque_figure(trace: Trace, effort: np.ndarray | None, path: str | Path) -> Path:
-    """Commanded and applied torque of each joint against its effort limit (shaded beyond)."""
-    name = trace.meta.get("experiment", "run")
+def _joint_torque_panels(
+    trace: Trace, key: str, ylabel: str, draw: Any, title: str, path: str | Path, **legend: Any
+) -> Path:
+    """One panel per joint of torques [N·m] over time (two columns past three joints), each
+    drawn by ``draw(ax, k)``, with the goal switches, a shared time axis and one legend."""
     n = trace.tau_cmd.shape[1]
     cols = 1 if n <= 3 else 2
     rows = int(np.ceil(n / cols))
-    fig, axes = _figure(f"torques{n}", rows, cols, (10, 1.9 * rows + 0.8), sharex=True)
+    fig, axes = _figure(f"{key}{n}", rows, cols, (10, 1.9 * rows + 0.8), sharex=True)
     for k in range(rows * cols):
         ax = axes[k // cols][k % cols]
         if k >= n:
             ax.axis("off")
             continue
+        draw(ax, k)
+        _min_span(ax, MIN_SPAN["N·m"])
+        _mark_switches(ax, list(trace.meta.get("switch_times", [0.0])))
+        ax.set_ylabel(ylabel.format(k + 1))
+        ax.grid(True, alpha=0.3)
+    _time_axes(axes, n, cols)
+    _figure_legend(fig, axes, fontsize=8, **legend)
+    fig.suptitle(f"{trace.meta.get('experiment', 'run')}: {title}", x=0.02, ha="left")
+    return _save(fig, path, layout=grid_layout(fig))
+
+
+def torque_figure(trace: Trace, effort: np.ndarray | None, path: str | Path) -> Path:
+    """Commanded and applied torque of each joint against its effort limit (shaded beyond)."""
+
+    def draw(ax: Any, k: int) -> None:
         _line(ax, trace.t, trace.tau_cmd[:, k], color="#0072B2", linewidth=0.9, label="commanded")
         _line(ax, trace.t, trace.tau_applied[:, k], color="#D55E00", linewidth=0.9,
               linestyle="--", label="applied (after saturation, damping)")  # fmt: skip
@@ -778,40 +795,22 @@ def torque_figure(trace: Trace, effort: np.ndarray | None, path: str | Path) -> 
             _mark_limits(ax, -float(effort[k]), float(effort[k]))
             ax.text(0.99, 0.95, f"limit ±{float(effort[k]):g} N·m", transform=ax.transAxes,
                     ha="right", va="top", fontsize=7, color="0.35")  # fmt: skip
-        _min_span(ax, MIN_SPAN["N·m"])
-        _mark_switches(ax, list(trace.meta.get("switch_times", [0.0])))
-        ax.set_ylabel(f"τ{k + 1} [N·m]")
-        ax.grid(True, alpha=0.3)
-    _time_axes(axes, n, cols)
-    _figure_legend(fig, axes, ncol=4, rename={"joint limit": "effort limit"}, fontsize=8)
-    fig.suptitle(f"{name}: joint torques (joint-stop torques: stop_torques.png)", x=0.02,
-                 ha="left")  # fmt: skip
-    return _save(fig, path, layout=grid_layout(fig))
+
+    return _joint_torque_panels(trace, "torques", "τ{} [N·m]", draw,
+                                "joint torques (joint-stop torques: stop_torques.png)", path,
+                                ncol=4, rename={"joint limit": "effort limit"})  # fmt: skip
 
 
 def stop_torque_figure(trace: Trace, path: str | Path) -> Path:
     """The torques the joint stops applied (``tau_limit``), one panel per joint, on axes of
     their own: hundreds of N·m at a stop beside a command of a few would flatten the command."""
-    name = trace.meta.get("experiment", "run")
-    n = trace.tau_limit.shape[1]
-    cols = 1 if n <= 3 else 2
-    rows = int(np.ceil(n / cols))
-    fig, axes = _figure(f"stops{n}", rows, cols, (10, 1.9 * rows + 0.8), sharex=True)
-    for k in range(rows * cols):
-        ax = axes[k // cols][k % cols]
-        if k >= n:
-            ax.axis("off")
-            continue
+
+    def draw(ax: Any, k: int) -> None:
         _line(ax, trace.t, trace.tau_limit[:, k], color="#009E73", linewidth=0.9,
               label="joint stop's torque")  # fmt: skip
-        _min_span(ax, MIN_SPAN["N·m"])
-        _mark_switches(ax, list(trace.meta.get("switch_times", [0.0])))
-        ax.set_ylabel(f"τ{k + 1} stop [N·m]")
-        ax.grid(True, alpha=0.3)
-    _time_axes(axes, n, cols)
-    _figure_legend(fig, axes, ncol=2, fontsize=8)
-    fig.suptitle(f"{name}: torques the joint stops applied", x=0.02, ha="left")
-    return _save(fig, path, layout=grid_layout(fig))
+
+    return _joint_torque_panels(trace, "stops", "τ{} stop [N·m]", draw,
+                                "torques the joint stops applied", path, ncol=2)  # fmt: skip
 
 
 # ---------------------------------------------------------------------- sweeps

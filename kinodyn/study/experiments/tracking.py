@@ -434,9 +434,6 @@ def flags(m: dict[str, Any]) -> list[str]:
     out = incomplete(m)
     if m.get("goals_total") and not m.get("goals_reached"):
         out.append("no goal reached")
-    stops = m.get("position_limit_ticks_any")
-    if isinstance(stops, (int, float)) and stops > 0:
-        out.append(f"on a joint stop on {stops:,.0f} ticks")
     out += _limit_parts(m)
     ready = m.get("readiness")
     if isinstance(ready, dict) and ready.get("applicable", True) and ready.get("accepted") is False:
@@ -450,17 +447,17 @@ def flags(m: dict[str, Any]) -> list[str]:
 def _at_limits(m: dict[str, Any]) -> str:
     """What the headline says when the joints ran at their limits."""
     parts = _limit_parts(m)
-    stops = m.get("position_limit_ticks_any")
-    if isinstance(stops, (int, float)) and stops > 0:
-        parts.insert(0, f"on a joint stop on {stops:,.0f} ticks")
     return "; " + ", ".join(parts) if parts else ""
 
 
 def _limit_parts(m: dict[str, Any]) -> list[str]:
-    """A command beyond the effort limit on at least 1 % of the ticks, a joint faster than
-    its velocity limit, an unstable damping (the tracking numbers before it are then not the
-    controller's)."""
+    """A joint resting on a stop, a command beyond the effort limit on at least 1 % of the
+    ticks, a joint faster than its velocity limit, an unstable damping (the tracking numbers
+    before it are then not the controller's)."""
     parts = []
+    stops = m.get("position_limit_ticks_any")
+    if isinstance(stops, (int, float)) and stops > 0:
+        parts.append(f"on a joint stop on {stops:,.0f} ticks")
     sat = m.get("torque_saturated_fraction")
     if isinstance(sat, (int, float)) and sat >= SATURATION_NAMED:
         parts.append(f"torque at its effort limit on {sat:.0%} of the ticks")

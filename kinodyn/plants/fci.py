@@ -19,6 +19,14 @@ The interface's rules, which this plant keeps:
   the session. Either alone was seen to trip the robot's check on a loaded host: a state a
   cycle old names a reference the robot has already moved past; a command that never arrived
   is not the robot's reference.
+- Every session opens with :data:`PRIME_TICKS` commands of τ_d = 0 answered at once, before the
+  law's first torque. A command that misses its cycle is applied but is not the robot's
+  reference; when the *first* commands of a session miss theirs (a loaded host, the loop's
+  first tick), the robot still judges the next one against its start, over one cycle, while
+  its reported τ_d has followed the applied commands: seen on franka-sim as
+  ``controller_torque_discontinuity`` (1008 N·m/s) two ticks into 5 of 15 runs, on a run
+  whose law asked for a 1 N·m step at once. After zeros the reference is 0 whichever of them
+  counted, and a late command is judged over the cycles that really passed.
 - On a reflex (a limit violated), a collision, a late packet or a lost connection the robot
   stops the motion: :meth:`step` raises :class:`RobotStopped` with the robot's error named;
   the run ends incomplete, its folder written. The robot is then in its reflex mode: recover it
@@ -51,6 +59,8 @@ from .base import PlantState, StepResult
 
 #: libfranka's ``kLimitEps`` (``rate_limiting.h``): its rate limiter's margin inside a limit.
 LIMIT_EPS = 1e-3
+#: Commands of τ_d = 0 that open every torque session (:meth:`FciPlant._prime`), 5 ms.
+PRIME_TICKS = 5
 #: What a session records per tick (see :meth:`FciPlant.records`).
 RECORDS = ("tau_sent", "tau_d_robot", "gravity", "tau_robot", "x_robot", "t_robot")
 
@@ -300,6 +310,7 @@ class FciPlant:
             self._move_to(q_now, q_start)
         try:
             self._ctrl = self._robot.start_torque_control()
+            self._prime(self._ctrl)
             self._read()
         except Exception as exc:
             raise self._stopped(exc) from None
@@ -323,6 +334,7 @@ class FciPlant:
         last, elapsed, settled, released = np.zeros(self.nq), 0.0, 0, False
         try:
             ctrl = self._robot.start_torque_control()
+            self._prime(ctrl)
             while True:
                 state, period = ctrl.readOnce()
                 elapsed += _seconds(period)  # the robot's clock
@@ -353,6 +365,16 @@ class FciPlant:
                 f"q = {np.round(np.asarray(state.q), 3).tolist()}"
             )
         time.sleep(0.05)  # the motion's end acknowledged before the next one starts
+
+    def _prime(self, ctrl: Any) -> None:
+        """Open a session with :data:`PRIME_TICKS` commands of τ_d = 0, each written as soon
+        as its state is read (the robot holds the arm against gravity itself meanwhile): the
+        robot's torque reference is 0 before any law speaks, whichever of them arrived in
+        time (see the module docstring)."""
+        zero = self._pf.Torques([0.0] * self.nq)
+        for _ in range(PRIME_TICKS):
+            ctrl.readOnce()
+            ctrl.writeOnce(zero)
 
     def _read(self) -> None:
         state, _ = self._ctrl.readOnce()

@@ -507,11 +507,13 @@ class _ReplayRobot:
         return self._at(0)
 
     def start_torque_control(self) -> _ReplayRobot:
-        self._tick = 0
+        from ..plants.fci import PRIME_TICKS
+
+        self._tick = -PRIME_TICKS  # the session's zero commands are answered from its start
         return self
 
     def _at(self, i: int) -> Any:
-        state = self._states[min(i, len(self._states) - 1)]
+        state = self._states[min(max(i, 0), len(self._states) - 1)]
         state.tau_J_d = self._sent
         return state
 

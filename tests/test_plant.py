@@ -227,3 +227,75 @@ def test_a_closed_plant_does_not_step_through_a_stale_handle(robot):
     assert p.stepping == "Python API: the plant is closed"
     with pytest.raises(BackendError, match="closed"):
         p.step(np.zeros(7))
+
+
+class _LateStartRobot:
+    """A robot session that judges torque commands as franka-sim does (``controller_torque_
+    discontinuity`` over 1,000 N·m/s): against the last command it *recorded*, over the cycles
+    since; a command that misses its cycle is applied (the state's ``tau_J_d`` follows it) but
+    not recorded, and until one is recorded the reference is the session's start (0) over one
+    cycle. Here the first ``late`` commands of every session miss their cycle."""
+
+    def __init__(self, q: np.ndarray, late: int) -> None:
+        from types import SimpleNamespace
+
+        self.q, self.late = q, late
+        self._state = SimpleNamespace(q=q.tolist(), dq=[0.0] * 7, tau_J=[0.0] * 7,
+                                      tau_J_d=[0.0] * 7, O_T_EE=np.eye(4).reshape(-1).tolist(),
+                                      time=None, robot_mode="kIdle")  # fmt: skip
+
+    def read_once(self):
+        return self._state
+
+    def start_torque_control(self):
+        self._ref, self._recorded_at, self._id, self._commands = np.zeros(7), None, 0, 0
+        return self
+
+    def readOnce(self):  # noqa: N802 (pylibfranka's name)
+        self._id += 1
+        return self._state, None
+
+    def writeOnce(self, torques):  # noqa: N802 (pylibfranka's name)
+        tau = np.asarray(torques.tau_J, dtype=float)
+        cycles = 1 if self._recorded_at is None else self._id - self._recorded_at
+        rate = np.abs(tau - self._ref).max() / (cycles * 1e-3)
+        if rate > 1000.0:
+            raise RuntimeError(
+                f'Move command aborted: motion aborted by reflex! ["controller_torque_'
+                f'discontinuity"] ({rate:.1f} N·m/s)'
+            )
+        self._commands += 1
+        self._state.tau_J_d = tau.tolist()  # applied, whether in time or not
+        if self._commands > self.late:  # in time: the robot's reference from now on
+            self._ref, self._recorded_at = tau, self._id
+
+
+def test_an_fci_session_whose_first_commands_miss_their_cycle_is_not_stopped(monkeypatch):
+    """The law asks for 1.5 N·m more than gravity at once (the rate limit spreads it over two
+    ticks); the session's first two commands miss their cycle. The plant's opening zeros make
+    the robot's reference 0 before the law speaks: no reflex. Without them (PRIME_TICKS = 0)
+    the robot judges the second tick's command against the start: the reflex the CI saw."""
+    pytest.importorskip("pylibfranka", reason="the robot bridge: pip install -e '.[robot]'")
+    from kinodyn.plants import fci
+    from kinodyn.study.presets import load_preset
+
+    arm = load_preset("fr3").robot
+    ready = np.asarray(arm["ready"], dtype=float)
+
+    def run() -> np.ndarray:
+        plant = fci.FciPlant(arm["urdf"], address="fake", ee_frame=arm["ee_frame"],
+                             arm_joints=arm["arm_joints"])  # fmt: skip
+        plant._robot = _LateStartRobot(ready, late=2)
+        plant.reset(ready)
+        offset = np.array([0.0, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0])
+        for _ in range(4):
+            plant.step(plant.model.gravity(ready) + offset)
+        sent = plant.records()["tau_sent"]
+        plant._robot = None
+        return sent
+
+    sent = run()
+    np.testing.assert_allclose(sent[-1, 1], 1.5, atol=1e-9)  # the law's torque reached
+    monkeypatch.setattr(fci, "PRIME_TICKS", 0)
+    with pytest.raises(fci.RobotStopped, match="controller_torque_discontinuity"):
+        run()

@@ -291,6 +291,15 @@ def test_ik_inputs_are_checked_with_messages_that_say_what_was_expected(robot):
     Y[:3, :3] += 1e-8  # within the 1e-6 tolerance: accepted as a rotation
     r = solver.solve(Y)
     assert r.converged and r.orientation_error <= solver.options.epsilon_rotation
+    # past the fast path's 5e-7 but within the 1e-6 tolerance: the full check accepts it, and
+    # the single solve answers as the batch does (which always takes the full check)
+    Y = X.copy()
+    Y[0, :3] *= 1 + 4e-7
+    assert 5e-7 < np.abs(Y[:3, :3] @ Y[:3, :3].T - np.eye(3)).max() <= 1e-6
+    np.testing.assert_array_equal(solver.solve(Y).q, solver.solve_batch(Y[None]).q[0])
+    Y[1, 1] = np.nan
+    with pytest.raises(InvalidInputError, match=r"^target: every entry must be finite"):
+        solver.solve(Y)
     batch = solver.solve_batch(np.stack([X, X]))
     assert batch.q.shape == (2, robot.nq) and batch.converged.all()
 

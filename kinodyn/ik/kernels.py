@@ -27,6 +27,34 @@ def _wrap_to_limits(q, lo, hi):  # type: ignore[no-untyped-def]
 
 
 @jit
+def split_pose(X, p, R):  # type: ignore[no-untyped-def]
+    """Copy a pose X (4, 4)'s translation into ``p`` (3,) and rotation block into ``R``
+    (3, 3) when X is plainly valid: finite, its rotation block orthonormal to 5e-7 (half the
+    solver's own tolerance, so that rounding never lets through what its check refuses) with
+    a positive determinant; False (nothing decided) otherwise. The per-solve fast path of a
+    pose target: the same check in NumPy costs ~30 µs, most of a typical solve."""
+    for r in range(4):
+        for c in range(4):
+            if not np.isfinite(X[r, c]):
+                return False
+    for r in range(3):
+        p[r] = X[r, 3]
+        for c in range(3):
+            R[r, c] = X[r, c]
+    for r in range(3):
+        for c in range(3):
+            s = R[r, 0] * R[c, 0] + R[r, 1] * R[c, 1] + R[r, 2] * R[c, 2]
+            if abs(s - (1.0 if r == c else 0.0)) > 5e-7:
+                return False
+    det = (
+        R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
+        - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
+        + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0])
+    )
+    return det > 0.0
+
+
+@jit
 def _residual(p_d, R_d, X, is_pose, w, e, rot_err):  # type: ignore[no-untyped-def]
     """Task error e (3 or 6,) and (position error [m], orientation error [rad])."""
     for r in range(3):

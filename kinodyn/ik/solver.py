@@ -26,7 +26,7 @@ from .._validation import check_array, check_positive_int, check_scalar
 from ..errors import InvalidInputError
 from ..model.chain import KinematicChain
 from ..model.robot import RobotModel
-from .kernels import solve_many, solve_many_parallel, solve_one
+from .kernels import solve_many, solve_many_parallel, solve_one, split_pose
 
 LAMBDA_RANGE = (1e-8, 1e-4)
 
@@ -279,6 +279,13 @@ class IKSolver:
             and math.isfinite(target.sum())
         ):
             p, R, is_pose = target, self._eye, False  # fast path: a valid position array
+        elif (
+            type(target) is np.ndarray
+            and target.shape == (4, 4)
+            and target.dtype == np.float64
+            and split_pose(target, p := np.empty(3), R := np.empty((3, 3)))
+        ):
+            is_pose = True  # fast path: a plainly valid pose array
         else:
             P, Rs, is_pose = self._targets(target, batch=False)
             p, R = P[0], Rs[0]

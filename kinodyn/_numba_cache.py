@@ -200,6 +200,13 @@ def bound(dispatcher: Any, *args: Any) -> Callable[..., Any]:
     later arguments have the same types (a loop's own states); else, or where this numba has
     no such entry point, the dispatcher itself (the fallback, tested)."""
     dispatcher(*args)  # compiled (or loaded) for these types
+    return entry_point(dispatcher, *args)
+
+
+def entry_point(dispatcher: Any, *args: Any) -> Callable[..., Any]:
+    """:func:`bound` for a dispatcher already called with ``args``' types (a caller whose
+    call has effects, so that it is not made twice): its entry point for them, else the
+    dispatcher."""
     try:
         signature = tuple(nb.typeof(a) for a in args)
         entry = dispatcher.overloads[signature].entry_point

@@ -61,7 +61,7 @@ def is_finite_vector(value: Any, n: int) -> bool:
         type(value) is np.ndarray
         and value.shape == (n,)
         and value.dtype == np.float64
-        and math.isfinite(value.sum())
+        and math.isfinite(np.add.reduce(value))  # ndarray.sum without its Python wrapper
     )
 
 

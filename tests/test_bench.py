@@ -23,63 +23,130 @@ def test_bench_model_reports_model_and_peer_figures():
         "mass_matrix_vs_pybullet",
         "plant_step_vs_bare_step",
     }
+    load = out["machine_load"]  # every benchmark is headed by the machine's load
+    assert load["cpus"] >= 1 and load["loadavg_1min"] >= 0.0 and load["process_cpu_per_wall"] > 0
 
 
 def test_the_bare_step_is_timed_at_rest_and_gravity_comes_back():
     """bench model times the bare step where the plant step is timed: the arm at rest at q
     (no fall onto the stops); the plant is left at q, under gravity again."""
-    import numpy as np
-
     from kinodyn.model.robot import PANDA_READY_Q
     from kinodyn.plants.pybullet import PyBulletPlant
 
     with PyBulletPlant() as plant:
-        assert bench._bare_step_at_rest(plant, PANDA_READY_Q, 200) > 0.0
+        assert bench._bare_at_rest(plant, plant.client.stepSimulation, 200, PANDA_READY_Q) > 0.0
         assert np.array_equal(plant.state().q, PANDA_READY_Q)
         plant.step(np.zeros(7))
         assert np.abs(plant.state().dq).max() > 1e-3  # unheld, it falls again
 
 
-def test_bench_ik_solves_and_compares_with_pybullet():
+def test_bench_ik_solves_and_compares_with_its_peers_on_one_clock():
     out = bench.run("ik", quick=True)
-    assert out["kinodyn"]["success_rate"] >= 0.99 and out["kinodyn"]["batch_success_rate"] >= 0.999
-    assert set(out["peer_pybullet"]) == {"with_limits", "without_limits"}
-    assert out["kinodyn_pose"]["success_rate"] >= 0.995  # full poses, one solve each
-    assert out["kinodyn_pose"]["p95_us"] >= out["kinodyn_pose"]["median_us"]
+    assert out["kinodyn_position"]["success_rate"] >= 0.99
+    assert out["kinodyn_batch"]["success_rate"] >= 0.999
+    assert set(out["peer_pybullet_position"]) == {"with_limits", "without_limits"}
+    pose = out["kinodyn_pose"]
+    assert pose["success_rate"] >= 0.995  # full poses, one solve each
+    assert pose["median_us"] <= pose["p95_us"] and len(pose["mean_us_rounds"]) == out["rounds"]
     if "peer_roboticstoolbox_ik_LM_pose" in out:  # the peers extra: both judged alike
-        ratio = out["ratios"]["pose_mean_time_vs_roboticstoolbox"]
         rtb = out["peer_roboticstoolbox_ik_LM_pose"]
-        assert ratio == out["kinodyn_pose"]["mean_us"] / rtb["mean_us"]
+        for stat in ("mean", "median", "p95"):
+            per_round = out["ratios"][f"pose_{stat}_vs_roboticstoolbox_rounds"]
+            assert per_round == pytest.approx(
+                [k / r for k, r in zip(pose[f"{stat}_us_rounds"], rtb[f"{stat}_us_rounds"])]
+            )
     s = out["solve_ik"]  # the one-shot call against the solver it keeps, call by call
-    assert s["ratio"] == s["solve_ik_median_us"] / s["IKSolver_solve_median_us"]
+    assert s["ratio"] == pytest.approx(s["solve_ik_median_us"] / s["IKSolver_solve_median_us"])
     assert out["ratios"]["solve_ik_vs_IKSolver_solve"] == s["ratio"]
     scaling = out["batch_scaling"]
     assert scaling["threads"] >= 1 and [k for k in scaling if k != "threads"] == [10, 100, 1000]
     for row in (scaling[k] for k in (10, 100, 1000)):
-        assert row["batch_vs_serial"] == pytest.approx(
-            row["batch_solves_per_s"] / row["serial_solves_per_s"]
+        assert row["batch_vs_serial_wall"] == pytest.approx(
+            row["batch_solves_per_s_wall"] / row["serial_solves_per_s_wall"]
         )
     # PyBullet's IK with limits rarely meets 1e-5 m (the comparison the page states)
-    assert out["peer_pybullet"]["with_limits"]["success_rate"] < out["kinodyn"]["success_rate"]
+    pb = out["peer_pybullet_position"]["with_limits"]
+    assert pb["success_rate"] < out["kinodyn_position"]["success_rate"]
 
 
-def test_bench_control_times_every_controller():
+def test_every_ik_solver_is_judged_by_one_criterion(robot):
+    """Within ε of the goal's position (and rotation, for a pose) by kinodyn's FK, and inside
+    the limits: a q off by 2ε, or rotated by 2ε_rot, or out of the limits, is not solved."""
+    q = robot.q_ready.copy()
+    X = robot.pose(q)
+    assert bench._ik_solved(robot, q, X, 1e-5, 1e-4)
+    assert bench._ik_solved(robot, q, X[:3, 3], 1e-5, 1e-4)
+    assert not bench._ik_solved(robot, q, X[:3, 3] + [2e-5, 0.0, 0.0], 1e-5, 1e-4)
+    from kinodyn.model.rotations import exp_so3
+
+    Y = X.copy()
+    Y[:3, :3] = exp_so3(np.array([0.0, 0.0, 2e-4])) @ X[:3, :3]
+    assert not bench._ik_solved(robot, q, Y, 1e-5, 1e-4)
+    assert bench._ik_solved(robot, q, Y[:3, 3], 1e-5, 1e-4)  # a position goal: no rotation
+    out = q.copy()
+    out[0] = robot.limits.upper[0] + 0.01
+    assert not bench._ik_solved(robot, out, robot.pose(out), 1e-5, 1e-4)
+
+
+def test_bench_control_times_every_controller_on_both_engines():
     out = bench.run("control", quick=True)
-    for name in ("joint-space", "resolved-rate", "impedance"):
-        r = out[name]
-        assert r["tick_us"] > r["controller_us"]  # a tick contains the controller
-        assert r["tick_vs_bare_step"] > 1.0 and r["tick_cpu_vs_bare_step_cpu"] > 1.0  # a tick steps
-        # the ratio is the median of three runs' ratios, each against the bare step beside it
-        assert len(r["tick_vs_bare_step_runs"]) == 3
-        assert r["tick_vs_bare_step"] == sorted(r["tick_vs_bare_step_runs"])[1]
-        # the built-in controllers' compiled loop is measured the same way
-        assert "compiled_unavailable" not in r and len(r["compiled_tick_vs_bare_step_runs"]) == 3
-        assert r["compiled_tick_vs_bare_step"] == sorted(r["compiled_tick_vs_bare_step_runs"])[1]
-    m = out["mujoco"]
-    assert m["plant_step_us"] > m["bare_mj_step_us"]
-    assert m["impedance_tick_vs_pybullet_tick"] == pytest.approx(
-        m["impedance_tick_us"] / out["impedance"]["tick_us"]
+    for engine in ("pybullet", "mujoco"):
+        for name in ("joint-space", "resolved-rate", "impedance", "pose-impedance", "osc"):
+            r = out[engine][name]
+            assert r["tick_cpu_us"] > r["bare_step_cpu_us"] > 0.0  # a tick contains a step
+            assert r["own_cpu_us"] == pytest.approx(r["tick_cpu_us"] - r["bare_step_cpu_us"])
+            assert r["tick_vs_bare_step"] == pytest.approx(r["tick_cpu_us"] / r["bare_step_cpu_us"])
+            assert len(r["tick_vs_bare_step_rounds"]) == 3
+            assert min(r["tick_vs_bare_step_rounds"]) > 1.0
+            # the built-in controllers' compiled loop is measured the same way, in blocks
+            assert "compiled_unavailable" not in r
+            assert (
+                r["compiled_tick_vs_bare_step"] == sorted(r["compiled_tick_vs_bare_step_rounds"])[1]
+            )
+
+
+def test_a_tick_is_never_reported_cheaper_than_its_bare_step_under_a_competing_load():
+    """The bench's methodology (:func:`kinodyn.study.bench.loop_vs_bare_step`) with a busy
+    process pinned to the same CPU as this one: both clocks are this thread's CPU time, so
+    the other process's time slices count on neither side, and a tick, which contains a bare
+    step of the same states, is never reported cheaper than it (the wall-clock methodology
+    before read 0.14–0.71 under load)."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    from kinodyn.control import ImpedanceController
+    from kinodyn.loop.plan import Plan
+    from kinodyn.model.robot import RobotModel
+    from kinodyn.plants.pybullet import PyBulletPlant
+
+    if not hasattr(os, "sched_setaffinity"):
+        pytest.skip("no CPU affinity on this platform")
+    mine = os.sched_getaffinity(0)
+    cpu = min(mine)
+    busy = subprocess.Popen(
+        [sys.executable, "-c", f"import os\nos.sched_setaffinity(0, {{{cpu}}})\nwhile True: pass"]
     )
+    robot = RobotModel()
+    goal = robot.position(robot.q_ready) + [0.05, 0.05, -0.05]
+    plan = Plan.build(robot, robot.q_ready, robot.q_ready[None], goal[None], space="cartesian",
+                      time_step=1e-3, segment_duration=0.4, hold=0.0)  # fmt: skip
+    try:
+        os.sched_setaffinity(0, {cpu})
+        with PyBulletPlant(joint_damping=0.1) as plant:
+            wall0, cpu0 = time.perf_counter(), time.process_time()
+            r = bench.loop_vs_bare_step(
+                plant, ImpedanceController(robot), plan, plant.client.stepSimulation
+            )
+            share = (time.process_time() - cpu0) / (time.perf_counter() - wall0)
+    finally:
+        os.sched_setaffinity(0, mine)
+        busy.kill()
+        busy.wait()
+    assert share < 0.9  # the load was there: this process got a share of its CPU only
+    assert min(r["tick_vs_bare_step_rounds"]) > 1.0, r
+    assert r["own_cpu_us"] > 0.0
 
 
 def test_bench_fci_times_the_robots_tick_of_every_controller_against_the_cycle():
@@ -91,7 +158,7 @@ def test_bench_fci_times_the_robots_tick_of_every_controller_against_the_cycle()
         assert 0 < r["tick_median_us"] <= r["tick_p99_us"] <= r["tick_p99.9_us"] <= r["tick_max_us"]
         assert 0.0 <= r["ticks_over_budget_rate"] <= 1.0
         assert r["median_vs_budget"] == pytest.approx(r["tick_median_us"] / 1000.0)
-        assert r["median_vs_bare_step"] > 0.0  # a ratio to the peer, not a verdict (noisy)
+        assert r["tick_cpu_vs_bare_step"] > 1.0  # CPU on both sides: a tick contains a step
 
 
 def test_the_replayed_robot_receives_what_the_fci_plant_computes():
@@ -153,11 +220,11 @@ def test_bench_sweep_reports_throughput_and_overhead():
     assert out["points"] == 2
     r = out["ratios"]
     # the ratios are the throughputs' own quotients (one timing each, no second clock)
-    assert r["two_workers_vs_one"] == pytest.approx(
+    assert r["two_workers_vs_one_wall"] == pytest.approx(
         out["points_per_min_2_workers"] / out["points_per_min_1_worker"], rel=1e-9
     )
-    assert r["sweep_overhead_all_in"] > -0.5  # a sweep cannot run its points in half the time
-    assert r["sweep_overhead_all_in"] >= r["sweep_overhead_per_point"]  # minus a fixed cost >= 0
+    assert r["sweep_overhead_all_in_wall"] > -0.5  # a sweep cannot run its points in half the time
+    assert r["sweep_overhead_all_in_wall"] >= r["sweep_overhead_per_point_wall"]  # less a cost >= 0
 
 
 def test_bench_outputs_reports_each_runs_outputs_against_its_data_run():

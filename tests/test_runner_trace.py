@@ -104,3 +104,128 @@ def test_plan_must_match_the_plant_time_step(robot, plant):
     plan = Plan.hold_position(robot, robot.q_ready, time_step=2e-3, duration=0.1)
     with pytest.raises(SimulationError, match="time step"):
         run_closed_loop(plant, ImpedanceController(robot), plan)
+
+
+def _runs_three_ways(robot, make_plant, make_controller, plan):
+    """One run taken three ways, each on a new plant: the default loop's compiled tick that
+    also steps an ideal plant (kinodyn.loop.law_tick), the compiled tick with the plant's own
+    ``step`` (an on_tick hook keeps the plant in Python), and the Python tick (a controller
+    overriding ``torque``, which keeps its law)."""
+    from kinodyn.control.base import TorqueRateLimited
+
+    def python_tick(controller):
+        inner = controller.inner if isinstance(controller, TorqueRateLimited) else controller
+
+        class Overriding(type(inner)):
+            def torque(self, state, reference):
+                return super().torque(state, reference)
+
+        inner.__class__ = Overriding
+        return controller
+
+    traces = []
+    for way in ("compiled tick and plant", "compiled tick", "python tick"):
+        with make_plant() as plant:
+            controller = make_controller()
+            if way == "python tick":
+                controller = python_tick(controller)
+            hook = (lambda i, p: None) if way == "compiled tick" else None
+            traces.append(run_closed_loop(plant, controller, plan, on_tick=hook))
+    return traces
+
+
+@pytest.mark.parametrize(
+    "case", ["impedance-pybullet", "osc-mujoco", "sagging-onto-stops-rate-limited-pybullet",
+             "resolved-rate-mujoco"],
+)  # fmt: skip
+def test_the_default_loops_compiled_tick_gives_the_python_ticks_numbers_bit_for_bit(
+    robot, short_plan, case
+):
+    """The compiled tick (with and without the plant's step in it) against the Python tick,
+    every array byte for byte: on both engines, on an arm sagging onto its stops without
+    gravity compensation (the stop torques, measured after the run from the steps taken, as
+    the plant's step measures them) and through a torque-rate limit."""
+    from kinodyn.control import OperationalSpaceController, ResolvedRateController
+    from kinodyn.control.base import TorqueRateLimited
+    from kinodyn.plants.mujoco import MuJoCoPlant
+    from kinodyn.plants.pybullet import PyBulletPlant
+
+    engine = MuJoCoPlant if case.endswith("mujoco") else PyBulletPlant
+    make_controller = {
+        "impedance-pybullet": lambda: ImpedanceController(robot),
+        "osc-mujoco": lambda: OperationalSpaceController(robot),
+        "sagging-onto-stops-rate-limited-pybullet": lambda: TorqueRateLimited(
+            ResolvedRateController(robot, gravity_compensation=False, d_gain=0.5), 1000.0, 1e-3
+        ),
+        "resolved-rate-mujoco": lambda: ResolvedRateController(robot),
+    }[case]
+    a, b, c = _runs_three_ways(robot, lambda: engine(joint_damping=0.1), make_controller,
+                               short_plan)  # fmt: skip
+    assert a.complete and b.complete and c.complete
+    for name in a.arrays:
+        assert a.arrays[name].tobytes() == b.arrays[name].tobytes() == c.arrays[name].tobytes(), (
+            name
+        )
+    if case.startswith("sagging"):
+        assert np.abs(a.arrays["tau_limit"]).max() > 1.0  # the stops held the arm
+
+
+def test_a_plant_that_overrides_step_is_stepped_by_its_own_step(robot, short_plan):
+    """The compiled tick steps a plant itself only where the plant's class declares that its
+    ``step`` is its engine's (``LOOP_STEP``): a subclass's own ``step`` is called every tick."""
+    from kinodyn.plants.pybullet import PyBulletPlant
+
+    class Counting(PyBulletPlant):
+        calls = 0
+
+        def step(self, tau, dq=None):
+            Counting.calls += 1
+            return super().step(tau, dq)
+
+    with Counting() as plant:
+        trace = run_closed_loop(plant, ImpedanceController(robot), short_plan)
+    assert trace.complete and Counting.calls == len(short_plan)
+
+
+@pytest.mark.parametrize("failure", ["ctrl-c", "nan"])
+def test_the_compiled_tick_keeps_what_a_failed_run_had_and_the_plant_where_it_is(
+    robot, short_plan, failure, monkeypatch
+):
+    """Ctrl-C, or a non-finite state, at tick 300 of a run whose ticks step the plant in
+    compiled code: the 300 ticks are kept, and the plant knows where its engine is (its state
+    is the last tick's step, its clock 300 ticks on)."""
+    import kinodyn.loop.runner as runner
+    from kinodyn.plants.pybullet import PyBulletPlant
+
+    real, calls = runner.measured_terms, [0]
+
+    def terms(robot_, q, dq, reads, data):
+        calls[0] += 1
+        if calls[0] == 301:
+            if failure == "ctrl-c":
+                raise KeyboardInterrupt
+            q = np.full_like(q, np.nan)
+        return real(robot_, q, dq, reads, data)
+
+    monkeypatch.setattr(runner, "measured_terms", terms)
+    with PyBulletPlant(joint_damping=0.1) as plant:
+        if failure == "ctrl-c":
+            with pytest.raises(RunInterrupted) as info:
+                run_closed_loop(plant, ImpedanceController(robot), short_plan)
+            trace = info.value.trace
+            assert "KeyboardInterrupt" in trace.meta["stop_reason"]
+        else:
+            trace = run_closed_loop(plant, ImpedanceController(robot), short_plan)
+            assert "non-finite torque or state at t = 0.300 s" in trace.meta["stop_reason"]
+        assert len(trace) == 300 and not trace.complete
+        state = plant.state()
+        assert state.t == pytest.approx(0.300)
+        # the state the 300th step ended in: the state the 301st tick would have measured
+        assert np.isfinite(state.q).all() and not np.array_equal(state.q, trace.q[-1])
+        np.testing.assert_allclose(state.q, trace.q[-1] + 1e-3 * trace.dq[-1], atol=1e-4)
+
+
+def test_cpu_stamps_take_each_ticks_end_on_the_threads_clock(robot, plant, short_plan):
+    stamps = np.zeros(len(short_plan), dtype=np.int64)
+    trace = run_closed_loop(plant, ImpedanceController(robot), short_plan, cpu_stamps=stamps)
+    assert trace.complete and np.all(np.diff(stamps) > 0)

@@ -50,6 +50,50 @@ ReferenceSpace = Literal["joint", "cartesian"]
 QUANTITIES = ("G", "M", "h", "a_WE_bias")
 
 
+def measured_terms(
+    robot: RobotModel,
+    q: np.ndarray,
+    dq: np.ndarray,
+    reads: frozenset[str] | tuple[str, ...] = (),
+    data: Any = None,
+) -> tuple[np.ndarray, ...]:
+    """What Pinocchio gives a tick of the default loop, before the state is assembled: the
+    hand pose X_WE (4, 4) and Jacobian J_WE_W (6, n, column-major) from one kinematics pass,
+    V_WE = J q̇ (6,) [m/s; rad/s], and G, M, h, a_WE_bias where ``reads`` names them (in
+    ``data``, a workspace of ``robot.model``, the robot's own when ``None``), else
+    :func:`unread`'s NaN arrays. :meth:`ArmState.measure` and the default loop's compiled tick
+    (:mod:`kinodyn.loop.law_tick`) assemble the state from these, so both are this one
+    computation."""
+    X, J = robot.ee_pose_jacobian(q)
+    V = J @ dq
+    G, M, h, bias = unread(robot.nq)
+    if not reads:
+        return X, J, V, G, M, h, bias
+    model = robot.model
+    data = robot.data if data is None else data
+    if "G" in reads:
+        G = pin.computeGeneralizedGravity(model, data, q).copy()
+    if "M" in reads:
+        M = symmetric_from_upper(pin.crba(model, data, q))
+    if "h" in reads:
+        h = pin.nonLinearEffects(model, data, q, dq).copy()
+    if "a_WE_bias" in reads:
+        pin.forwardKinematics(model, data, q, dq, _zeros(model.nv))
+        a = pin.getFrameClassicalAcceleration(
+            model, data, robot.frame_id(), pin.LOCAL_WORLD_ALIGNED
+        )
+        bias = a.vector  # [linear; angular], a new array
+    return X, J, V, G, M, h, bias
+
+
+@functools.lru_cache(maxsize=8)
+def _zeros(n: int) -> np.ndarray:
+    """q̈ = 0 for Pinocchio's kinematics with accelerations (read-only, made once per n)."""
+    z = np.zeros(n)
+    z.setflags(write=False)
+    return z
+
+
 @functools.lru_cache(maxsize=8)
 def unread(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """What stands for the dynamics terms a law does not read, for an n-joint arm: NaN arrays
@@ -110,25 +154,8 @@ class ArmState(NamedTuple):
         """The state from joint measurements (q, q̇ assumed validated, float64): the hand's
         kinematics, and the dynamics terms in ``reads`` (Pinocchio, in ``data``: a workspace of
         ``robot.model``, the robot's own when ``None``); unread terms are NaN (:func:`unread`)."""
-        p, R, J = robot.ee_kinematics(q)
-        V = J @ dq
-        G, M, h, bias = unread(robot.nq)
-        if not reads:
-            return cls(t, q, dq, p, V[:3], J[:3], R, V[3:], J, G, M, h, bias)
-        model = robot.model
-        data = robot.data if data is None else data
-        if "G" in reads:
-            G = pin.computeGeneralizedGravity(model, data, q).copy()
-        if "M" in reads:
-            M = symmetric_from_upper(pin.crba(model, data, q))
-        if "h" in reads:
-            h = pin.nonLinearEffects(model, data, q, dq).copy()
-        if "a_WE_bias" in reads:
-            pin.forwardKinematics(model, data, q, dq, np.zeros(model.nv))
-            a = pin.getFrameClassicalAcceleration(
-                model, data, robot.frame_id(), pin.LOCAL_WORLD_ALIGNED
-            )
-            bias = np.concatenate([a.linear, a.angular])
+        X_WE, J, V, G, M, h, bias = measured_terms(robot, q, dq, reads, data)
+        p, R = X_WE[:3, 3].copy(), X_WE[:3, :3].copy()
         return cls(t, q, dq, p, V[:3], J[:3], R, V[3:], J, G, M, h, bias)
 
     @property
@@ -422,6 +449,8 @@ class TorqueRateLimited:
         if inner is None:
             return None
         law = inner(state, reference)
+        if law is None:  # the inner controller's own torque(): the loop calls self.torque
+            return None
         step = self.max_rate * self.time_step
 
         def limited(x: ArmState, r: Reference) -> np.ndarray:

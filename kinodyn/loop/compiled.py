@@ -189,6 +189,12 @@ def chain_state(t, q, dq, dynamics, reads, X, J, G, M, h, bias):  # type: ignore
 
 
 @jit
+def plant_work(n):  # type: ignore[no-untyped-def]
+    """:func:`plant_tick`'s ``work`` arrays (f, X, J, h, M) for an n-joint arm."""
+    return (np.zeros(3), np.empty((4, 4)), np.zeros((6, n)), np.empty(n), np.empty((n, n)))
+
+
+@jit
 def work_arrays(n):  # type: ignore[no-untyped-def]
     """The work arrays of :func:`chain_state` for an n-joint arm: X, J, G, M, h, bias (J and M
     column-major, as Pinocchio gives them to the default loop: the law then runs on the same
@@ -294,7 +300,7 @@ def _tick_loop(  # type: ignore[no-untyped-def]
     ) = outputs
     n = q.shape[0]
     X, J, G, M, h, bias = work_arrays(n)
-    work = (np.zeros(3), np.empty((4, 4)), np.zeros((6, n)), np.empty(n), np.empty((n, n)))
+    work = plant_work(n)
     dynamics = plant[10]
     for i in range(start, stop):
         x = chain_state(times[i], qm, dqm, dynamics, reads, X, J, G, M, h, bias)
@@ -329,27 +335,72 @@ def _loop_for(law: Any) -> Any:
     typed into a shell) the loop is built in this process, uncached."""
     if law in BUILTIN_LAWS:
         return _loop
+    return for_law(_tick_loop, law, "_tick_loop")
+
+
+def for_law(template: Any, law: Any, name: str) -> Any:
+    """A compiled copy of the Python function ``template`` (whose calls of
+    :func:`control_law` reach a user's ``law``), cached on disk with the law's source file in
+    its freshness stamp (kinodyn's own kernels are fresh against kinodyn's sources only: numba
+    does not check what a cached function calls); without a source file (a law typed into a
+    shell) built in this process, uncached. One per template and law file."""
     try:
         source = inspect.getsourcefile(law.py_func)
         also = file_digest(source) if source else None
     except (OSError, TypeError):
         also = None
-    key = also or f"uncached-{id(law)}"
+    key = (name, also or f"uncached-{id(law)}")
     if key not in _user_loops:
-        fn = types.FunctionType(_tick_loop.__code__, _tick_loop.__globals__, "_tick_loop")
-        fn.__qualname__ = f"_tick_loop_for_{key[:12]}"  # its own cache files
-        fn.__doc__ = _tick_loop.__doc__
+        fn = types.FunctionType(template.__code__, template.__globals__, name)
+        fn.__qualname__ = f"{name}_for_{key[1][:12]}"  # its own cache files
+        fn.__doc__ = template.__doc__
         _user_loops[key] = jit(fn, also=also) if also else nb.njit(fastmath=False)(fn)
     return _user_loops[key]
 
 
-#: The loops built for users' laws in this process, by their laws' file digest.
-_user_loops: dict[str, Any] = {}
+#: The compiled functions built for users' laws in this process, by template name and their
+#: laws' file digest.
+_user_loops: dict[tuple[str, str], Any] = {}
 
 
 def user_loop_cached(law: Any) -> bool:
     """Whether numba's disk cache holds the loop for a user's ``law`` (see :func:`_loop_for`)."""
     return is_cached(_loop_for(law))
+
+
+def engine_handles(e: Any) -> tuple[int, tuple[Any, ...], tuple[Any, ...]]:
+    """(0 for PyBullet or 1 for MuJoCo, the PyBullet handles, the MuJoCo handles) of a
+    :class:`~kinodyn.plants.base.LoopAccess` ``e``, as compiled code takes them: the other
+    engine's slot holds a typed dummy."""
+    bullet = (np.zeros(10, np.int64), 0, 0, np.zeros(0, np.int32), np.zeros(0, np.int32),
+              np.zeros(16), 0)  # fmt: skip
+    mj = (np.zeros(3, np.int64), 0, 0, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0),
+          np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64), 0)  # fmt: skip
+    h = e.engine
+    if isinstance(h, MuJoCoEngine):
+        return 1, bullet, tuple(h)
+    return 0, engine_tuple(h), mj
+
+
+def plant_arguments(e: Any, chain: KinematicChain) -> tuple[Any, ...]:
+    """:func:`plant_tick`'s ``plant`` from a plant's :class:`~kinodyn.plants.base.LoopAccess`
+    ``e`` and the arm's compiled chain (see :func:`plant_tick`)."""
+    nq = len(e.q)
+    acting = e.last_acting if e.last_acting is not None else np.zeros(nq)
+    signals = (int(e.delay_ticks), float(e.noise_q), float(e.noise_dq),
+               float(e.max_command_step), acting)  # fmt: skip
+    rng = e.rng if e.rng is not None else np.random.default_rng(0)
+    return (
+        *engine_handles(e),
+        np.ascontiguousarray(e.effort_limit, dtype=np.float64),
+        np.ascontiguousarray(e.joint_damping, dtype=np.float64),
+        np.ascontiguousarray(e.armature, dtype=np.float64),
+        np.ascontiguousarray(e.friction, dtype=np.float64),
+        np.ascontiguousarray(e.gravity_W, dtype=np.float64),
+        signals,
+        rng,
+        chain.dynamics,
+    )
 
 
 class CompiledRun:
@@ -393,40 +444,12 @@ class CompiledRun:
         #: the engine's true (q, q̇) at each tick (the trace has the measured ones)
         self.q_true, self.dq_true = np.empty((n_ticks, nq)), np.empty((n_ticks, nq))
         a = arrays
-        e = engine
         self._arrays, self._forces = arrays, forces_W
-        acting = e.last_acting if e.last_acting is not None else np.zeros(nq)
-        signals = (int(e.delay_ticks), float(e.noise_q), float(e.noise_dq),
-                   float(e.max_command_step), acting)  # fmt: skip
-        rng = e.rng if e.rng is not None else np.random.default_rng(0)
 
         def rows(x: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
             return np.empty((0, *shape)) if x is None else np.ascontiguousarray(x, np.float64)
 
-        bullet = (np.zeros(10, np.int64), 0, 0, np.zeros(0, np.int32), np.zeros(0, np.int32),
-                  np.zeros(16), 0)  # fmt: skip
-        mj = (np.zeros(3, np.int64), 0, 0, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0),
-              np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64), 0)  # fmt: skip
-        h = e.engine  # the engine's handles; the other engine's slot keeps its typed dummy
-        if isinstance(h, MuJoCoEngine):
-            kind_of_engine = 1
-            mj = tuple(h)  # type: ignore[assignment]
-        else:
-            kind_of_engine = 0
-            bullet = engine_tuple(h)  # type: ignore[assignment]
-        plant_args = (
-            kind_of_engine,
-            bullet,
-            mj,
-            np.ascontiguousarray(e.effort_limit, dtype=np.float64),
-            np.ascontiguousarray(e.joint_damping, dtype=np.float64),
-            np.ascontiguousarray(e.armature, dtype=np.float64),
-            np.ascontiguousarray(e.friction, dtype=np.float64),
-            np.ascontiguousarray(e.gravity_W, dtype=np.float64),
-            signals,
-            rng,
-            chain.dynamics,
-        )
+        plant_args = plant_arguments(engine, chain)
         self._args = (
             inner.packed,
             _reads(getattr(inner, "reads", ())),

@@ -9,15 +9,16 @@ exception — the trace of the ticks it completed, marked incomplete with the re
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from ..control.base import ArmState, Controller
+from ..control.base import ArmState, Controller, measured_terms
 from ..errors import InvalidInputError, SimulationError
 from ..model.rotations import matrix_to_quaternion
-from ..plants.base import Plant
+from ..plants.base import Plant, StepsTaken
 from .plan import Plan
 from .progress import Progress
 from .trace import Trace
@@ -46,6 +47,7 @@ def run_closed_loop(
     label: str = "run",
     on_tick: Callable[[int, Plant], None] | None = None,
     compiled: bool = False,
+    cpu_stamps: np.ndarray | None = None,
 ) -> Trace:
     """Run ``controller`` on ``plant`` along ``plan`` and record every tick.
 
@@ -58,6 +60,10 @@ def run_closed_loop(
         meta: metadata stored with the trace.
         progress: show a progress bar (only on a terminal).
         on_tick: called after each step with (tick index, plant), e.g. to grab video frames.
+        cpu_stamps: for benchmarks, an int64 array of at least the plan's length that
+            receives this thread's CPU time [ns] (``time.thread_time_ns``) at the end of each
+            tick; the run is otherwise as without it (unlike ``on_tick``, which is Python per
+            tick by design). Not with ``compiled``.
         compiled: run the whole loop compiled (:mod:`kinodyn.loop.compiled`): several times
             faster, numbers equal to the Python loop's to rounding (not bit for bit). For the
             built-in controllers on a PyBullet or MuJoCo plant (realistic or not), without
@@ -113,9 +119,47 @@ def run_closed_loop(
     reads = frozenset(getattr(controller, "reads", ()))  # the dynamics terms its law reads
     data = robot.model.createData() if reads else None
     law: Any = None  # the controller's law bound to this loop's states (LawController.for_loop)
+    # a declared law's tick past Pinocchio in one compiled call (kinodyn.loop.law_tick)
+    from .law_tick import law_tick_for
+
+    # the plant stepped by that call too where its step is its engine's (no Python per tick)
+    steps_plant = on_tick is None and external_force is None
+    fused = law_tick_for(controller, plan, (q_arr, dq_arr, x_arr, dx_arr, R_arr, w_arr, cmd),
+                         plant if steps_plant else None, (mot, app, lim))  # fmt: skip
+    if fused is not None and fused.steps_plant:
+        return _run_law_ticks(plant, fused, plan, trace, R_arr, state, bar, reads, data,
+                              cpu_stamps)  # fmt: skip
+    times = plan.t
     try:
         with bar:
             for i in range(n_ticks):
+                if fused is not None and _as_bound(state.q) and _as_bound(state.dq):
+                    terms = measured_terms(robot, state.q, state.dq, reads, data)
+                    if not math.isfinite(fused(i, times[i], state.q, state.dq, terms)):
+                        reason = f"non-finite torque or state at t = {plan.t[i]:.3f} s"
+                        break
+                    tau = cmd[i]
+                    if external_force is not None:
+                        f = external_force(float(plan.t[i]))
+                        plant.set_external_force(f)
+                        if f is not None:
+                            fext[i] = f
+                    res = plant.step(tau)
+                    mot[i], app[i] = res.tau_motor, res.tau_applied
+                    if res.tau_limit is not None:
+                        lim[i] = res.tau_limit
+                    done = i + 1
+                    if on_tick is not None:
+                        on_tick(i, plant)
+                        state = plant.state()
+                    else:
+                        after = getattr(res, "state", None)
+                        state = after if after is not None else plant.state()
+                    if i % 200 == 0:
+                        bar.update(i)
+                    if cpu_stamps is not None:
+                        cpu_stamps[i] = _cpu_clock()
+                    continue
                 s = ArmState.measure(robot, plan.t[i], state.q, state.dq, reads, data)
                 q_arr[i], dq_arr[i], x_arr[i], dx_arr[i] = s.q, s.dq, s.p_WE, s.v_WE
                 R_arr[i], w_arr[i] = s.R_WE, s.w_WE
@@ -130,7 +174,7 @@ def run_closed_loop(
                     tau = controller.torque(s, ref)
                     if type(tau) is not np.ndarray or tau.shape != s.q.shape:
                         tau = _torque_array(controller, tau, s.q.shape)
-                if not math.isfinite(tau.sum()):  # NaN in the state shows up here too
+                if not math.isfinite(_sum(tau)):  # NaN in the state shows up here too
                     reason = f"non-finite torque or state at t = {plan.t[i]:.3f} s"
                     break
                 if external_force is not None:
@@ -145,10 +189,17 @@ def run_closed_loop(
                 done = i + 1
                 if on_tick is not None:
                     on_tick(i, plant)
-                state = plant.state()
+                    state = plant.state()  # (on_tick may have changed the plant)
+                else:  # the state the step read, where the plant gives it (StepResult.state)
+                    after = getattr(res, "state", None)
+                    state = after if after is not None else plant.state()
                 if i % 200 == 0:
                     bar.update(i)
+                if cpu_stamps is not None:
+                    cpu_stamps[i] = _cpu_clock()
     except (Exception, KeyboardInterrupt, SystemExit) as exc:  # SystemExit: from a user's code
+        if fused is not None:
+            fused.finish(done)
         a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
         _add_records(trace, plant)
         partial = trace.truncated(done)
@@ -156,6 +207,8 @@ def run_closed_loop(
         raise RunInterrupted(partial, exc) from exc
     finally:
         plant.set_external_force(None)
+    if fused is not None:
+        fused.finish(done)
     a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
     _add_records(trace, plant)
     if reason:
@@ -177,10 +230,70 @@ def _add_records(trace: Trace, plant: Plant) -> None:
         trace.arrays[name] = full
 
 
+#: ``ndarray.sum`` without its Python wrapper (the same reduction, bit for bit).
+_sum = np.add.reduce
+#: The clock of ``cpu_stamps``: this thread's CPU time [ns].
+_cpu_clock = time.thread_time_ns
+
+
 def _as_bound(x: Any) -> bool:
     """Whether a plant's state vector has the types a bound law was compiled for (a float64,
     C-contiguous array: every built-in plant's)."""
     return type(x) is np.ndarray and x.dtype == np.float64 and x.flags.c_contiguous
+
+
+def _run_law_ticks(
+    plant: Any,
+    tick: Any,
+    plan: Plan,
+    trace: Trace,
+    R_arr: np.ndarray,
+    state: Any,
+    bar: Progress,
+    reads: frozenset[str],
+    data: Any,
+    cpu_stamps: np.ndarray | None,
+) -> Trace:
+    """:func:`run_closed_loop`'s default loop where one compiled call per tick
+    (:class:`~kinodyn.loop.law_tick.LawTick`) takes the controller's side and the plant's step
+    (checked applicable by :func:`~kinodyn.loop.law_tick.law_tick_for`): per tick, Pinocchio's
+    terms at the engine's state, then that call, which updates the state in place; the plant
+    is told of its steps after the run, as after the compiled loop."""
+    robot = tick.robot
+    a, n_ticks, times = trace.arrays, len(plan), plan.t
+    q, dq = state.q.copy(), state.dq.copy()  # the engine's state, stepped in place
+    done, reason, failure = 0, "", None
+    try:
+        with bar:
+            for i in range(n_ticks):
+                terms = measured_terms(robot, q, dq, reads, data)
+                if not math.isfinite(tick(i, times[i], q, dq, terms)):  # NaN in q shows here
+                    reason = f"non-finite torque or state at t = {plan.t[i]:.3f} s"
+                    break
+                done = i + 1
+                if i % 200 == 0:
+                    bar.update(i)
+                if cpu_stamps is not None:
+                    cpu_stamps[i] = _cpu_clock()
+    except (Exception, KeyboardInterrupt, SystemExit) as exc:  # SystemExit: from a user's code
+        failure = exc
+    tick.finish(done)
+    steps = StepsTaken(a["q"][:done], a["dq"][:done], a["tau_cmd"][:done], a["tau_motor"][:done],
+                       a["tau_applied"][:done])  # fmt: skip
+    _, lim = plant.advanced_by(steps)
+    if lim is not None:  # else the tick recorded them
+        a["tau_limit"][:done] = lim
+    a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
+    _add_records(trace, plant)
+    if failure is not None:
+        partial = trace.truncated(done)
+        stop_reason = f"{type(failure).__name__}: {failure}"
+        partial.meta.update(complete=False, stop_reason=stop_reason, ticks=done)
+        raise RunInterrupted(partial, failure) from failure
+    if reason:
+        trace = trace.truncated(done)
+    trace.meta.update(complete=not reason, stop_reason=reason, ticks=done)
+    return trace
 
 
 def _run_compiled(

@@ -6,31 +6,33 @@ controller's nullspace torque, so the formula lives once.
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
 from .._numba_cache import jit
 
 
-@functools.lru_cache(maxsize=16)
-def _lower_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """The indices of an (n, n) matrix's strict lower triangle (computed once per n)."""
-    return np.tril_indices(n, -1)
-
-
 def symmetric_from_upper(M_upper: np.ndarray) -> np.ndarray:
     """The symmetric matrix whose upper triangle is ``M_upper``'s (Pinocchio's ``crba`` fills
-    only that one), as a new array.
+    only that one), as a new array of the same memory order.
 
     Equal bit for bit to ``np.triu(M) + np.triu(M, 1).T`` — each entry is its upper-triangle
-    value plus 0.0, which also turns −0.0 into +0.0 — at a quarter of its cost (two ``triu``
-    calls and a sum of full matrices against one sum and one mirrored copy).
+    value plus 0.0, which also turns −0.0 into +0.0 — in one compiled pass (~1 µs for 7 × 7,
+    against 14 µs for the two ``triu`` and ~7 µs for NumPy's fancy-indexed mirror).
     """
-    S = M_upper + 0.0
-    lower = _lower_indices(S.shape[0])
-    S[lower] = S.T[lower]
+    S = np.empty_like(M_upper)
+    _mirror_upper_into(M_upper, S)
     return S
+
+
+@jit
+def _mirror_upper_into(M_upper: np.ndarray, S: np.ndarray) -> None:
+    """S[i, j] = S[j, i] = M_upper[i, j] + 0.0 for i <= j."""
+    n = M_upper.shape[0]
+    for j in range(n):
+        for i in range(j + 1):
+            v = M_upper[i, j] + 0.0
+            S[i, j] = v
+            S[j, i] = v
 
 
 @jit

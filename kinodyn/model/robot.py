@@ -350,6 +350,14 @@ class RobotModel:
         X = self.data.oMf[fid]
         return X.translation.copy(), X.rotation.copy(), J
 
+    def ee_pose_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(X_WE [m] (4, 4), J_WE_W [m/rad; rad/rad] (6, nq), linear rows first) of the
+        end-effector frame from one kinematics pass, the default loop's per-tick call; ``q``
+        trusted as in :meth:`ee_position_jacobian`."""
+        fid = self._ee_id
+        J = pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        return pin.updateFramePlacement(self.model, self.data, fid).homogeneous, J
+
     def _position_jacobian(self, q: np.ndarray, fid: int) -> tuple[np.ndarray, np.ndarray]:
         """Unchecked fast path for controllers and IK (``q`` already validated)."""
         J = pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL_WORLD_ALIGNED)

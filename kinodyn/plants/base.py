@@ -59,12 +59,16 @@ class StepResult(NamedTuple):
         tau_applied: what the joints received from the motors (τ_motor − b·q̇).
         tau_limit: what the joint stops applied (0 on joints away from their position
             limits; ``None`` if the plant cannot tell).
+        state: the state the step ended in, when the step read it anyway (a plant's
+            declared fast path: the loop then takes it instead of calling ``state()``);
+            ``None``: the loop calls ``state()``.
     """
 
     tau_cmd: np.ndarray
     tau_motor: np.ndarray
     tau_applied: np.ndarray
     tau_limit: np.ndarray | None = None
+    state: PlantState | None = None
 
 
 class PlantProbe(NamedTuple):
@@ -230,6 +234,14 @@ def check_joint_damping(value: Any, nq: int) -> np.ndarray:
             "(the reference study's 'damping factor -0.1' is b = 0.1 here)"
         )
     return b
+
+
+def plain_vector(a: np.ndarray) -> bool:
+    """Whether a float64 vector has the layout a plant's step bound to its argument types
+    takes (C-contiguous and writeable: numba types read-only and strided arrays apart, and an
+    entry point bound to one type must not be handed another)."""
+    flags = a.flags
+    return bool(flags.c_contiguous and flags.writeable)
 
 
 def joint_damping_property() -> property:

@@ -33,6 +33,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._numba_cache import entry_point, jit
 from .._validation import check_array, check_scalar, is_finite_vector
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
 from ..model.robot import RobotModel, resolve_urdf
@@ -43,6 +44,7 @@ from .base import (
     StepResult,
     StepsTaken,
     joint_damping_property,
+    plain_vector,
 )
 from .c_api.mujoco import MuJoCoEngine, addresses, step_engine
 from .torque_path import joint_torque, motor_torque
@@ -185,6 +187,8 @@ class MuJoCoPlant:
         )  # Gaz et al.'s φ rows for the torque path, or none
         self._no_force = np.zeros(3)
         self._mj_engine: MuJoCoEngine | str | None = None
+        #: (torque_path_and_step's entry point, the effort limits and damping it was bound with)
+        self._bound_step: tuple[Any, np.ndarray, np.ndarray] | None = None
         self._mj_tuple: tuple[Any, ...] = ()
         self._closed = False
         self.reset(np.clip(np.zeros(self.nq), lower, np.maximum(lower, upper)))
@@ -225,16 +229,38 @@ class MuJoCoPlant:
             else check_array("tau", tau, (self.nq,))
         )
         model, d = self.model, self.data
-        dq = d.qvel[self._dq_at].copy() if dq is None else dq
-        tau_motor = motor_torque(tau_cmd, self.effort_limit)
-        tau_applied = joint_torque(tau_motor, self._b, dq, self._friction)
+        given_dq = dq is not None
+        dq = d.qvel[self._dq_at] if dq is None else dq  # read before the step changes it
         engine = self._engine()
-        if not isinstance(engine, str):  # the one MuJoCo step, compiled
+        if not isinstance(engine, str):  # the torque path and the MuJoCo step, compiled
             q, dq_after, tau_limit = np.empty(self.nq), np.empty(self.nq), np.empty(self.nq)
             force = self._no_force if self._force is None else self._force
-            step_engine(self._mj_tuple, tau_applied, force, self._force is not None, q,
-                        dq_after, tau_limit)  # fmt: skip
-            return StepResult(tau_cmd, tau_motor, tau_applied, tau_limit)
+            args = (self._mj_tuple, tau_cmd, self.effort_limit, self._b, self._friction, dq,
+                    force, self._force is not None, q, dq_after, tau_limit)  # fmt: skip
+            # the loop's own call (no q̇ given, no force, a fresh C-contiguous command) has the
+            # argument types the entry point was bound to: no type dispatch; any other goes
+            # through numba's dispatcher, which checks them
+            usual = not given_dq and self._force is None and plain_vector(tau_cmd)
+            bound = self._bound_step
+            if (
+                usual
+                and bound is not None
+                and bound[1] is self.effort_limit
+                and bound[2] is self._b
+            ):
+                tau_motor, tau_applied = bound[0](*args)
+            else:
+                tau_motor, tau_applied = torque_path_and_step(*args)
+                if usual:
+                    self._bound_step = (
+                        entry_point(torque_path_and_step, *args),
+                        self.effort_limit,
+                        self._b,
+                    )
+            after = PlantState(float(d.time), q, dq_after)  # what state() would read now
+            return StepResult(tau_cmd, tau_motor, tau_applied, tau_limit, after)
+        tau_motor = motor_torque(tau_cmd, self.effort_limit)
+        tau_applied = joint_torque(tau_motor, self._b, dq, self._friction)
         d.qfrc_applied[:] = 0.0
         d.qfrc_applied[self._dq_at] = tau_applied
         if self._force is not None:
@@ -246,6 +272,10 @@ class MuJoCoPlant:
         self._mj.mj_step(model, d)
         tau_limit = d.qfrc_constraint[self._dq_at].copy()
         return StepResult(tau_cmd, tau_motor, tau_applied, tau_limit)
+
+    #: As :attr:`PyBulletPlant.LOOP_STEP <kinodyn.plants.pybullet.PyBulletPlant.LOOP_STEP>`:
+    #: :meth:`step` is the engine's step as the compiled loop takes it.
+    LOOP_STEP = step
 
     def set_external_force(self, force_W: object | None, frame: str | None = None) -> None:
         """Push the end-effector frame's origin with ``force_W`` [N] (world axes); ``None``
@@ -372,3 +402,18 @@ def _as_slice(index: np.ndarray) -> slice | np.ndarray:
     if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
         return slice(int(index[0]), int(index[0]) + len(index))
     return index
+
+
+@jit
+def torque_path_and_step(
+    mj, tau_cmd, effort_limit, damping, phi, dq, f, push, q, dq_after, tau_limit
+):  # type: ignore[no-untyped-def]
+    """A MuJoCo plant's step in one compiled call: the torque path
+    (:mod:`kinodyn.plants.torque_path`: τ_motor, then τ_applied at the velocity ``dq`` [rad/s]
+    before the step), then :func:`~kinodyn.plants.c_api.mujoco.step_engine` (the state after
+    it into ``q``, ``dq_after``, the stop torques into ``tau_limit``); returns (τ_motor,
+    τ_applied) [N·m]."""
+    tau_motor = motor_torque(tau_cmd, effort_limit)
+    tau_applied = joint_torque(tau_motor, damping, dq, phi)
+    step_engine(mj, tau_applied, f, push, q, dq_after, tau_limit)
+    return tau_motor, tau_applied

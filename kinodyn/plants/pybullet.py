@@ -36,6 +36,7 @@ from typing import Any, Literal
 import numpy as np
 import pinocchio as pin
 
+from .._numba_cache import entry_point, jit
 from .._paths import DATA_DIR
 from .._validation import check_array, check_positive_int, check_scalar, is_finite_vector
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
@@ -48,6 +49,7 @@ from .base import (
     StepResult,
     StepsTaken,
     joint_damping_property,
+    plain_vector,
 )
 from .c_api.bullet import (
     BulletEngine,
@@ -281,6 +283,8 @@ class PyBulletPlant:
         #: pybullet's Python API; None: not asked yet (see C_API_STEPS)
         self._c_engine: tuple[Any, ...] | str | None = None
         self._c_step: Any = None
+        #: (torque_path_and_step's entry point, the effort limits and damping it was bound with)
+        self._bound_step: tuple[Any, np.ndarray, np.ndarray] | None = None
         self._ee_link = self.link_index(self.ee_frame)
         self.joints = joint_model.check(self.nq) if joint_model is not None else None
         self._rigid: Any = None  # the Pinocchio model of the armature correction
@@ -428,7 +432,22 @@ class PyBulletPlant:
             dq = self._dq if self._dq is not None else self.state().dq
         return self._step(tau, dq)  # type: ignore[arg-type]
 
+    #: This class's :meth:`step` is its engine's step through :meth:`compiled_engine` as the
+    #: compiled loop takes it (the torque path, the C-API step; the stop torques from
+    #: :meth:`advanced_by`), so the default loop may take it in its compiled tick where that
+    #: access has no armature mirror (:mod:`kinodyn.loop.law_tick`). A subclass that
+    #: overrides ``step`` is called instead.
+    LOOP_STEP = step
+
     def _step(self, tau_cmd: np.ndarray, dq: np.ndarray) -> StepResult:
+        if (
+            self._rigid is None
+            and self._force is None
+            and not isinstance(self._c_engine_access(), str)
+            and plain_vector(tau_cmd)
+            and plain_vector(dq)
+        ):
+            return self._step_compiled(tau_cmd, dq)
         tau_motor = motor_torque(tau_cmd, self.effort_limit)
         tau_applied = joint_torque(tau_motor, self._b, dq, self._friction)
         q_before = self._q if self._q is not None else self.state().q
@@ -467,7 +486,34 @@ class PyBulletPlant:
             tau_motor,
             tau_applied,
         )
-        return StepResult(tau_cmd, tau_motor, tau_applied, tau_limit)
+        return StepResult(tau_cmd, tau_motor, tau_applied, tau_limit, after)
+
+    def _step_compiled(self, tau_cmd: np.ndarray, dq: np.ndarray) -> StepResult:
+        """:meth:`_step` of the usual tick (no armature mirror, no force, plain arrays) in one
+        compiled call (:func:`torque_path_and_step`), through its entry point bound to these
+        argument types once they are known (no type dispatch); the same numbers."""
+        q_before = self._q if self._q is not None else self.state().q
+        self._limit_thresholds()
+        q, dq_after = np.empty(self.nq), np.empty(self.nq)
+        args = (self._c_engine, tau_cmd, self.effort_limit, self._b, dq, self._friction,
+                self._no_force, q, dq_after, self._lo_tol, self._hi_tol)  # fmt: skip
+        bound = self._bound_step
+        if bound is not None and bound[1] is self.effort_limit and bound[2] is self._b:
+            tau_motor, tau_applied, at_stop = bound[0](*args)
+        else:
+            tau_motor, tau_applied, at_stop = torque_path_and_step(*args)
+            self._bound_step = (entry_point(torque_path_and_step, *args), self.effort_limit,
+                                self._b)  # fmt: skip
+        self._t += self.time_step
+        self._q, self._dq = q, dq_after
+        after = self._fresh = PlantState(self._t, q, dq_after)
+        tau_limit = self._limit_torque(q_before, dq, after, tau_applied, bool(at_stop))
+        self.last_tau_cmd, self.last_tau_motor, self.last_tau_applied = (
+            tau_cmd,
+            tau_motor,
+            tau_applied,
+        )
+        return StepResult(tau_cmd, tau_motor, tau_applied, tau_limit, after)
 
     def _with_armature(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """The engine torque that makes the rigid bodies move as if the joints had armature
@@ -818,3 +864,19 @@ class PyBulletPlant:
         # "Exception ignored in __del__" and lost; the handler has already recorded it
         with contextlib.suppress(Exception, KeyboardInterrupt):
             self.close()
+
+
+@jit
+def torque_path_and_step(
+    bullet, tau_cmd, effort_limit, damping, dq, phi, f, q, dq_after, lower, upper
+):  # type: ignore[no-untyped-def]
+    """A PyBullet plant's usual step in one compiled call: the torque path
+    (:mod:`kinodyn.plants.torque_path`: τ_motor, then τ_applied at the velocity ``dq``
+    [rad/s] before the step), then :func:`~kinodyn.plants.c_api.bullet.step_and_find_stops`
+    without a force (``f`` unused) (the state after it into ``q``, ``dq_after``); returns
+    (τ_motor, τ_applied [N·m], whether a joint ends the step at or beyond ``lower`` or
+    ``upper``)."""
+    tau_motor = motor_torque(tau_cmd, effort_limit)
+    tau_applied = joint_torque(tau_motor, damping, dq, phi)
+    at_stop = step_and_find_stops(bullet, tau_applied, f, False, q, dq_after, lower, upper)
+    return tau_motor, tau_applied, at_stop

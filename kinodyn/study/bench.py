@@ -1,14 +1,20 @@
 """Benchmarks: ``kinodyn bench model | ik | control | fci | sweep | outputs``.
 
-Speeds are medians of blocks of calls (µs per call) and are always reported next to a peer
-measured in the same run (PyBullet's own routines), as ratios: shared machines are noisy, and a
-ratio survives the noise better than an absolute figure.
+Every speed is reported next to a peer measured in the same run, as a ratio, and both sides of
+a ratio are taken on **one clock**: the CPU time of the measuring thread
+(``time.thread_time_ns``), which another process's time slices do not inflate, as **per-call
+medians** on both sides (a tick is the interval between two ticks of a run, a bare engine step
+one call; the compiled loop, which cannot be stopped per tick, is timed in blocks of 100 ticks
+against blocks of 100 bare steps). Wall-clock time appears only where it is the point (a real
+robot's 1 ms cycle, a sweep's points per minute) and says so in its name (``_wall``). Each
+result carries the machine's load beside it (:func:`machine_load`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -18,52 +24,75 @@ import numpy as np
 
 from ..model.robot import RobotModel
 
+#: The clock of every ratio: this thread's CPU time [ns].
+_clock = time.thread_time_ns
 
-def _median_us(fn: Callable[[], Any], calls: int, block: int = 100) -> float:
-    """Median over blocks of the mean time per call [µs]."""
+
+def machine_load() -> dict[str, Any]:
+    """The machine's load beside a measurement: the 1-minute load average over the CPUs this
+    process may use (above 1, runnable processes waited for a CPU: wall-clock times would be
+    inflated; the CPU-time ratios are what to quote then)."""
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return {"loadavg_1min": load, "cpus": int(cpus or 1), "load_per_cpu": load / (cpus or 1)}
+
+
+def _cpu_call_us(fn: Callable[[], Any], calls: int) -> float:
+    """The median CPU time of one call of ``fn`` [µs] on this thread, each call timed alone
+    (the clock read once per call, as a tick is)."""
     fn()  # warm up (compilation, caches)
-    blocks = max(calls // block, 5)
-    times = np.empty(blocks)
-    for b in range(blocks):
-        t0 = time.perf_counter()
-        for _ in range(block):
-            fn()
-        times[b] = (time.perf_counter() - t0) / block
-    return float(np.median(times) * 1e6)
-
-
-def _cpu_us(fn: Callable[[], Any], calls: int) -> float:
-    """CPU time of this process per call [µs] (what the machine's other load cannot inflate as
-    much as wall-clock time)."""
-    fn()
-    t0 = time.process_time()
-    for _ in range(calls):
+    times = np.empty(calls)
+    for i in range(calls):
+        t0 = _clock()
         fn()
-    return (time.process_time() - t0) / calls * 1e6
+        times[i] = _clock() - t0
+    return float(np.median(times)) / 1e3
 
 
-def _tick_times(run: Callable[..., Any], n_ticks: int) -> tuple[float, float]:
-    """(median wall-clock [µs] of one tick, CPU [µs] per tick) of ``run(on_tick=...)``: the
-    tick is the time between two consecutive ``on_tick`` calls (the call itself, ~0.1 µs,
-    included); the CPU time is the whole run's divided by its ticks."""
-    stamps = np.empty(n_ticks)
-    clock = time.perf_counter
+def _bare_steps_us(
+    plant: Any, bare_step: Callable[[], Any], trace: Any, calls: int, block: int = 1
+) -> float:
+    """The engine's bare step in the states a run went through: ``plant`` set (untimed) to
+    ``calls`` states of ``trace`` (q, q̇, evenly spaced), then ``block`` bare steps from each
+    timed on this thread's CPU clock; the median CPU per step [µs]. A step's cost depends on
+    the state (moving joints, a joint near its stop), so the peer of a tick is a step of the
+    states the ticks stepped, not of an arm at rest."""
+    picks = np.linspace(0, len(trace) - 1, min(calls, len(trace))).astype(int)
+    times = np.empty(len(picks))
+    bare_step()  # warm up
+    for j, k in enumerate(picks):
+        plant.reset(trace.q[k], trace.dq[k])
+        t0 = _clock()
+        for _ in range(block):
+            bare_step()
+        times[j] = (_clock() - t0) / block
+    return float(np.median(times)) / 1e3
 
-    def on_tick(i: int, _plant: Any) -> None:
-        stamps[i] = clock()
 
-    cpu0 = time.process_time()
-    run(on_tick=on_tick)
-    cpu = (time.process_time() - cpu0) / n_ticks * 1e6
-    return float(np.median(np.diff(stamps)) * 1e6), cpu
+def _tick_cpu_us(run: Callable[..., Any], n_ticks: int) -> tuple[np.ndarray, Any]:
+    """The CPU time of each tick [µs] (this thread) of ``run(cpu_stamps=...)``, the interval
+    between two consecutive stamps the loop takes (one clock read included), and the run's
+    trace. (A kinodyn whose loop takes no stamps, measured by ``tools/loop_overhead.py``, is
+    stamped through ``on_tick`` instead, which costs a Python call a tick more.)"""
+    stamps = np.zeros(n_ticks, dtype=np.int64)
+    try:
+        trace = run(cpu_stamps=stamps)
+    except TypeError as exc:
+        if "cpu_stamps" not in str(exc):
+            raise
+
+        def on_tick(i: int, _plant: Any) -> None:
+            stamps[i] = _clock()
+
+        trace = run(on_tick=on_tick)
+    return np.diff(stamps[: len(trace)]) / 1e3, trace
 
 
-def _compiled_tick_times(
+def _compiled_tick_cpu_us(
     plant: Any, controller: Any, plan: Any, block: int = 100
-) -> tuple[float, float]:
-    """(median over blocks of ``block`` ticks of the mean wall-clock time per tick [µs], CPU
-    [µs] per tick of the whole run) of one compiled run (as :func:`_median_us` times a bare
-    step), the plant reset to the plan's start."""
+) -> tuple[float, Any]:
+    """The median over blocks of ``block`` ticks of the CPU time per tick [µs] (this thread)
+    of one compiled run, the plant reset to the plan's start, and the run's trace."""
     from ..loop.compiled import CompiledRun
     from ..loop.trace import Trace
 
@@ -72,16 +101,76 @@ def _compiled_tick_times(
     state = plant.reset(plan.q[0])
     run = CompiledRun(plant, controller, plan, trace.arrays, np.empty((n, 3, 3)), state.q, state.dq)
     times = []
-    cpu0 = time.process_time()
     for start in range(0, n - block + 1, block):
-        t0 = time.perf_counter()
+        t0 = _clock()
         done, bad = run.run(start, start + block)
-        times.append((time.perf_counter() - t0) / block)
+        times.append((_clock() - t0) / block)
         if bad:
             raise RuntimeError(f"the benchmark run became non-finite at tick {done}")
-    cpu = (time.process_time() - cpu0) / (len(times) * block) * 1e6
-    plant.advanced_by(run.steps(len(times) * block))
-    return float(np.median(times) * 1e6), cpu
+    done = len(times) * block
+    plant.advanced_by(run.steps(done))
+    return float(np.median(times)) / 1e3, trace.truncated(done)
+
+
+def loop_vs_bare_step(
+    plant: Any, controller: Any, plan: Any, bare_step: Callable[[], Any], rounds: int = 3
+) -> dict[str, Any]:
+    """The default loop's tick against the bare engine step it contains, on one clock (this
+    thread's CPU time, per-call medians on both sides), ``rounds`` runs, each beside a
+    measurement of bare steps from that run's own states (:func:`_bare_steps_us`): the median
+    tick, the median bare step, their difference (kinodyn's own work per tick: everything but
+    the engine's step) and ratio, and each round's ratio. A tick contains a step, so under any
+    load the ratio stays above 1."""
+    from ..loop.runner import run_closed_loop
+
+    run = functools.partial(run_closed_loop, plant, controller, plan)
+    run()  # warm-up (the law bound, caches)
+    ticks, bares = [], []
+    for _ in range(rounds):
+        per_tick, trace = _tick_cpu_us(run, len(plan))
+        ticks.append(float(np.median(per_tick)))
+        bares.append(_bare_steps_us(plant, bare_step, trace, 2000))
+    tick, bare = float(np.median(ticks)), float(np.median(bares))
+    return {
+        "tick_cpu_us": tick,
+        "bare_step_cpu_us": bare,
+        "own_cpu_us": tick - bare,
+        "tick_vs_bare_step": tick / bare,
+        "tick_vs_bare_step_rounds": (np.array(ticks) / np.array(bares)).tolist(),
+    }
+
+
+def _bare_at_rest(plant: Any, bare_step: Callable[[], Any], calls: int, q: np.ndarray) -> float:
+    """The bare step of ``plant``'s engine [µs CPU per call] with its arm at rest at ``q``
+    [rad] and gravity off (so that it neither falls nor lands on its stops), as a plant step
+    at rest is timed; the plant is left at ``q`` under gravity."""
+    with _weightless(plant, q):
+        return _cpu_call_us(bare_step, calls)
+
+
+class _weightless:
+    """``with _weightless(plant, q)``: the plant at rest at ``q`` without gravity inside."""
+
+    def __init__(self, plant: Any, q: np.ndarray) -> None:
+        self.plant, self.q = plant, q
+
+    def __enter__(self) -> None:
+        self.plant.reset(self.q)
+        _set_gravity(self.plant, 0.0)
+
+    def __exit__(self, *exc: object) -> None:
+        _set_gravity(self.plant, None)
+        self.plant.reset(self.q)
+
+
+def _set_gravity(plant: Any, g: float | None) -> None:
+    """Set the engine's gravity along z [m/s²] (``None``: the plant's own)."""
+    g_z = plant.gravity_z if g is None else g
+    client = getattr(plant, "client", None)
+    if client is not None:  # PyBullet
+        client.setGravity(0.0, 0.0, g_z)
+    else:  # MuJoCo
+        plant.model.opt.gravity[:] = (0.0, 0.0, g_z)
 
 
 def table(result: dict[str, Any], prefix: str = "") -> str:
@@ -114,7 +203,10 @@ def table(result: dict[str, Any], prefix: str = "") -> str:
 
 
 def run(what: str, quick: bool = False) -> dict[str, Any]:
-    """The benchmark ``what`` (``model``, ``ik``, ``control``, ``fci``, ``sweep`` or ``outputs``).
+    """The benchmark ``what`` (``model``, ``ik``, ``control``, ``fci``, ``sweep`` or
+    ``outputs``), its result headed by the machine's load (:func:`machine_load`, and the CPU
+    time this process got per second of wall-clock time while it ran: below 1 for a
+    one-thread benchmark, the machine was busy).
 
     Raises:
         InvalidInputError: an unknown benchmark.
@@ -131,11 +223,17 @@ def run(what: str, quick: bool = False) -> dict[str, Any]:
     }
     if what not in benches:
         raise InvalidInputError(f"unknown benchmark {what!r}; known: {', '.join(benches)}")
-    return benches[what](quick)
+    load = machine_load()
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    result = benches[what](quick)
+    load["process_cpu_per_wall"] = (time.process_time() - cpu0) / (time.perf_counter() - wall0)
+    return {"machine_load": load, **result}
 
 
 def bench_model(quick: bool = False) -> dict[str, Any]:
     """Pinocchio model calls and one plant step, against PyBullet's equivalents."""
+    import pinocchio as pin
+
     from ..plants.pybullet import PyBulletPlant
 
     calls = 1000 if quick else 10_000
@@ -148,30 +246,29 @@ def bench_model(quick: bool = False) -> dict[str, Any]:
     full = plant.full_joint_vector(q)
     zero = [0.0] * len(full)
     link = plant.link_index(robot.ee_frame)
-    out: dict[str, Any] = {"calls": calls, "unit": "µs per call (median)"}
-    import pinocchio as pin
-
+    out: dict[str, Any] = {"calls": calls, "unit": "µs of CPU per call (median, each timed alone)"}
     m, d = robot.model, robot.data
-    out["fk_jacobian"] = _median_us(lambda: robot.ee_position_jacobian(q), calls)
-    out["gravity"] = _median_us(lambda: pin.computeGeneralizedGravity(m, d, q), calls)
-    out["mass_matrix"] = _median_us(lambda: pin.crba(m, d, q), calls)
+    out["fk_jacobian"] = _cpu_call_us(lambda: robot.ee_position_jacobian(q), calls)
+    out["gravity"] = _cpu_call_us(lambda: pin.computeGeneralizedGravity(m, d, q), calls)
+    out["mass_matrix"] = _cpu_call_us(lambda: pin.crba(m, d, q), calls)
     tau = robot.gravity(q)
 
     def step() -> None:
         plant.state()
         plant.step(tau)
 
-    out["plant_step"] = _median_us(step, calls)
+    plant.reset(q)
+    out["plant_step"] = _cpu_call_us(step, calls)
     out["peer_pybullet"] = {
-        "fk_link_state": _median_us(
+        "fk_link_state": _cpu_call_us(
             lambda: p.getLinkState(body, link, computeForwardKinematics=True), calls
         ),
-        "jacobian": _median_us(
+        "jacobian": _cpu_call_us(
             lambda: p.calculateJacobian(body, link, [0, 0, 0], full, zero, zero), calls
         ),
-        "gravity": _median_us(lambda: p.calculateInverseDynamics(body, full, zero, zero), calls),
-        "mass_matrix": _median_us(lambda: p.calculateMassMatrix(body, full), calls),
-        "bare_step": _bare_step_at_rest(plant, q, calls),
+        "gravity": _cpu_call_us(lambda: p.calculateInverseDynamics(body, full, zero, zero), calls),
+        "mass_matrix": _cpu_call_us(lambda: p.calculateMassMatrix(body, full), calls),
+        "bare_step": _bare_at_rest(plant, p.stepSimulation, calls, q),
     }
     peer = out["peer_pybullet"]
     out["ratios"] = {
@@ -185,47 +282,136 @@ def bench_model(quick: bool = False) -> dict[str, Any]:
 
 
 def bench_ik(quick: bool = False) -> dict[str, Any]:
-    """IK on random reachable targets: kinodyn single and batch vs PyBullet's IK."""
+    """IK on seeded reachable targets (FK of random in-limit configurations), one solve each
+    from the ready pose, judged alike for every solver (within ε = 1e-5 m, and 1e-4 rad for
+    poses, and inside the joint limits, re-measured with kinodyn's FK): kinodyn against
+    roboticstoolbox's ``ik_LM`` (when installed), target by target in interleaved rounds
+    (the order alternating), on this thread's CPU clock; positions also against PyBullet's
+    IK; the batch solver's threads against one (wall-clock: a parallel speed-up)."""
     from ..ik.solver import PARALLEL_MIN_TARGETS, IKSolver
-    from ..plants.pybullet import PyBulletPlant
 
     n = 300 if quick else 2000
     n_batch = 2000 if quick else 20_000
+    rounds = 1 if quick else 3
     robot = RobotModel()
     rng = np.random.default_rng(2026)
     targets = np.array([robot.position(q) for q in robot.random_configurations(rng, n_batch)])
+    poses = np.array([robot.pose(q) for q in robot.random_configurations(rng, n)])
     solver = IKSolver(robot)
-    eps = solver.options.epsilon
+    eps, eps_rot = solver.options.epsilon, solver.options.epsilon_rotation
     solver.solve(targets[0])
+    solver.solve(poses[0])
     solver.solve_batch(targets[:PARALLEL_MIN_TARGETS])  # both kernels loaded before timing
     solver.solve_batch(targets[:8], parallel=False)
-    ok, times = _solve_one_by_one(solver, targets[:n])
+    rtb = _rtb_solver(robot)
+
+    def kinodyn(target: np.ndarray) -> np.ndarray | None:
+        r = solver.solve(target)
+        return r.q if r.converged else None
+
+    out: dict[str, Any] = {"targets": n, "rounds": rounds, "epsilon_m": eps, "epsilon_rad": eps_rot}
+    ratios: dict[str, Any] = {}
+    for kind, goals in (("position", targets[:n]), ("pose", poses)):
+        solvers: dict[str, Callable[[np.ndarray], np.ndarray | None]] = {"kinodyn": kinodyn}
+        if rtb:
+            solvers["roboticstoolbox_ik_LM"] = rtb
+        stats = _ik_rounds(robot, solvers, goals, rounds, eps, eps_rot)
+        out[f"kinodyn_{kind}"] = stats["kinodyn"]
+        if rtb:
+            peer = out[f"peer_roboticstoolbox_ik_LM_{kind}"] = stats["roboticstoolbox_ik_LM"]
+            for stat in ("mean", "median", "p95"):
+                per_round = np.array(stats["kinodyn"][f"{stat}_us_rounds"]) / np.array(
+                    peer[f"{stat}_us_rounds"]
+                )
+                ratios[f"{kind}_{stat}_vs_roboticstoolbox"] = float(np.median(per_round))
+                ratios[f"{kind}_{stat}_vs_roboticstoolbox_rounds"] = per_round.tolist()
     t0 = time.perf_counter()
     batch = solver.solve_batch(targets)
     t_par = time.perf_counter() - t0
     t0 = time.perf_counter()
     solver.solve_batch(targets, parallel=False)
     t_ser = time.perf_counter() - t0
-    batch_ok = batch.converged & robot.limits.contains(batch.q)
-    # Full-pose targets (position + orientation) from other random configurations, solved from
-    # the ready pose one at a time: success within ε and ε_rotation and inside the limits.
-    poses = np.array([robot.pose(q) for q in robot.random_configurations(rng, n)])
-    pose_ok, pose_times = _solve_one_by_one(solver, poses)
-    out: dict[str, Any] = {
-        "targets": n,
-        "epsilon_m": eps,
-        "kinodyn": {
-            "success_rate": float(ok.mean()),
-            "median_us": float(np.median(times) * 1e6),
-            "p95_us": float(np.percentile(times, 95) * 1e6),
-            "batch_targets": n_batch,
-            "batch_success_rate": float(batch_ok.mean()),
-            "batch_solves_per_s": n_batch / t_par,
-            "batch_serial_solves_per_s": n_batch / t_ser,
-        },
-        "kinodyn_pose": _timing_summary(pose_ok, pose_times),
+    out["kinodyn_batch"] = {
+        "targets": n_batch,
+        "success_rate": float((batch.converged & robot.limits.contains(batch.q)).mean()),
+        "solves_per_s_wall": n_batch / t_par,
+        "serial_solves_per_s_wall": n_batch / t_ser,
     }
-    # Peer: PyBullet's damped least-squares IK (null-space variant, with the URDF limits).
+    out["peer_pybullet_position"] = _bench_pybullet_ik(robot, targets[:n], eps)
+    out["solve_ik"] = _solve_ik_vs_solver(robot, solver, targets[: min(n, 500)])
+    out["batch_scaling"] = _batch_scaling(solver, targets, (10, 100, 1000) if quick else
+                                          (10, 100, 1000, 10_000))  # fmt: skip
+    out["ratios"] = {
+        **ratios,
+        "position_median_vs_pybullet": out["kinodyn_position"]["median_us"]
+        / out["peer_pybullet_position"]["with_limits"]["median_us"],
+        "solve_ik_vs_IKSolver_solve": out["solve_ik"]["ratio"],
+        "batch_parallel_vs_serial_wall": t_ser / t_par,
+    }
+    return out
+
+
+def _ik_rounds(
+    robot: RobotModel,
+    solvers: dict[str, Callable[[np.ndarray], np.ndarray | None]],
+    goals: np.ndarray,
+    rounds: int,
+    eps: float,
+    eps_rot: float,
+) -> dict[str, dict[str, Any]]:
+    """Each solver on each goal (a position (3,) or pose (4, 4)), target by target, the
+    solvers' order alternating between targets and rounds, each solve timed alone on this
+    thread's CPU clock; per solver the success rate (judged by :func:`_ik_solved`) and the
+    mean, median and 95th percentile [µs], each the median of the rounds' (and each round's)."""
+    names = list(solvers)
+    times = {k: np.empty((rounds, len(goals))) for k in names}
+    ok = {k: np.empty((rounds, len(goals)), bool) for k in names}
+    for r in range(rounds):
+        for i, goal in enumerate(goals):
+            order = names if (i + r) % 2 == 0 else names[::-1]
+            for k in order:
+                t0 = _clock()
+                q = solvers[k](goal)
+                times[k][r, i] = (_clock() - t0) / 1e3
+                ok[k][r, i] = q is not None and _ik_solved(robot, q, goal, eps, eps_rot)
+    out = {}
+    for k in names:
+        t = times[k]
+        per = {
+            "mean_us": t.mean(axis=1),
+            "median_us": np.median(t, axis=1),
+            "p95_us": np.percentile(t, 95, axis=1),
+        }
+        out[k] = {"success_rate": float(ok[k].mean())}
+        for stat, values in per.items():
+            out[k][stat] = float(np.median(values))
+            out[k][f"{stat}_rounds"] = values.tolist()
+    return out
+
+
+def _ik_solved(
+    robot: RobotModel, q: np.ndarray, goal: np.ndarray, eps: float, eps_rot: float
+) -> bool:
+    """The one success criterion of every solver: kinodyn's FK of ``q`` within ``eps`` [m] of
+    the goal's position (and ``eps_rot`` [rad] of a pose's rotation), ``q`` inside the
+    limits."""
+    from ..model.rotations import rotation_angle
+
+    X = robot.pose(q)
+    p_goal = goal if goal.shape == (3,) else goal[:3, 3]
+    good = float(np.linalg.norm(X[:3, 3] - p_goal)) <= eps and bool(robot.limits.contains(q))
+    if goal.shape == (4, 4):
+        good = good and float(rotation_angle(X[:3, :3], goal[:3, :3])) <= eps_rot
+    return good
+
+
+def _bench_pybullet_ik(robot: RobotModel, targets: np.ndarray, eps: float) -> dict[str, Any]:
+    """PyBullet's damped least-squares IK (its null-space variant with the URDF limits, and
+    without), from the ready pose, on this thread's CPU clock."""
+    from ..plants.pybullet import PyBulletPlant
+
+    n = len(targets)
+    peers = {}
     with PyBulletPlant() as plant:
         p, body = plant.client, plant.body
         link = plant.link_index(robot.ee_frame)
@@ -234,85 +420,58 @@ def bench_ik(quick: bool = False) -> dict[str, Any]:
         hi = list(plant.full_joint_vector(robot.limits.upper))
         ranges = [h - lo_ for h, lo_ in zip(hi, lo)]
         rest = plant.full_joint_vector(robot.q_ready)
-        peers = {}
         for variant, limits in (("with_limits", True), ("without_limits", False)):
             kwargs = (
                 {"lowerLimits": lo, "upperLimits": hi, "jointRanges": ranges, "restPoses": rest}
                 if limits
                 else {}
             )
-            pb_times = np.empty(n)
-            pb_ok = np.empty(n, bool)
-            pb_err = np.empty(n)
+            times, ok, err = np.empty(n), np.empty(n, bool), np.empty(n)
             for i in range(n):
                 plant.reset(robot.q_ready)
-                t0 = time.perf_counter()
+                t0 = _clock()
                 sol = p.calculateInverseKinematics(
-                    body,
-                    link,
-                    targets[i].tolist(),
-                    maxNumIterations=200,
-                    residualThreshold=eps,
-                    **kwargs,
-                )
-                pb_times[i] = time.perf_counter() - t0
+                    body, link, targets[i].tolist(), maxNumIterations=200,
+                    residualThreshold=eps, **kwargs,
+                )  # fmt: skip
+                times[i] = (_clock() - t0) / 1e3
                 q = np.array(sol[:movable])[plant.arm_in_movable]
-                pb_err[i] = np.linalg.norm(robot.position(q) - targets[i])
-                pb_ok[i] = pb_err[i] <= eps and bool(robot.limits.contains(q))
+                err[i] = np.linalg.norm(robot.position(q) - targets[i])
+                ok[i] = err[i] <= eps and bool(robot.limits.contains(q))
             peers[variant] = {
-                "success_rate": float(pb_ok.mean()),
-                "success_rate_within_1mm": float((pb_err <= 1e-3).mean()),
-                "median_error_m": float(np.median(pb_err)),
-                "median_us": float(np.median(pb_times) * 1e6),
-                "p95_us": float(np.percentile(pb_times, 95) * 1e6),
+                "success_rate": float(ok.mean()),
+                "success_rate_within_1mm": float((err <= 1e-3).mean()),
+                "median_error_m": float(np.median(err)),
+                "median_us": float(np.median(times)),
+                "p95_us": float(np.percentile(times, 95)),
             }
-    out["peer_pybullet"] = peers
-    rtb = _bench_rtb(robot, targets[:n], eps)
-    rtb_pose = _bench_rtb(robot, poses, eps, solver.options.epsilon_rotation)
-    if rtb is not None and rtb_pose is not None:
-        out["peer_roboticstoolbox_ik_LM"] = rtb
-        out["peer_roboticstoolbox_ik_LM_pose"] = rtb_pose
-    out["solve_ik"] = _solve_ik_vs_solver(robot, solver, targets[: min(n, 500)])
-    out["batch_scaling"] = _batch_scaling(solver, targets, (10, 100, 1000) if quick else
-                                          (10, 100, 1000, 10_000))  # fmt: skip
-    out["ratios"] = {
-        "median_time_vs_pybullet": out["kinodyn"]["median_us"] / peers["with_limits"]["median_us"],
-        "batch_parallel_vs_serial": t_ser / t_par,
-        "solve_ik_vs_IKSolver_solve": out["solve_ik"]["ratio"],
-    }
-    if rtb is not None and rtb_pose is not None:
-        out["ratios"]["median_time_vs_roboticstoolbox"] = (
-            out["kinodyn"]["median_us"] / rtb["median_us"]
-        )
-        kp = out["kinodyn_pose"]
-        out["ratios"]["pose_mean_time_vs_roboticstoolbox"] = kp["mean_us"] / rtb_pose["mean_us"]
-        out["ratios"]["pose_p95_time_vs_roboticstoolbox"] = kp["p95_us"] / rtb_pose["p95_us"]
-    return out
+    return peers
 
 
 def _solve_ik_vs_solver(robot: RobotModel, solver: Any, targets: np.ndarray) -> dict[str, float]:
-    """Median per call [µs] of the one-shot ``solve_ik`` and of ``IKSolver.solve`` on the same
-    targets, alternating call by call (so both see the same machine load)."""
+    """Median CPU per call [µs] of the one-shot ``solve_ik`` and of ``IKSolver.solve`` on the
+    same targets, alternating call by call."""
     from ..ik.solver import solve_ik
 
     a, b = np.empty(len(targets)), np.empty(len(targets))
     solve_ik(robot, targets[0])
     for i, target in enumerate(targets):
-        t0 = time.perf_counter()
+        t0 = _clock()
         solve_ik(robot, target)
-        t1 = time.perf_counter()
+        t1 = _clock()
         solver.solve(target)
-        a[i], b[i] = t1 - t0, time.perf_counter() - t1
+        a[i], b[i] = t1 - t0, _clock() - t1
     return {
-        "solve_ik_median_us": float(np.median(a) * 1e6),
-        "IKSolver_solve_median_us": float(np.median(b) * 1e6),
+        "solve_ik_median_us": float(np.median(a)) / 1e3,
+        "IKSolver_solve_median_us": float(np.median(b)) / 1e3,
         "ratio": float(np.median(a) / np.median(b)),
     }
 
 
 def _batch_scaling(solver: Any, targets: np.ndarray, sizes: tuple[int, ...]) -> dict[str, Any]:
-    """Solves per second of ``solve_batch`` with its threads and with one (``parallel=False``)
-    at each size, best of three alternating repeats each; ``threads`` is numba's count."""
+    """Solves per second (wall-clock) of ``solve_batch`` with its threads and with one
+    (``parallel=False``) at each size, best of three alternating repeats each; ``threads`` is
+    numba's count."""
     import numba
 
     out: dict[Any, Any] = {"threads": int(numba.get_num_threads())}
@@ -325,41 +484,18 @@ def _batch_scaling(solver: Any, targets: np.ndarray, sizes: tuple[int, ...]) -> 
                 solver.solve_batch(chunk, parallel=parallel)
                 best[parallel] = min(best[parallel], time.perf_counter() - t0)
         out[size] = {
-            "serial_solves_per_s": size / best[False],
-            "batch_solves_per_s": size / best[True],
-            "batch_vs_serial": best[False] / best[True],
+            "serial_solves_per_s_wall": size / best[False],
+            "batch_solves_per_s_wall": size / best[True],
+            "batch_vs_serial_wall": best[False] / best[True],
         }
     return out
 
 
-def _solve_one_by_one(solver: Any, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each target solved alone from the ready pose: (converged inside the limits, seconds)."""
-    limits = solver.robot.limits
-    times = np.empty(len(targets))
-    ok = np.empty(len(targets), bool)
-    for i, target in enumerate(targets):
-        t0 = time.perf_counter()
-        r = solver.solve(target)
-        times[i] = time.perf_counter() - t0
-        ok[i] = r.converged and bool(limits.contains(r.q))
-    return ok, times
-
-
-def _timing_summary(ok: np.ndarray, times: np.ndarray) -> dict[str, float]:
-    return {
-        "success_rate": float(ok.mean()),
-        "mean_us": float(times.mean() * 1e6),
-        "median_us": float(np.median(times) * 1e6),
-        "p95_us": float(np.percentile(times, 95) * 1e6),
-    }
-
-
-def _bench_rtb(
-    robot: RobotModel, targets: np.ndarray, eps: float, eps_rotation: float | None = None
-) -> dict[str, Any] | None:
-    """roboticstoolbox-python's C++ ``ets().ik_LM`` on the same URDF and targets (positions
-    (N, 3), or poses (N, 4, 4) with ``eps_rotation``), judged by kinodyn's criteria, when it is
-    installed (``pip install -e ".[peers]"``); None otherwise."""
+def _rtb_solver(robot: RobotModel) -> Callable[[np.ndarray], np.ndarray] | None:
+    """roboticstoolbox-python's C++ ``ets().ik_LM`` on the same URDF and frame, as a solve of
+    one position (3,) or pose (4, 4) from the ready pose (its own tolerance far below ours;
+    judged by kinodyn's criteria), when it is installed (``pip install -e ".[peers]"``); None
+    otherwise."""
     try:
         import warnings
 
@@ -377,34 +513,38 @@ def _bench_rtb(
             ets = rtb.Robot.URDF(str(robot.urdf_path)).ets(end=robot.ee_frame)
     except Exception:  # not installed, or a version whose loaders differ
         return None
-    from ..model.rotations import rotation_angle
-
-    pose = targets.ndim == 3
-    mask = np.ones(6) if pose else np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
-    times = np.empty(len(targets))
-    ok = np.empty(len(targets), bool)
+    position_mask, pose_mask = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]), np.ones(6)
     X = np.eye(4)
-    for i, target in enumerate(targets):
-        if pose:
-            X = target
+    q0 = robot.q_ready
+
+    def solve(goal: np.ndarray) -> np.ndarray:
+        if goal.shape == (3,):
+            X[:3, 3] = goal
+            sol = ets.ik_LM(X, q0=q0, mask=position_mask, joint_limits=True, tol=1e-12)
         else:
-            X[:3, 3] = target
-        t0 = time.perf_counter()
-        sol = ets.ik_LM(X, q0=robot.q_ready, mask=mask, joint_limits=True, tol=1e-12)
-        times[i] = time.perf_counter() - t0
-        q = np.asarray(sol.q, dtype=float)
-        X_got = robot.pose(q)
-        good = bool(np.linalg.norm(X_got[:3, 3] - X[:3, 3]) <= eps) and bool(
-            robot.limits.contains(q)
-        )
-        if pose and eps_rotation is not None:
-            good = good and bool(rotation_angle(X_got[:3, :3], X[:3, :3]) <= eps_rotation)
-        ok[i] = good
-    return _timing_summary(ok, times)
+            sol = ets.ik_LM(goal, q0=q0, mask=pose_mask, joint_limits=True, tol=1e-12)
+        return np.asarray(sol.q, dtype=float)
+
+    solve(robot.position(q0))  # loaded before timing
+    return solve
+
+
+#: The built-in controllers :func:`bench_control` and :func:`bench_fci` time, with the space
+#: their plans are in.
+_CONTROLLERS = (
+    ("joint-space", "JointSpaceController", "joint"),
+    ("resolved-rate", "ResolvedRateController", "cartesian"),
+    ("impedance", "ImpedanceController", "cartesian"),
+    ("pose-impedance", "PoseImpedanceController", "cartesian"),
+    ("osc", "OperationalSpaceController", "cartesian"),
+)
 
 
 def bench_control(quick: bool = False) -> dict[str, Any]:
-    """Control ticks: controller alone and the whole closed-loop tick, vs a bare PyBullet step."""
+    """Every built-in controller's closed-loop tick on both engines, against the bare engine
+    step it contains (:func:`loop_vs_bare_step`): the default loop per tick, the compiled loop
+    in blocks of 100 ticks against blocks of bare steps, the law alone per call; kinodyn's own
+    CPU per tick (``own_cpu_us``) is the tick less the bare step."""
     from ..control import (
         ImpedanceController,
         JointSpaceController,
@@ -415,73 +555,60 @@ def bench_control(quick: bool = False) -> dict[str, Any]:
     from ..control.base import ArmState
     from ..ik.solver import IKSolver
     from ..loop.plan import Plan
-    from ..loop.runner import run_closed_loop
     from ..plants.pybullet import PyBulletPlant
 
     seconds = 1.0 if quick else 5.0
     robot = RobotModel()
     goals = np.array([[0.45, 0.25, 0.45], [0.55, -0.2, 0.3]])
     q_goals = IKSolver(robot).solve_batch(goals).q
-    plant = PyBulletPlant(joint_damping=0.1)
     out: dict[str, Any] = {
-        "unit": "µs per tick: median of the ticks of three runs; CPU µs per tick of those runs",
+        "unit": "µs of CPU per tick (median; this thread); bare step: µs of CPU per call",
         "simulated_s": seconds,
     }
-    step = plant.client.stepSimulation
-    bare, bare_cpu = [], []
-    for name, ctrl, space in (
-        ("joint-space", JointSpaceController(robot), "joint"),
-        ("resolved-rate", ResolvedRateController(robot), "cartesian"),
-        ("impedance", ImpedanceController(robot), "cartesian"),
-        ("pose-impedance", PoseImpedanceController(robot), "cartesian"),
-        ("osc", OperationalSpaceController(robot), "cartesian"),
-    ):
-        plan = Plan.build(
-            robot,
-            robot.q_ready,
-            q_goals,
-            goals,
-            space=space,
-            time_step=1e-3,
-            segment_duration=seconds / 2,
-            hold=0.0,
-        )
-        state = ArmState.measure(robot, 0.0, robot.q_ready, np.zeros(robot.nq))
-        ref = plan.at(len(plan) // 2)
-        controller_us = _median_us(functools.partial(ctrl.torque, state, ref), 10_000)
-        run = functools.partial(run_closed_loop, plant, ctrl, plan)
-        run()  # warm-up
-        ticks, cpus, steps, step_cpus = [], [], [], []
-        for _ in range(3):  # each run next to a bare-step measurement: the same machine load
-            steps.append(_median_us(step, 2000))
-            step_cpus.append(_cpu_us(step, 2000))
-            tick, cpu = _tick_times(run, len(plan))
-            ticks.append(tick)
-            cpus.append(cpu)
-        bare += steps
-        bare_cpu += step_cpus
-        tick_us, cpu_us = float(np.median(ticks)), float(np.median(cpus))
-        out[name] = {
-            "controller_us": controller_us,
-            "tick_us": tick_us,
-            "tick_cpu_us": cpu_us,
-            "bare_step_us": float(np.median(steps)),
-            "real_time_factor_1kHz": 1e3 / tick_us,
-            # per run against the bare step measured just before it, then the median
-            "tick_vs_bare_step": float(np.median(np.array(ticks) / np.array(steps))),
-            "tick_vs_bare_step_runs": (np.array(ticks) / np.array(steps)).tolist(),
-            "tick_cpu_vs_bare_step_cpu": float(np.median(np.array(cpus) / np.array(step_cpus))),
-        }
-        out[name] |= _bench_compiled(plant, ctrl, plan, step)
-    out["bare_pybullet_step"] = float(np.median(bare))
-    out["bare_pybullet_step_cpu"] = float(np.median(bare_cpu))
-    plant.close()
-    out["mujoco"] = _bench_mujoco(robot, q_goals, goals, seconds)
-    if out["mujoco"] is not None:
-        m = out["mujoco"]
-        m["plant_step_vs_pybullet_plant_step"] = m["plant_step_us"] / _plant_step_us(robot)
-        m["impedance_tick_vs_pybullet_tick"] = m["impedance_tick_us"] / out["impedance"]["tick_us"]
+    engines: list[tuple[str, Callable[[], Any]]] = [
+        ("pybullet", lambda: PyBulletPlant(joint_damping=0.1))
+    ]
+    try:
+        from ..plants.mujoco import MuJoCoPlant
+
+        engines.append(("mujoco", lambda: MuJoCoPlant(joint_damping=0.1)))
+    except ImportError:  # pragma: no cover - mujoco is a dependency
+        pass
+    classes = {
+        c.__name__: c
+        for c in (JointSpaceController, ResolvedRateController, ImpedanceController,
+                  PoseImpedanceController, OperationalSpaceController)
+    }  # fmt: skip
+    for engine, make in engines:
+        plant = make()
+        bare = _bare_step_of(plant)
+        per: dict[str, Any] = {}
+        for name, cls, space in _CONTROLLERS:
+            ctrl = classes[cls](robot)
+            plan = Plan.build(robot, robot.q_ready, q_goals, goals, space=space, time_step=1e-3,
+                              segment_duration=seconds / 2, hold=0.0)  # fmt: skip
+            state = ArmState.measure(robot, 0.0, robot.q_ready, np.zeros(robot.nq),
+                                     getattr(ctrl, "reads", ()))  # fmt: skip
+            ref = plan.at(len(plan) // 2)
+            per[name] = {
+                "controller_cpu_us": _cpu_call_us(functools.partial(ctrl.torque, state, ref), 5000),
+                **loop_vs_bare_step(plant, ctrl, plan, bare),
+                **_bench_compiled(plant, ctrl, plan, bare),
+            }
+        plant.close()
+        out[engine] = per
     return out
+
+
+def _bare_step_of(plant: Any) -> Callable[[], Any]:
+    """The engine's own step of ``plant``, called as a user of the engine would: PyBullet's
+    ``stepSimulation``, MuJoCo's ``mj_step``."""
+    client = getattr(plant, "client", None)
+    if client is not None:
+        return client.stepSimulation
+    import mujoco
+
+    return functools.partial(mujoco.mj_step, plant.model, plant.data)
 
 
 class _ReplayRobot:
@@ -531,8 +658,9 @@ def bench_fci(quick: bool = False) -> dict[str, Any]:
     cycle: the Python loop with the FCI plant (state read, law on Pinocchio's quantities,
     τ_d = τ − G(q), two rate limits, the records) for each controller, its session answered
     in process by :class:`_ReplayRobot` from a simulated run's states (the network is not
-    timed). Per tick: median, 99th and 99.9th percentile, the largest and the share of ticks
-    over the budget; the peer is a bare PyBullet step measured in the same run. The compiled
+    timed). Per tick, in wall-clock time (the robot's cycle is): median, 99th and 99.9th
+    percentile, the largest and the share of ticks over the budget; and in CPU time against
+    the peer, a bare PyBullet step measured in the same run on the same clock. The compiled
     loop cannot drive a robot (the plant is outside it): the default loop is the robot's."""
     import warnings
 
@@ -586,16 +714,20 @@ def bench_fci(quick: bool = False) -> dict[str, Any]:
             plant = FciPlant(urdf, address="replay", ee_frame=ee, arm_joints=joints,
                              options=FciOptions())  # fmt: skip
         plant._robot = replay  # connected: the model check is the robot's, not timed here
-        ticks = []
+        ticks, cpus = [], []
         for _ in range(3):
             stamps = np.empty(len(plan))
+            cpu = np.empty(len(plan), dtype=np.int64)
 
-            def on_tick(i: int, _plant: Any, stamps: np.ndarray = stamps) -> None:
-                stamps[i] = time.perf_counter()
+            def on_tick(
+                i: int, _plant: Any, stamps: np.ndarray = stamps, cpu: np.ndarray = cpu
+            ) -> None:
+                stamps[i], cpu[i] = time.perf_counter(), _clock()
 
             run_closed_loop(plant, ctrl, plan, on_tick=on_tick)
             ticks.append(np.diff(stamps) * 1e6)
-            bare.append(_median_us(step, 2000))
+            cpus.append(np.diff(cpu) / 1e3)
+            bare.append(_bare_steps_us(sim, step, simulated, 2000))
         plant._robot = None
         t = np.concatenate(ticks)
         out[name] = {
@@ -605,109 +737,35 @@ def bench_fci(quick: bool = False) -> dict[str, Any]:
             "tick_max_us": float(t.max()),
             "ticks_over_budget_rate": float(np.mean(t > budget_us)),
             "median_vs_budget": float(np.median(t)) / budget_us,
-            "median_vs_bare_step": float(np.median(t)) / float(np.median(bare[-3:])),
+            "tick_cpu_us": float(np.median(np.concatenate(cpus))),
+            "tick_cpu_vs_bare_step": float(np.median(np.concatenate(cpus)))
+            / float(np.median(bare[-3:])),
         }
-    out["bare_pybullet_step_us"] = float(np.median(bare))
+    out["bare_pybullet_step_cpu_us"] = float(np.median(bare))
     sim.close()
     return out
 
 
 def _bench_compiled(plant: Any, ctrl: Any, plan: Any, step: Callable[[], Any]) -> dict[str, Any]:
-    """The compiled loop's tick against the bare step, three runs, each next to a bare-step
-    measurement (``{}`` when the compiled loop cannot take the run, with the reason)."""
+    """The compiled loop's tick against the bare step, both in blocks of 100 on this thread's
+    CPU clock, three runs each beside a bare-step measurement of its own (``{}`` but the reason
+    when the compiled loop cannot take the run)."""
     from ..loop.compiled import why_not_compiled
 
     why = why_not_compiled(plant, ctrl)
     if why is not None:
         return {"compiled_unavailable": why}
-    _compiled_tick_times(plant, ctrl, plan)  # warm-up (loads or compiles the loop)
-    ticks, cpus, steps, step_cpus = [], [], [], []
+    _compiled_tick_cpu_us(plant, ctrl, plan)  # warm-up (loads or compiles the loop)
+    ticks, steps = [], []
     for _ in range(3):
-        steps.append(_median_us(step, 2000))
-        step_cpus.append(_cpu_us(step, 2000))
-        tick, cpu = _compiled_tick_times(plant, ctrl, plan)
+        tick, trace = _compiled_tick_cpu_us(plant, ctrl, plan)
         ticks.append(tick)
-        cpus.append(cpu)
+        steps.append(_bare_steps_us(plant, step, trace, 20, block=100))
     ratios = np.array(ticks) / np.array(steps)
     return {
-        "compiled_tick_us": float(np.median(ticks)),
-        "compiled_tick_cpu_us": float(np.median(cpus)),
+        "compiled_tick_cpu_us": float(np.median(ticks)),
         "compiled_tick_vs_bare_step": float(np.median(ratios)),
-        "compiled_tick_vs_bare_step_runs": ratios.tolist(),
-        "compiled_tick_cpu_vs_bare_step_cpu": float(
-            np.median(np.array(cpus) / np.array(step_cpus))
-        ),
-    }
-
-
-def _bare_step_at_rest(plant: Any, q: np.ndarray, calls: int) -> float:
-    """The median bare ``stepSimulation`` [µs] of ``plant``'s arm at rest at ``q``, as the
-    plant step is timed (held by gravity compensation there): here without gravity, so that
-    the arm neither falls nor lands on its stops, which would make the steps dearer."""
-    p = plant.client
-    plant.reset(q)
-    p.setGravity(0.0, 0.0, 0.0)
-    try:
-        return _median_us(p.stepSimulation, calls)
-    finally:
-        p.setGravity(0.0, 0.0, plant.gravity_z)
-        plant.reset(q)
-
-
-def _plant_step_us(robot: RobotModel) -> float:
-    """One PyBullet plant step (state read + torque path + step), median [µs]."""
-    from ..plants.pybullet import PyBulletPlant
-
-    with PyBulletPlant(joint_damping=0.1) as plant:
-        plant.reset(robot.q_ready)
-        tau = robot.gravity(robot.q_ready)
-
-        def step() -> None:
-            plant.state()
-            plant.step(tau)
-
-        return _median_us(step, 3000)
-
-
-def _bench_mujoco(
-    robot: RobotModel, q_goals: np.ndarray, goals: np.ndarray, seconds: float
-) -> dict[str, Any] | None:
-    """The MuJoCo plant: its bare mj_step, its plant step and an impedance tick [µs], in the
-    Python loop and compiled."""
-    try:
-        import mujoco
-    except ImportError:
-        return None
-    from ..control import ImpedanceController
-    from ..loop.plan import Plan
-    from ..loop.runner import run_closed_loop
-    from ..plants.mujoco import MuJoCoPlant
-
-    with MuJoCoPlant(joint_damping=0.1) as plant:
-        plant.reset(robot.q_ready)
-        tau = robot.gravity(robot.q_ready)
-        bare = _median_us(lambda: mujoco.mj_step(plant.model, plant.data), 3000)
-
-        def step() -> None:
-            plant.state()
-            plant.step(tau)
-
-        step_us = _median_us(step, 3000)
-        plan = Plan.build(robot, robot.q_ready, q_goals, goals, space="cartesian",
-                          time_step=1e-3, segment_duration=seconds / 2, hold=0.0)  # fmt: skip
-        ctrl = ImpedanceController(robot)
-        run = functools.partial(run_closed_loop, plant, ctrl, plan)
-        run()  # warm-up
-        ticks = [_tick_times(run, len(plan))[0] for _ in range(3)]
-        compiled = _bench_compiled(
-            plant, ctrl, plan, lambda: mujoco.mj_step(plant.model, plant.data)
-        )
-    return {
-        "bare_mj_step_us": bare,
-        "plant_step_us": step_us,
-        "impedance_tick_us": float(np.median(ticks)),
-        "impedance_tick_vs_bare_mj_step": float(np.median(ticks)) / bare,
-        **{f"impedance_{k}": v for k, v in compiled.items()},
+        "compiled_tick_vs_bare_step_rounds": ratios.tolist(),
     }
 
 
@@ -764,11 +822,11 @@ def bench_sweep(quick: bool = False) -> dict[str, Any]:
         "points_per_min_1_worker_compiled": 60.0 * n / t_compiled,
         "ratios": {
             # everything the sweep adds, per point, for this small sweep
-            "sweep_overhead_all_in": t_one / t_plain - 1.0,
+            "sweep_overhead_all_in_wall": t_one / t_plain - 1.0,
             # what it adds per point beyond its fixed cost (which a larger sweep spreads out)
-            "sweep_overhead_per_point": (t_one - t_fixed) / t_plain - 1.0,
-            "two_workers_vs_one": t_one / t_two,
-            "compiled_vs_python_1_worker": t_one / t_compiled,
+            "sweep_overhead_per_point_wall": (t_one - t_fixed) / t_plain - 1.0,
+            "two_workers_vs_one_wall": t_one / t_two,
+            "compiled_vs_python_1_worker_wall": t_one / t_compiled,
         },
     }
 

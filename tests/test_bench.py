@@ -229,6 +229,7 @@ def test_bench_sweep_reports_throughput_and_overhead():
 
 def test_bench_outputs_reports_each_runs_outputs_against_its_data_run():
     both = bench.run("outputs", quick=True)
+    assert both.pop("machine_load")["cpus"] >= 1
     assert set(both) == {"python_loop", "compiled_loop"}
     for out in both.values():
         assert set(out) == {*bench.OUTPUT_RUNS, "outputs_share"}

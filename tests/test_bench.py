@@ -23,6 +23,9 @@ def test_bench_model_reports_model_and_peer_figures():
         "mass_matrix_vs_pybullet",
         "plant_step_vs_bare_step",
     }
+    assert bench.summary("model", out) == (
+        f"summary: a plant step is {ratios['plant_step_vs_bare_step']:.2f} bare PyBullet steps"
+    )
     load = out["machine_load"]  # every benchmark is headed by the machine's load
     assert load["cpus"] >= 1 and load["loadavg_1min"] >= 0.0 and load["process_cpu_per_wall"] > 0
 
@@ -64,6 +67,10 @@ def test_bench_ik_solves_and_compares_with_its_peers_on_one_clock():
         assert row["batch_vs_serial_wall"] == pytest.approx(
             row["batch_solves_per_s_wall"] / row["serial_solves_per_s_wall"]
         )
+    printed = bench.table(out)  # rates per second, not seconds; a summary line names the ratios
+    assert "solves_per_s_wall" in printed and " /s" in printed and not printed.count(" s\n")
+    line = bench.summary("ik", out)
+    assert line.startswith("summary: ") and ("ik_LM" in line or "PyBullet" in line)
     # PyBullet's IK with limits rarely meets 1e-5 m (the comparison the page states)
     pb = out["peer_pybullet_position"]["with_limits"]
     assert pb["success_rate"] < out["kinodyn_position"]["success_rate"]
@@ -96,13 +103,13 @@ def test_bench_control_times_every_controller_on_both_engines():
             assert r["tick_cpu_us"] > r["bare_step_cpu_us"] > 0.0  # a tick contains a step
             assert r["own_cpu_us"] == pytest.approx(r["tick_cpu_us"] - r["bare_step_cpu_us"])
             assert r["tick_vs_bare_step"] == pytest.approx(r["tick_cpu_us"] / r["bare_step_cpu_us"])
-            assert len(r["tick_vs_bare_step_rounds"]) == 3
-            assert min(r["tick_vs_bare_step_rounds"]) > 1.0
+            assert len(r["tick_vs_bare_step_rounds"]) == 3  # (each > 1: the load test below)
             # the built-in controllers' compiled loop is measured the same way, in blocks
             assert "compiled_unavailable" not in r
             assert (
                 r["compiled_tick_vs_bare_step"] == sorted(r["compiled_tick_vs_bare_step_rounds"])[1]
             )
+            assert f"{name} {r['tick_vs_bare_step']:.2f}" in bench.summary("control", out)
 
 
 def test_a_tick_is_never_reported_cheaper_than_its_bare_step_under_a_competing_load():

@@ -173,9 +173,22 @@ def _set_gravity(plant: Any, g: float | None) -> None:
         plant.model.opt.gravity[:] = (0.0, 0.0, g_z)
 
 
+def _unit(key: str) -> str:
+    """The unit a result's key names (its ``_wall`` suffix, the clock, aside): ``_us`` µs,
+    ``_per_s`` /s, ``_per_min`` /min, ``_s`` s, ``_mb`` MB, ``_m`` m; a ratio has none."""
+    key = key.removesuffix("_wall")
+    for suffix, unit in (("_us", "µs"), ("_per_s", "/s"), ("_per_min", "/min"), ("_s", "s"),
+                         ("_mb", "MB"), ("_m", "m")):  # fmt: skip
+        if key.endswith(suffix):
+            return unit
+    if "_per_min_" in key:
+        return "/min"
+    return ""
+
+
 def table(result: dict[str, Any], prefix: str = "") -> str:
     """A benchmark result as aligned ``name  value`` lines, numbers to 3 significant figures,
-    units from the key names (``_us`` µs, ``_s`` s, ``_rate`` fraction, ratios bare)."""
+    units from the key names (:func:`_unit`; a ``rate`` in [0, 1] as %, ratios bare)."""
     lines = []
     for raw_key, value in result.items():
         key = str(raw_key)
@@ -187,8 +200,8 @@ def table(result: dict[str, Any], prefix: str = "") -> str:
         elif isinstance(value, int):
             lines.append(f"{name:<56} {value}")
         elif isinstance(value, float):
-            unit = "µs" if key.endswith("_us") else "s" if key.endswith("_s") else ""
-            if "rate" in key and 0 <= value <= 1 and not key.endswith("_per_s"):
+            unit = _unit(key)
+            if "rate" in key and 0 <= value <= 1 and not unit.startswith("/"):
                 lines.append(f"{name:<56} {100 * value:.3g} %")
             else:
                 lines.append(f"{name:<56} {value:.3g} {unit}".rstrip())
@@ -200,6 +213,48 @@ def table(result: dict[str, Any], prefix: str = "") -> str:
         else:
             lines.append(f"{name:<56} {value}")
     return "\n".join(line for line in lines if line)
+
+
+def summary(what: str, result: dict[str, Any]) -> str:
+    """The one line a benchmark's table ends with: the ratios it is run for."""
+    r = result.get("ratios", {})
+    if what == "ik" and "pose_mean_vs_roboticstoolbox" in r:
+        pose, peer = result["kinodyn_pose"], result["peer_roboticstoolbox_ik_LM_pose"]
+        return (
+            f"summary: pose IK {r['pose_mean_vs_roboticstoolbox']:.2f}x roboticstoolbox ik_LM's "
+            f"mean CPU time, {r['pose_median_vs_roboticstoolbox']:.2f}x its median (solved "
+            f"{100 * pose['success_rate']:.2f} % / {100 * peer['success_rate']:.2f} %); "
+            f"position IK {r['position_median_vs_roboticstoolbox']:.2f}x its median"
+        )
+    if what == "ik":
+        return (
+            f"summary: position IK {r['position_median_vs_pybullet']:.3f}x PyBullet's median "
+            '(roboticstoolbox not installed: pip install -e ".[peers]")'
+        )
+    if what == "control":
+        parts = []
+        for engine in ("pybullet", "mujoco"):
+            per = result.get(engine, {})
+            ticks = ", ".join(f"{k} {v['tick_vs_bare_step']:.2f}" for k, v in per.items())
+            if ticks:
+                parts.append(f"{engine}: {ticks}")
+        return "summary: default-loop tick / bare step, " + "; ".join(parts)
+    if what == "model":
+        return f"summary: a plant step is {r['plant_step_vs_bare_step']:.2f} bare PyBullet steps"
+    if what == "fci":
+        worst = max(
+            (v for v in result.values() if isinstance(v, dict) and "median_vs_budget" in v),
+            key=lambda v: v["median_vs_budget"],
+        )
+        return f"summary: the dearest controller's median tick is {worst['median_vs_budget']:.2f} of the 1 ms cycle"
+    if what == "sweep":
+        return (
+            f"summary: {result['points_per_min_1_worker']:.1f} points/min on 1 worker, "
+            f"{r['two_workers_vs_one_wall']:.2f}x that on 2"
+        )
+    if what == "outputs":
+        return f"summary: figures and replay pages are {100 * result['python_loop']['outputs_share']:.1f} % of the CPU"
+    return ""
 
 
 def run(what: str, quick: bool = False) -> dict[str, Any]:

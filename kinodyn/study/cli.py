@@ -635,7 +635,11 @@ def _bench(args: argparse.Namespace) -> int:
     if not args.json:
         print(f"kinodyn bench {args.what}: measuring ...", file=sys.stderr, flush=True)
     result = bench.run(args.what, quick=args.quick)
-    print(dumps_json(result) if args.json else bench.table(result))
+    if args.json:
+        print(dumps_json(result))
+    else:
+        print(bench.table(result))
+        print(bench.summary(args.what, result))
     return 0
 
 

@@ -488,3 +488,43 @@ def test_goal_switch_lines_are_matplotlibs_vlines_also_past_a_stopped_runs_end(
     theirs = draw(tmp_path / "theirs")
     for name in ours:
         assert np.array_equal(ours[name], theirs[name]), name
+
+
+def test_sweep_figures_name_what_they_show_in_words_and_units(tmp_path):
+    """A metric in the unit people read it in (a hand error in mm, a share in %), a gain with
+    the unit its gains dataclass declares, and each figure's caption in words (red team 34.11)."""
+    import kinodyn.study.plots as plots
+    from kinodyn.control import CONTROLLERS
+    from kinodyn.study.labels import config_key_label, metric_label
+
+    assert metric_label("ee_error_rms_m") == ("RMS hand-position error [mm]", 1e3)
+    assert metric_label("orientation_error_max_rad") == (
+        "largest hand-orientation error [mrad]",
+        1e3,
+    )
+    assert metric_label("joint_path_length_rad") == ("joint path length [rad]", 1.0)
+    assert metric_label("torque_saturated_fraction")[1] == 100.0
+    from types import SimpleNamespace
+
+    impedance = CONTROLLERS.get("impedance")
+    assert config_key_label("controller.stiffness", [impedance]) == "stiffness [N/m]"
+    assert config_key_label("controller.damping", [impedance]) == "damping [N·s/m]"
+    assert config_key_label("plant.joint_damping", [impedance]) == "plant.joint_damping"
+
+    class Joints:
+        """Attributes:
+        damping: D [N·m·s/rad]: per joint."""
+
+    # two controllers that disagree on the unit: the key as written, no unit guessed
+    other = SimpleNamespace(gains=Joints)
+    assert config_key_label("controller.damping", [impedance, other]) == "controller.damping"
+    rows = [{"controller.stiffness": k, "state": "complete", "ee_error_rms_m": 1e-3 * k / 300}
+            for k in (300.0, 850.0)]  # fmt: skip
+    captions: dict = {}
+    paths = plots.sweep_figures(rows, {"controller.stiffness": [300.0, 850.0]}, True,
+                                ["ee_error_rms_m"], tmp_path,
+                                {"controller.stiffness": "stiffness [N/m]"}, captions)  # fmt: skip
+    assert [captions[p] for p in paths] == [
+        "RMS hand-position error [mm] against stiffness [N/m]",
+        "RMS hand-position error [mm] of every point, per group",
+    ]

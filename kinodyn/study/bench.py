@@ -216,7 +216,15 @@ def table(result: dict[str, Any], prefix: str = "") -> str:
 
 
 def summary(what: str, result: dict[str, Any]) -> str:
-    """The one line a benchmark's table ends with: the ratios it is run for."""
+    """The one line a benchmark's table ends with: the ratios it is run for ("" for a result
+    without them)."""
+    try:
+        return _summary(what, result)
+    except (KeyError, TypeError, ValueError):  # a partial result: no line
+        return ""
+
+
+def _summary(what: str, result: dict[str, Any]) -> str:
     r = result.get("ratios", {})
     if what == "ik" and "pose_mean_vs_roboticstoolbox" in r:
         pose, peer = result["kinodyn_pose"], result["peer_roboticstoolbox_ik_LM_pose"]

@@ -639,7 +639,9 @@ def _bench(args: argparse.Namespace) -> int:
         print(dumps_json(result))
     else:
         print(bench.table(result))
-        print(bench.summary(args.what, result))
+        line = bench.summary(args.what, result)
+        if line:
+            print(line)
     return 0
 
 

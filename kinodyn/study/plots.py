@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..loop.trace import Trace
+from .labels import metric_label
 from .metrics import GOAL_TOLERANCE
 
 DESIRED = {"color": "#0072B2", "linestyle": "--", "linewidth": 1.6, "label": "desired"}
@@ -824,23 +825,42 @@ def sweep_figures(
     sampled: bool,
     metrics: list[str],
     out_dir: str | Path,
+    key_labels: dict[str, str] | None = None,
+    captions: dict[Path, str] | None = None,
 ) -> list[Path]:
     """The figures of a sweep, from its table's rows, per metric: the metric against the one
-    numeric grid parameter (a line per experiment; a band of the samples' 5–95 % when
-    sampled), a heatmap over two grid parameters (the median over samples; failed points
-    marked), and, for random samples, the distributions side by side per group."""
+    numeric grid parameter (a line per experiment; a band of the samples' 5–95 % where a grid
+    point has several), a heatmap over two grid parameters (the median over samples; failed
+    points marked), and, for random samples, the distributions side by side per group. Metrics
+    are shown in words in the unit people read them in (:func:`~kinodyn.study.labels.metric_label`),
+    the grid's keys as ``key_labels`` names them (words with units; the key itself by default);
+    ``captions``, when given, receives each figure's caption in words."""
     out = Path(out_dir)
     paths: list[Path] = []
+    names = dict(key_labels or {})
     experiments = list(dict.fromkeys(str(r.get("experiment", "")) for r in rows))
     numeric_keys = [k for k, v in grid.items() if _numeric(v) and len(v) > 1]
+
+    def add(path: Path, caption: str) -> None:
+        paths.append(path)
+        if captions is not None:
+            captions[path] = caption
+
     for metric in metrics:
+        words = metric_label(metric)[0]
         if len(numeric_keys) == 1:
-            paths.append(_sweep_line(rows, numeric_keys[0], metric, experiments, sampled, out))
+            key = numeric_keys[0]
+            add(_sweep_line(rows, key, metric, experiments, sampled, out, names),
+                f"{words} against {names.get(key, key)}")  # fmt: skip
         elif len(numeric_keys) >= 2:
+            kx, ky = numeric_keys[:2]
             for exp in experiments:
-                paths.append(_sweep_heatmap(rows, numeric_keys[:2], metric, exp, out))
+                add(_sweep_heatmap(rows, numeric_keys[:2], metric, exp, out, names),
+                    f"{exp + ': ' if exp else ''}{words} over {names.get(kx, kx)} and "
+                    f"{names.get(ky, ky)}")  # fmt: skip
         if sampled or (not numeric_keys and len(experiments) > 1):
-            paths.append(_sweep_distributions(rows, grid, metric, experiments, out))
+            add(_sweep_distributions(rows, grid, metric, experiments, out),
+                f"{words} of every point, per group")  # fmt: skip
     return paths
 
 
@@ -851,24 +871,29 @@ def _values(rows: list[dict[str, Any]], metric: str) -> np.ndarray:
     ])  # fmt: skip
 
 
-def _sweep_line(rows, key, metric, experiments, sampled, out) -> Path:  # type: ignore[no-untyped-def]
+def _sweep_line(rows, key, metric, experiments, sampled, out, names) -> Path:  # type: ignore[no-untyped-def]
+    label, scale = metric_label(metric)
     fig = new_figure((8, 5))
     ax = fig.subplots()
-    any_failed = any_flagged = False
+    any_failed = any_flagged = any_band = False
     for exp, style in zip(experiments, styles(len(experiments))):
         mine = [r for r in rows if str(r.get("experiment", "")) == exp]
         xs = sorted({r[key] for r in mine})
         med, lo, hi = [], [], []
+        most = 0  # the most complete samples at one grid point
         for x in xs:
-            v = _values([r for r in mine if r[key] == x], metric)
+            v = scale * _values([r for r in mine if r[key] == x], metric)
             v = v[np.isfinite(v)]
+            most = max(most, len(v))
             med.append(np.median(v) if len(v) else np.nan)
             lo.append(np.percentile(v, 5) if len(v) else np.nan)
             hi.append(np.percentile(v, 95) if len(v) else np.nan)
-        label = exp or metric
+        band = sampled and most > 1  # a band of one sample would be a line
+        any_band |= band
         ax.plot(xs, med, color=style["color"], linestyle=style["linestyle"],
-                marker=style["marker"] or "o", label=label + (" (median)" if sampled else ""))  # fmt: skip
-        if sampled:
+                marker=style["marker"] or "o",
+                label=(exp or "all points") + (" (median)" if band else ""))  # fmt: skip
+        if band:
             ax.fill_between(xs, lo, hi, color=style["color"], alpha=0.2, linewidth=0)
         failed = [
             x
@@ -881,14 +906,14 @@ def _sweep_line(rows, key, metric, experiments, sampled, out) -> Path:  # type: 
             ax.axvline(x, color="#D55E00", linestyle=":", linewidth=1.0)
         bad = [r for r in mine if r.get("flags")]
         if bad:  # points whose numbers are not a result (sweep.md says why)
-            ax.plot([r[key] for r in bad], _values(bad, metric), "x", color="#D55E00",
+            ax.plot([r[key] for r in bad], scale * _values(bad, metric), "x", color="#D55E00",
                     markersize=9, markeredgewidth=2, linestyle="none",
                     label=f"{exp + ': ' if exp else ''}flagged point")  # fmt: skip
-    ax.set_xlabel(key)
-    ax.set_ylabel(metric)
+    ax.set_xlabel(names.get(key, key))
+    ax.set_ylabel(label)
     ax.grid(True, alpha=0.3)
-    title = f"{metric} against {key}"
-    if sampled:
+    title = f"{label.split(' [')[0]} against {names.get(key, key).split(' [')[0]}"
+    if any_band:
         title += " (band: 5–95 % of the samples)"
     notes = [n for n, shown in (("dotted: no complete point", any_failed),
                                 ("×: flagged, not a result", any_flagged)) if shown]  # fmt: skip
@@ -900,9 +925,10 @@ def _sweep_line(rows, key, metric, experiments, sampled, out) -> Path:  # type: 
     )
 
 
-def _sweep_heatmap(rows, keys, metric, exp, out) -> Path:  # type: ignore[no-untyped-def]
+def _sweep_heatmap(rows, keys, metric, exp, out, names) -> Path:  # type: ignore[no-untyped-def]
     from matplotlib.patches import Rectangle
 
+    label, scale = metric_label(metric)
     kx, ky = keys
     mine = [r for r in rows if str(r.get("experiment", "")) == exp]
     xs = sorted({r[kx] for r in mine})
@@ -910,18 +936,18 @@ def _sweep_heatmap(rows, keys, metric, exp, out) -> Path:  # type: ignore[no-unt
     Z = np.full((len(ys), len(xs)), np.nan)
     for i, y in enumerate(ys):
         for j, x in enumerate(xs):
-            v = _values([r for r in mine if r[kx] == x and r[ky] == y], metric)
+            v = scale * _values([r for r in mine if r[kx] == x and r[ky] == y], metric)
             v = v[np.isfinite(v)]
             if len(v):
                 Z[i, j] = np.median(v)
     fig = new_figure((8, 6))
     ax = fig.subplots()
     im = ax.imshow(Z, origin="lower", aspect="auto", cmap="viridis")
-    fig.colorbar(im, ax=ax, label=metric)
+    fig.colorbar(im, ax=ax, label=label)
     ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs])
     ax.set_yticks(range(len(ys)), [f"{y:g}" for y in ys])
-    ax.set_xlabel(kx)
-    ax.set_ylabel(ky)
+    ax.set_xlabel(names.get(kx, kx))
+    ax.set_ylabel(names.get(ky, ky))
     finite = Z[np.isfinite(Z)]
     mid = float(np.median(finite)) if len(finite) else 0.0
     flagged = 0
@@ -937,10 +963,13 @@ def _sweep_heatmap(rows, keys, metric, exp, out) -> Path:  # type: ignore[no-unt
                                        edgecolor="#D55E00", linewidth=0))  # fmt: skip
             ax.text(j, i, text, ha="center", va="center", fontsize=8,
                     color="white" if not np.isfinite(Z[i, j]) or Z[i, j] < mid else "black")  # fmt: skip
-    notes = ["median over samples", "'failed': no complete point"]
+    notes = ["median over samples"] if len(mine) > len(xs) * len(ys) else []
+    if not np.isfinite(Z).all():
+        notes.append("'failed': no complete point")
     if flagged:
         notes.append("hatched ×: flagged points, not a result")
-    ax.set_title(f"{exp + ': ' if exp else ''}{metric}\n({'; '.join(notes)})", fontsize=10)
+    head = f"{exp + ': ' if exp else ''}{label}"
+    ax.set_title(head + (f"\n({'; '.join(notes)})" if notes else ""), fontsize=10)
     safe = re.sub(r"[^A-Za-z0-9_]+", "_", f"{exp}_{metric}_{kx}_{ky}".strip("_"))
     return _save(
         fig,
@@ -957,7 +986,8 @@ def _sweep_distributions(rows, grid, metric, experiments, out) -> Path:  # type:
         groups.setdefault(label, np.array([]))
         groups[label] = np.append(groups[label], _values([r], metric))
     labels = list(groups)
-    data = [v[np.isfinite(v)] for v in groups.values()]
+    unit_label, scale = metric_label(metric)
+    data = [scale * v[np.isfinite(v)] for v in groups.values()]
     fig = new_figure((max(7.5, 1.2 * len(labels) + 2), 5))
     ax = fig.subplots()
     ax.boxplot([d if len(d) else [np.nan] for d in data], whis=(5, 95), showfliers=True)
@@ -967,13 +997,14 @@ def _sweep_distributions(rows, grid, metric, experiments, out) -> Path:  # type:
             i + rng.uniform(-0.15, 0.15, len(d)), d, ".", color="#0072B2", alpha=0.35, markersize=3
         )
     ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=8)
-    ax.set_ylabel(metric)
+    ax.set_ylabel(unit_label)
     counts = ", ".join(f"{len(d)}/{len(groups[k])}" for k, d in zip(labels, data))
     every = np.concatenate([d for d in data if len(d)]) if any(len(d) for d in data) else None
     if every is not None and every.min() > 0 and every.max() / every.min() > 30:
         ax.set_yscale("log")  # errors spread over decades
     ax.set_title(
-        f"{metric} per group\nbox 25–75 %, whiskers 5–95 %, dots: every complete point ({counts})",
+        f"{unit_label.split(' [')[0]} per group\nbox 25–75 %, whiskers 5–95 %, dots: every "
+        f"complete point ({counts})",
         fontsize=9,
     )
     ax.grid(True, axis="y", alpha=0.3)

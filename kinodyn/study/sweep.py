@@ -654,11 +654,15 @@ def sweep_page(out: Path, rows: list[dict[str, Any]], spec: SweepSpec) -> list[P
     """The sweep's figures and ``sweep.md`` / ``sweep.html`` (a summary table and the
     figures), from the table's rows alone."""
     from .document import ReportBuilder, render_html, render_markdown
+    from .labels import config_key_label, metric_label
     from .plots import sweep_figures
     from .rundir import write_text_atomic
 
     metrics = _metrics_to_show(rows, spec)
-    figures = sweep_figures(rows, spec.grid, bool(spec.samples), metrics, out / "figures")
+    names = {key: config_key_label(key, _controllers(spec)) for key in spec.grid}
+    captions: dict[Path, str] = {}
+    figures = sweep_figures(rows, spec.grid, bool(spec.samples), metrics, out / "figures",
+                            names, captions)  # fmt: skip
     r = ReportBuilder(out)
     r.h(1, "Sweep")
     what = [f"`{k}` ∈ {v}" for k, v in spec.grid.items()]
@@ -689,8 +693,9 @@ def sweep_page(out: Path, rows: list[dict[str, Any]], spec: SweepSpec) -> list[P
         scored = [x for x in fine if isinstance(x.get(metrics[0]), (int, float))]
         if scored:
             best = min(scored, key=lambda x: x[metrics[0]])
-            r.p(f"Lowest `{metrics[0]}` among the unflagged complete points: `{best['point']}` "
-                f"({best[metrics[0]]:.4g}).")  # fmt: skip
+            words, scale = metric_label(metrics[0])
+            r.p(f"Lowest `{metrics[0]}` ({words}) among the unflagged complete points: "
+                f"`{best['point']}` ({scale * best[metrics[0]]:.4g}).")  # fmt: skip
         else:
             r.p(f"No unflagged complete point: no best `{metrics[0]}` to name.")
     unknown = unknown_metrics(rows, spec)
@@ -699,28 +704,48 @@ def sweep_page(out: Path, rows: list[dict[str, Any]], spec: SweepSpec) -> list[P
             "(`results.csv` has every metric the points stored).")  # fmt: skip
     groups = _groups(rows, spec)
     if metrics:
-        header = ["group", "points", "flagged", *[f"{m}: median" for m in metrics],
-                  *[f"{m}: 5 %–95 %" for m in metrics]]  # fmt: skip
+        several = any(len(members) > 1 for members in groups.values())
+        header = ["group", "points", "flagged",
+                  *[f"{metric_label(m)[0]}: median" if several else metric_label(m)[0]
+                    for m in metrics],
+                  *([f"{metric_label(m)[0]}: 5 %–95 %" for m in metrics] if several else [])]  # fmt: skip
         table = []
         for label, members in groups.items():
             marked = sum(1 for x in members if x.get("flags"))
             line = [label, str(len(members)), f"⚠ {marked}" if marked else "0"]
             spans = []
             for m in metrics:
-                vals = np.array([x[m] for x in members if isinstance(x.get(m), (int, float))])
+                scale = metric_label(m)[1]
+                vals = scale * np.array(
+                    [x[m] for x in members if isinstance(x.get(m), (int, float))]
+                )
                 line.append(f"{np.median(vals):.4g}" if len(vals) else "—")
-                spans.append(
+                spans.append(  # a spread of one number is none
                     f"{np.percentile(vals, 5):.4g}–{np.percentile(vals, 95):.4g}"
-                    if len(vals)
+                    if len(vals) > 1
                     else "—"
                 )
-            table.append(line + spans)
+            table.append(line + (spans if several else []))
         r.table(header, table)
     for path in figures:
-        r.fig(path, path.stem.replace("_", " "))
+        r.fig(path, captions.get(path, path.stem.replace("_", " ")))
     write_text_atomic(out / "sweep.md", render_markdown(r, out / "sweep.md"))
     write_text_atomic(out / "sweep.html", render_html(r))
     return figures
+
+
+def _controllers(spec: SweepSpec) -> list[Any]:
+    """The controller specs of the sweep's experiments (for the units of their gains), those
+    that can be read."""
+    from .config import find_experiment, load_config
+
+    specs = []
+    for experiment in spec.experiments:
+        try:
+            specs.append(load_config(find_experiment(experiment), []).controller.spec)
+        except Exception:  # an experiment without a controller (ik), or unreadable now
+            continue
+    return specs
 
 
 def _groups(rows: list[dict[str, Any]], spec: SweepSpec) -> dict[str, list[dict[str, Any]]]:

@@ -485,8 +485,9 @@ def test_a_serial_run_draws_figures_aside_the_same_as_a_run_drawing_its_own(tmp_
     )
     assert found, done
     total, drawing, share = float(found[1]), float(found[2]), int(found[3])
-    # the drawing process's own clock at its last answer: all it spent but its exit
-    assert waited - 1.0 <= drawing <= waited + 0.05, (drawing, waited)
+    # the drawing process's own clock at its last answer: all it spent but its exit (the
+    # interpreter's teardown, which a slow host stretches: 1.3 s of 9.4 once, under CI load)
+    assert waited - max(1.0, 0.2 * waited) <= drawing <= waited + 0.05, (drawing, waited)
     assert 0 < drawing < total
     # the share is of the unrounded seconds, which the printed ones (to 0.1 s) bracket
     low, high = 100 * (drawing - 0.05) / (total + 0.05), 100 * (drawing + 0.05) / (total - 0.05)

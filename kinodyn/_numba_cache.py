@@ -203,33 +203,6 @@ def bound(dispatcher: Any, *args: Any) -> Callable[..., Any]:
     return entry_point(dispatcher, *args)
 
 
-class BoundCall:
-    """A compiled function called again and again with arguments of the same types (a
-    plant's step, the default loop's tick): the first call, and any the caller marks not
-    ``usual``, go through numba's dispatcher (which checks the types, and compiles or loads);
-    the later usual ones through the entry point for those types (:func:`entry_point`: no type
-    dispatch). ``pinned``: objects whose replacement could change a type (an array a user may
-    reassign); a call with other ones goes through the dispatcher and binds again."""
-
-    def __init__(self, dispatcher: Any) -> None:
-        self.dispatcher = dispatcher
-        self._entry: Callable[..., Any] | None = None
-        self._pinned: tuple[Any, ...] = ()
-
-    def __call__(self, *args: Any, usual: bool = True, pinned: tuple[Any, ...] = ()) -> Any:
-        if (
-            usual
-            and self._entry is not None
-            and len(pinned) == len(self._pinned)
-            and all(a is b for a, b in zip(pinned, self._pinned))
-        ):
-            return self._entry(*args)
-        out = self.dispatcher(*args)
-        if usual:
-            self._entry, self._pinned = entry_point(self.dispatcher, *args), pinned
-        return out
-
-
 def entry_point(dispatcher: Any, *args: Any) -> Callable[..., Any]:
     """:func:`bound` for a dispatcher already called with ``args``' types (a caller whose
     call has effects, so that it is not made twice): its entry point for them, else the

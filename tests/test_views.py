@@ -497,7 +497,7 @@ def test_sweep_figures_name_what_they_show_in_words_and_units(tmp_path):
     from kinodyn.control import CONTROLLERS
     from kinodyn.study.labels import config_key_label, metric_label
 
-    assert metric_label("ee_error_rms_m") == ("RMS hand error [mm]", 1e3)
+    assert metric_label("ee_error_rms_m") == ("RMS hand-position error [mm]", 1e3)
     assert metric_label("orientation_error_max_rad") == (
         "largest hand-orientation error [mrad]",
         1e3,
@@ -525,6 +525,6 @@ def test_sweep_figures_name_what_they_show_in_words_and_units(tmp_path):
                                 ["ee_error_rms_m"], tmp_path,
                                 {"controller.stiffness": "stiffness [N/m]"}, captions)  # fmt: skip
     assert [captions[p] for p in paths] == [
-        "RMS hand error [mm] against stiffness [N/m]",
-        "RMS hand error [mm] of every point, per group",
+        "RMS hand-position error [mm] against stiffness [N/m]",
+        "RMS hand-position error [mm] of every point, per group",
     ]

@@ -56,10 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     robot = RobotModel()
     goals = np.array([[0.45, 0.25, 0.45], [0.55, -0.2, 0.3]])
     q_goals = IKSolver(robot).solve_batch(goals).q
-    result: dict[str, object] = {
-        "kinodyn": str(Path(kinodyn.__file__).parent),
-        "load": bench.machine_load(),
-    }
+    result: dict[str, object] = {"kinodyn": str(Path(kinodyn.__file__).parent), "load": bench.machine_load()}
     for engine in args.engines.split(","):
         if engine == "pybullet":
             from kinodyn.plants.pybullet import PyBulletPlant
@@ -70,11 +67,10 @@ def main(argv: list[str] | None = None) -> int:
 
             plant = MuJoCoPlant(joint_damping=0.1)
         step = bench._bare_step_of(plant)
-        for cls in control.BUILTINS:  # every built-in controller
-            name = cls.name
-            plan = Plan.build(robot, robot.q_ready, q_goals, goals, space=cls.reference,
-                              time_step=1e-3, segment_duration=args.seconds / 2, hold=0.0)  # fmt: skip
-            r = bench.loop_vs_bare_step(plant, cls(robot), plan, step, args.rounds)
+        for name, cls, space in bench._CONTROLLERS:
+            plan = Plan.build(robot, robot.q_ready, q_goals, goals, space=space, time_step=1e-3,
+                              segment_duration=args.seconds / 2, hold=0.0)  # fmt: skip
+            r = bench.loop_vs_bare_step(plant, getattr(control, cls)(robot), plan, step, args.rounds)
             result[f"{engine}.{name}"] = {k: r[k] for k in ("own_cpu_us", "tick_cpu_us",
                                                            "bare_step_cpu_us", "tick_vs_bare_step")}  # fmt: skip
             print(f"{engine:9} {name:15} own {r['own_cpu_us']:6.1f} µs  tick {r['tick_cpu_us']:6.1f}"

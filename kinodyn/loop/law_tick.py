@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from .._numba_cache import BoundCall, jit
-from ..control.base import ArmState, LawController
+from .._numba_cache import entry_point, jit
+from ..control.base import ArmState
 from ..model.signals import rate_limited
 from ..plants.c_api.bullet import step_engine as bullet_step
 from ..plants.c_api.mujoco import step_engine as mujoco_step
@@ -128,7 +128,7 @@ class LawTick:
         self._primed = before is not None
         self._last = np.zeros(out[0].shape[1]) if before is None else np.array(before, float)
         self._rate_step = float(rate_step)
-        self._call = BoundCall(self._tick)
+        self._call: Any = None
 
     def __call__(
         self, i: int, t: float, q: np.ndarray, dq: np.ndarray, terms: tuple[np.ndarray, ...]
@@ -138,6 +138,10 @@ class LawTick:
         (q, q̇) are then the state after the step)."""
         args = (self._packed, t, q, dq, *terms, self._plan, i, self._rate_step, self._last,
                 self._primed, self._out, self._plant)  # fmt: skip
+        if self._call is None:  # the first tick through the dispatcher (it compiles or loads)
+            total = self._tick(*args)
+            self._call = entry_point(self._tick, *args)
+            return float(total)
         return float(self._call(*args))
 
     def finish(self, done: int) -> None:
@@ -163,17 +167,21 @@ def law_tick_for(
     law = getattr(type(inner), "law", None)
     if law is None or getattr(inner, "packed", None) is None:
         return None
+    from ..control.base import LawController
+
     if type(inner).torque is not LawController.torque:  # a torque() of its own
         return None
     parts = (plan.q, plan.dq, plan.ddq, plan.p, plan.dp, plan.ddp, plan.R, plan.w, plan.dw)
     if any(part is None for part in parts):
         return None
     rows = tuple(np.ascontiguousarray(part, dtype=np.float64) for part in parts)
-    side = None if plant is None else _plant_side(plant, plant_out)
+    side = None if plant is None else _plant_side(plant, inner.robot, plant_out)
     return LawTick(controller, rows, out, side)
 
 
-def _plant_side(plant: Any, plant_out: tuple[np.ndarray, ...]) -> tuple[Any, ...] | None:
+def _plant_side(
+    plant: Any, robot: Any, plant_out: tuple[np.ndarray, ...]
+) -> tuple[Any, ...] | None:
     """The plant side of the compiled tick, or ``None`` (the loop calls ``plant.step``): only
     for a plant that declares its step is its engine's step as the compiled loop takes it
     (``LOOP_STEP``, its class's own ``step``: a subclass that overrides ``step`` is called),

@@ -19,7 +19,6 @@ from ..control.base import ArmState, Controller, measured_terms
 from ..errors import InvalidInputError, SimulationError
 from ..model.rotations import matrix_to_quaternion
 from ..plants.base import Plant, StepsTaken
-from .law_tick import law_tick_for
 from .plan import Plan
 from .progress import Progress
 from .trace import Trace
@@ -120,8 +119,10 @@ def run_closed_loop(
     reads = frozenset(getattr(controller, "reads", ()))  # the dynamics terms its law reads
     data = robot.model.createData() if reads else None
     law: Any = None  # the controller's law bound to this loop's states (LawController.for_loop)
-    # a declared law's tick past Pinocchio in one compiled call (kinodyn.loop.law_tick); the
-    # plant stepped by that call too where its step is its engine's (no Python per tick)
+    # a declared law's tick past Pinocchio in one compiled call (kinodyn.loop.law_tick)
+    from .law_tick import law_tick_for
+
+    # the plant stepped by that call too where its step is its engine's (no Python per tick)
     steps_plant = on_tick is None and external_force is None
     fused = law_tick_for(controller, plan, (q_arr, dq_arr, x_arr, dx_arr, R_arr, w_arr, cmd),
                          plant if steps_plant else None, (mot, app, lim))  # fmt: skip
@@ -129,35 +130,51 @@ def run_closed_loop(
         return _run_law_ticks(plant, fused, plan, trace, R_arr, state, bar, reads, data,
                               cpu_stamps)  # fmt: skip
     times = plan.t
-    failure: BaseException | None = None
     try:
         with bar:
             for i in range(n_ticks):
                 if fused is not None and _as_bound(state.q) and _as_bound(state.dq):
                     terms = measured_terms(robot, state.q, state.dq, reads, data)
-                    total = fused(i, times[i], state.q, state.dq, terms)  # rows i written
+                    if not math.isfinite(fused(i, times[i], state.q, state.dq, terms)):
+                        reason = f"non-finite torque or state at t = {plan.t[i]:.3f} s"
+                        break
                     tau = cmd[i]
-                else:  # the Python tick
-                    s = ArmState.measure(robot, times[i], state.q, state.dq, reads, data)
-                    q_arr[i], dq_arr[i], x_arr[i], dx_arr[i] = s.q, s.dq, s.p_WE, s.v_WE
-                    R_arr[i], w_arr[i] = s.R_WE, s.w_WE
-                    ref = plan.at(i)
-                    if (
-                        i == 0
-                        and hasattr(controller, "for_loop")
-                        and all(p is not None for p in ref)
-                    ):  # (a plan's references are complete)
-                        law = controller.for_loop(s, ref)
-                        if law is None:
-                            law = False  # a torque() of its own: call it
-                    if law and _as_bound(s.q) and _as_bound(s.dq):
-                        tau = law(s, ref)
-                    else:  # a plant's state of other types (or no law): the safe call
-                        tau = controller.torque(s, ref)
-                        if type(tau) is not np.ndarray or tau.shape != s.q.shape:
-                            tau = _torque_array(controller, tau, s.q.shape)
-                    total = _sum(tau)
-                if not math.isfinite(total):  # NaN in the state shows up here too
+                    if external_force is not None:
+                        f = external_force(float(plan.t[i]))
+                        plant.set_external_force(f)
+                        if f is not None:
+                            fext[i] = f
+                    res = plant.step(tau)
+                    mot[i], app[i] = res.tau_motor, res.tau_applied
+                    if res.tau_limit is not None:
+                        lim[i] = res.tau_limit
+                    done = i + 1
+                    if on_tick is not None:
+                        on_tick(i, plant)
+                        state = plant.state()
+                    else:
+                        after = getattr(res, "state", None)
+                        state = after if after is not None else plant.state()
+                    if i % 200 == 0:
+                        bar.update(i)
+                    if cpu_stamps is not None:
+                        cpu_stamps[i] = _cpu_clock()
+                    continue
+                s = ArmState.measure(robot, plan.t[i], state.q, state.dq, reads, data)
+                q_arr[i], dq_arr[i], x_arr[i], dx_arr[i] = s.q, s.dq, s.p_WE, s.v_WE
+                R_arr[i], w_arr[i] = s.R_WE, s.w_WE
+                ref = plan.at(i)
+                if i == 0 and hasattr(controller, "for_loop") and all(p is not None for p in ref):
+                    law = controller.for_loop(s, ref)  # (a plan's references are complete)
+                    if law is None:
+                        law = False  # a torque() of its own: call it
+                if law and _as_bound(s.q) and _as_bound(s.dq):
+                    tau = law(s, ref)
+                else:  # a plant's state of other types (or no law): the safe call
+                    tau = controller.torque(s, ref)
+                    if type(tau) is not np.ndarray or tau.shape != s.q.shape:
+                        tau = _torque_array(controller, tau, s.q.shape)
+                if not math.isfinite(_sum(tau)):  # NaN in the state shows up here too
                     reason = f"non-finite torque or state at t = {plan.t[i]:.3f} s"
                     break
                 if external_force is not None:
@@ -181,38 +198,19 @@ def run_closed_loop(
                 if cpu_stamps is not None:
                     cpu_stamps[i] = _cpu_clock()
     except (Exception, KeyboardInterrupt, SystemExit) as exc:  # SystemExit: from a user's code
-        failure = exc
+        if fused is not None:
+            fused.finish(done)
+        a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
+        _add_records(trace, plant)
+        partial = trace.truncated(done)
+        partial.meta.update(complete=False, stop_reason=f"{type(exc).__name__}: {exc}", ticks=done)
+        raise RunInterrupted(partial, exc) from exc
     finally:
         plant.set_external_force(None)
     if fused is not None:
         fused.finish(done)
-    return _ended(trace, plant, None, R_arr, done, reason, failure)
-
-
-def _ended(
-    trace: Trace,
-    plant: Any,
-    lim: np.ndarray | None,
-    R_arr: np.ndarray,
-    done: int,
-    reason: str,
-    failure: BaseException | None,
-) -> Trace:
-    """The trace of a run that ended after ``done`` ticks, every path's: the stop torques
-    ``lim`` a plant measured after the run (``None``: recorded per tick), the hand's
-    orientation as quaternions, the plant's own records; a ``failure`` (an exception or
-    Ctrl-C) raised as :class:`RunInterrupted` with the partial trace, a ``reason`` (a
-    non-finite torque or state) ending it incomplete."""
-    a = trace.arrays
-    if lim is not None:
-        a["tau_limit"][:done] = lim
     a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
     _add_records(trace, plant)
-    if failure is not None:
-        partial = trace.truncated(done)
-        stop_reason = f"{type(failure).__name__}: {failure}"
-        partial.meta.update(complete=False, stop_reason=stop_reason, ticks=done)
-        raise RunInterrupted(partial, failure) from failure
     if reason:
         trace = trace.truncated(done)
     trace.meta.update(complete=not reason, stop_reason=reason, ticks=done)
@@ -282,8 +280,20 @@ def _run_law_ticks(
     tick.finish(done)
     steps = StepsTaken(a["q"][:done], a["dq"][:done], a["tau_cmd"][:done], a["tau_motor"][:done],
                        a["tau_applied"][:done])  # fmt: skip
-    _, lim = plant.advanced_by(steps)  # (lim None: the tick recorded them)
-    return _ended(trace, plant, lim, R_arr, done, reason, failure)
+    _, lim = plant.advanced_by(steps)
+    if lim is not None:  # else the tick recorded them
+        a["tau_limit"][:done] = lim
+    a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
+    _add_records(trace, plant)
+    if failure is not None:
+        partial = trace.truncated(done)
+        stop_reason = f"{type(failure).__name__}: {failure}"
+        partial.meta.update(complete=False, stop_reason=stop_reason, ticks=done)
+        raise RunInterrupted(partial, failure) from failure
+    if reason:
+        trace = trace.truncated(done)
+    trace.meta.update(complete=not reason, stop_reason=reason, ticks=done)
+    return trace
 
 
 def _run_compiled(
@@ -313,8 +323,19 @@ def _run_compiled(
                     break
     except (Exception, KeyboardInterrupt, SystemExit) as exc:  # SystemExit: from a user's code
         failure = exc
-    _, lim = plant.advanced_by(run.steps(done))  # (lim None: the loop recorded them)
-    return _ended(trace, plant, lim, R_arr, done, reason, failure)
+    _, lim = plant.advanced_by(run.steps(done))
+    if lim is not None:  # else the loop recorded them
+        a["tau_limit"][:done] = lim
+    a["quat"][:done] = matrix_to_quaternion(R_arr[:done])
+    if failure is not None:
+        partial = trace.truncated(done)
+        stop_reason = f"{type(failure).__name__}: {failure}"
+        partial.meta.update(complete=False, stop_reason=stop_reason, ticks=done)
+        raise RunInterrupted(partial, failure) from failure
+    if reason:
+        trace = trace.truncated(done)
+    trace.meta.update(complete=not reason, stop_reason=reason, ticks=done)
+    return trace
 
 
 def _torque_array(controller: Any, tau: Any, shape: tuple[int, ...]) -> np.ndarray:

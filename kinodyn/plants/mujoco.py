@@ -33,7 +33,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._numba_cache import BoundCall, jit
+from .._numba_cache import entry_point, jit
 from .._validation import check_array, check_scalar, is_finite_vector
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
 from ..model.robot import RobotModel, resolve_urdf
@@ -187,8 +187,8 @@ class MuJoCoPlant:
         )  # Gaz et al.'s φ rows for the torque path, or none
         self._no_force = np.zeros(3)
         self._mj_engine: MuJoCoEngine | str | None = None
-        #: torque_path_and_step, bound to the loop's argument types once they are known
-        self._bound_step = BoundCall(torque_path_and_step)
+        #: (torque_path_and_step's entry point, the effort limits and damping it was bound with)
+        self._bound_step: tuple[Any, np.ndarray, np.ndarray] | None = None
         self._mj_tuple: tuple[Any, ...] = ()
         self._closed = False
         self.reset(np.clip(np.zeros(self.nq), lower, np.maximum(lower, upper)))
@@ -241,9 +241,22 @@ class MuJoCoPlant:
             # argument types the entry point was bound to: no type dispatch; any other goes
             # through numba's dispatcher, which checks them
             usual = not given_dq and self._force is None and plain_vector(tau_cmd)
-            tau_motor, tau_applied = self._bound_step(
-                *args, usual=usual, pinned=(self.effort_limit, self._b)
-            )
+            bound = self._bound_step
+            if (
+                usual
+                and bound is not None
+                and bound[1] is self.effort_limit
+                and bound[2] is self._b
+            ):
+                tau_motor, tau_applied = bound[0](*args)
+            else:
+                tau_motor, tau_applied = torque_path_and_step(*args)
+                if usual:
+                    self._bound_step = (
+                        entry_point(torque_path_and_step, *args),
+                        self.effort_limit,
+                        self._b,
+                    )
             after = PlantState(float(d.time), q, dq_after)  # what state() would read now
             return StepResult(tau_cmd, tau_motor, tau_applied, tau_limit, after)
         tau_motor = motor_torque(tau_cmd, self.effort_limit)

@@ -36,7 +36,7 @@ from typing import Any, Literal
 import numpy as np
 import pinocchio as pin
 
-from .._numba_cache import BoundCall, jit
+from .._numba_cache import entry_point, jit
 from .._paths import DATA_DIR
 from .._validation import check_array, check_positive_int, check_scalar, is_finite_vector
 from ..errors import BackendError, FrameNotFoundError, InvalidInputError
@@ -283,8 +283,8 @@ class PyBulletPlant:
         #: pybullet's Python API; None: not asked yet (see C_API_STEPS)
         self._c_engine: tuple[Any, ...] | str | None = None
         self._c_step: Any = None
-        #: torque_path_and_step, bound to the loop's argument types once they are known
-        self._bound_step = BoundCall(torque_path_and_step)
+        #: (torque_path_and_step's entry point, the effort limits and damping it was bound with)
+        self._bound_step: tuple[Any, np.ndarray, np.ndarray] | None = None
         self._ee_link = self.link_index(self.ee_frame)
         self.joints = joint_model.check(self.nq) if joint_model is not None else None
         self._rigid: Any = None  # the Pinocchio model of the armature correction
@@ -497,9 +497,13 @@ class PyBulletPlant:
         q, dq_after = np.empty(self.nq), np.empty(self.nq)
         args = (self._c_engine, tau_cmd, self.effort_limit, self._b, dq, self._friction,
                 self._no_force, q, dq_after, self._lo_tol, self._hi_tol)  # fmt: skip
-        tau_motor, tau_applied, at_stop = self._bound_step(
-            *args, pinned=(self.effort_limit, self._b)
-        )
+        bound = self._bound_step
+        if bound is not None and bound[1] is self.effort_limit and bound[2] is self._b:
+            tau_motor, tau_applied, at_stop = bound[0](*args)
+        else:
+            tau_motor, tau_applied, at_stop = torque_path_and_step(*args)
+            self._bound_step = (entry_point(torque_path_and_step, *args), self.effort_limit,
+                                self._b)  # fmt: skip
         self._t += self.time_step
         self._q, self._dq = q, dq_after
         after = self._fresh = PlantState(self._t, q, dq_after)

@@ -592,12 +592,29 @@ def _rtb_solver(robot: RobotModel) -> Callable[[np.ndarray], np.ndarray] | None:
     return solve
 
 
+#: The built-in controllers :func:`bench_control` and :func:`bench_fci` time, with the space
+#: their plans are in.
+_CONTROLLERS = (
+    ("joint-space", "JointSpaceController", "joint"),
+    ("resolved-rate", "ResolvedRateController", "cartesian"),
+    ("impedance", "ImpedanceController", "cartesian"),
+    ("pose-impedance", "PoseImpedanceController", "cartesian"),
+    ("osc", "OperationalSpaceController", "cartesian"),
+)
+
+
 def bench_control(quick: bool = False) -> dict[str, Any]:
     """Every built-in controller's closed-loop tick on both engines, against the bare engine
     step it contains (:func:`loop_vs_bare_step`): the default loop per tick, the compiled loop
     in blocks of 100 ticks against blocks of bare steps, the law alone per call; kinodyn's own
     CPU per tick (``own_cpu_us``) is the tick less the bare step."""
-    from ..control import BUILTINS
+    from ..control import (
+        ImpedanceController,
+        JointSpaceController,
+        OperationalSpaceController,
+        PoseImpedanceController,
+        ResolvedRateController,
+    )
     from ..control.base import ArmState
     from ..ik.solver import IKSolver
     from ..loop.plan import Plan
@@ -620,18 +637,23 @@ def bench_control(quick: bool = False) -> dict[str, Any]:
         engines.append(("mujoco", lambda: MuJoCoPlant(joint_damping=0.1)))
     except ImportError:  # pragma: no cover - mujoco is a dependency
         pass
+    classes = {
+        c.__name__: c
+        for c in (JointSpaceController, ResolvedRateController, ImpedanceController,
+                  PoseImpedanceController, OperationalSpaceController)
+    }  # fmt: skip
     for engine, make in engines:
         plant = make()
         bare = _bare_step_of(plant)
         per: dict[str, Any] = {}
-        for cls in BUILTINS:  # every built-in controller, its plan in its reference's space
-            ctrl = cls(robot)
-            plan = Plan.build(robot, robot.q_ready, q_goals, goals, space=cls.reference,
-                              time_step=1e-3, segment_duration=seconds / 2, hold=0.0)  # fmt: skip
+        for name, cls, space in _CONTROLLERS:
+            ctrl = classes[cls](robot)
+            plan = Plan.build(robot, robot.q_ready, q_goals, goals, space=space, time_step=1e-3,
+                              segment_duration=seconds / 2, hold=0.0)  # fmt: skip
             state = ArmState.measure(robot, 0.0, robot.q_ready, np.zeros(robot.nq),
                                      getattr(ctrl, "reads", ()))  # fmt: skip
             ref = plan.at(len(plan) // 2)
-            per[cls.name] = {
+            per[name] = {
                 "controller_cpu_us": _cpu_call_us(functools.partial(ctrl.torque, state, ref), 5000),
                 **loop_vs_bare_step(plant, ctrl, plan, bare),
                 **_bench_compiled(plant, ctrl, plan, bare),

@@ -30,7 +30,6 @@ from ...plants import PLANTS
 from ..config import COMMON_TABLES, ExperimentConfig
 from ..goals import split_goals
 from ..kinds import ExperimentKind, RunOptions, incomplete
-from ..labels import METRICS
 from ..metrics import tracking_metrics
 from ..readiness import check_readiness, describe, not_applicable
 from ..rundir import RunFolder
@@ -473,20 +472,16 @@ def _limit_parts(m: dict[str, Any]) -> list[str]:
 
 
 # ---------------------------------------------------------------------- report
-#: What the comparisons report, with their digits: metric key -> (label, scale, unit, fmt),
-#: the label, scale and unit as :data:`~kinodyn.study.labels.METRICS` declares them.
+#: What the comparisons report, with units and scale: metric key -> (label, scale, unit, fmt).
 COMPARED = {
-    key: (*METRICS[key], spec)
-    for key, spec in (
-        ("ee_error_rms_m", ".3f"),
-        ("ee_error_max_m", ".2f"),
-        ("straight_line_deviation_max_m", ".2f"),
-        ("joint_path_length_rad", ".2f"),
-        ("posture_distance_mean_rad", ".3f"),
-        ("torque_max_ratio_to_limit", ".0f"),
-        ("position_limit_ticks_any", ".0f"),
-        ("velocity_peak_ratio_to_limit", ".0f"),
-    )
+    "ee_error_rms_m": ("RMS hand error", 1e3, "mm", ".3f"),
+    "ee_error_max_m": ("largest hand error", 1e3, "mm", ".2f"),
+    "straight_line_deviation_max_m": ("largest deviation from the straight line", 1e3, "mm", ".2f"),
+    "joint_path_length_rad": ("joint path length", 1.0, "rad", ".2f"),
+    "posture_distance_mean_rad": ("mean distance to the rest posture θ̄", 1.0, "rad", ".3f"),
+    "torque_max_ratio_to_limit": ("largest torque", 100.0, "% of its limit", ".0f"),
+    "position_limit_ticks_any": ("ticks at a joint position limit", 1.0, "", ".0f"),
+    "velocity_peak_ratio_to_limit": ("peak joint velocity", 100.0, "% of its limit", ".0f"),
 }
 #: Config entries that never make two runs different experiments.
 _IGNORED = {"name", "description", "source", "overrides", "video"}
